@@ -14,14 +14,20 @@ isolates the crack model.
 
 Fits stored per configuration:
 
-- ``theta_deg`` (default, used by :func:`theta_deg`): θ minimising the
-  largest |error| over all positions of the cracked tooth's engagement
-  (minimax) — the improvement SPEC §5 asks for, since the paper's one-position
-  θ does not carry to the ends of contact within a few percent;
-- ``theta_one_position_deg``: the paper's θ, ΔC matched at the middle of the
-  single-pair zone (1-D root solve; :func:`synth.mll.fit_theta_sqp` gives the
-  same to 1e-6 rad, tested);
-- the resulting maximum errors of both, and of the straight and parabolic lines.
+- ``theta_deg`` (default, used by :func:`theta_deg`): gearcm's MLL — the
+  limiting line plus the crack-mouth compliance of :mod:`synth.crack_mouth`
+  (a closed form with no fitted constant) — with θ minimising the largest
+  |error| over all positions of the cracked tooth's engagement (minimax);
+- ``theta_beam_only_deg``: the paper's model (the limiting line alone), θ by
+  the same minimax — the improvement SPEC §5 asks for, since the paper's
+  one-position θ does not carry to the ends of contact within a few percent;
+  it still misses 3 % for shallow cracks loaded near the mouth, which is what
+  the crack-mouth term is for;
+- ``theta_one_position_deg``: the paper's model and fit, ΔC matched at the
+  middle of the single-pair zone (1-D root solve;
+  :func:`synth.mll.fit_theta_sqp` gives the same to 1e-6 rad, tested);
+- the resulting maximum errors of all three, and of the straight and
+  parabolic lines (as published, without the crack-mouth term).
 
 The shipped table is ``data/mll_calibration.json`` (provenance inside);
 ``gearcm calibrate`` regenerates it.  θ(level, angle) between the grid points
@@ -175,43 +181,58 @@ def fe_compliance(pair: GearPair, crack: Crack | None, roll, settings: Calibrati
 
 # -- fitting one configuration ------------------------------------------------------
 
-def fit_configuration(pair: GearPair, level: float, angle: float, ref: FEReference,
-                      torque: float = 10.0) -> dict:
-    """All fits and errors of one crack configuration against its FE reference."""
-    crack = Crack(level, angle)
-    roll = np.asarray(ref.roll)
-    model = _Model(pair, crack, roll, torque=torque)
-    base = MeshBaseline(pair, roll, torque=torque)
-    k_fe = base.stiffness(ref.delta)
-
-    def errors(theta):
-        return base.stiffness(model.delta_c(theta)) / k_fe - 1.0
-
-    def worst(theta):
-        return float(np.max(np.abs(errors(theta))))
-
+def _minimax_theta(worst: Callable[[float], float]) -> float:
+    """θ [deg] minimising ``worst(θ)`` on [0°, 90°]: a 2° scan, then a bounded refinement."""
     grid = np.linspace(0.0, 90.0, 46)
     scan = [worst(t) for t in grid]
     best = int(np.argmin(scan))
     lo, hi = grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)]
     res = minimize_scalar(worst, bounds=(lo, hi), method="bounded", options={"xatol": 1e-4})
-    theta_mm = float(res.x) if res.fun <= scan[best] else float(grid[best])
-    # paper: one position in the middle of the single-pair zone
+    return float(res.x) if res.fun <= scan[best] else float(grid[best])
+
+
+def fit_configuration(pair: GearPair, level: float, angle: float, ref: FEReference,
+                      torque: float = 10.0) -> dict:
+    """All fits and errors of one crack configuration against its FE reference.
+
+    ``theta_deg``: gearcm's MLL (limiting line + crack-mouth term), minimax θ;
+    ``theta_beam_only_deg``: the paper's model (limiting line alone), minimax θ;
+    ``theta_one_position_deg``: the paper's model and fit (one position).
+    """
+    roll = np.asarray(ref.roll)
+    base = MeshBaseline(pair, roll, torque=torque)
+    k_fe = base.stiffness(ref.delta)
+    models = {"mouth": _Model(pair, Crack(level, angle), roll, torque=torque),
+              "beam": _Model(pair, Crack(level, angle, mouth_term=False), roll, torque=torque)}
+
+    def errors(theta, which="mouth"):
+        return base.stiffness(models[which].delta_c(theta)) / k_fe - 1.0
+
+    def worst(theta, which="mouth"):
+        return float(np.max(np.abs(errors(theta, which))))
+
+    theta_mm = _minimax_theta(worst)
+    theta_beam = _minimax_theta(lambda t: worst(t, "beam"))
+    # paper: the limiting line alone, one position in the middle of the single-pair zone
     single = _single_pair_index(pair, roll)
-    one = fit_theta_root(pair, crack, ref, position=single, torque=torque)
-    geoms = {line: place_crack(model.profile, Crack(level, angle, line))
+    one = fit_theta_root(pair, Crack(level, angle, mouth_term=False), ref, position=single,
+                         torque=torque)
+    beam = models["beam"]
+    geoms = {line: place_crack(beam.profile, Crack(level, angle, line))
              for line in ("straight", "parabolic")}
     out = {
         "level": float(level), "angle": float(angle),
         "theta_deg": theta_mm, "max_error": worst(theta_mm),
         "errors": errors(theta_mm).tolist(),
+        "theta_beam_only_deg": theta_beam, "max_error_beam_only": worst(theta_beam, "beam"),
         "theta_one_position_deg": one.theta_deg, "one_position_clamped": one.clamped,
         "one_position_index": int(single),
-        "max_error_one_position": worst(one.theta_deg),
-        "tip_below_root": place_crack(model.profile, crack).tip_below_root,
+        "max_error_one_position": worst(one.theta_deg, "beam"),
+        "tip_below_root": place_crack(beam.profile, Crack(level, angle)).tip_below_root,
+        "crack_mouth_compliance": models["mouth"].mouth.tolist(),
     }
     for line, geom in geoms.items():
-        d = tooth_compliance(model.profile, model.load, geom).total - model.healthy
+        d = tooth_compliance(beam.profile, beam.load, geom).total - beam.healthy
         out[f"max_error_{line}"] = float(np.max(np.abs(base.stiffness(d) / k_fe - 1.0)))
     return out
 
@@ -363,17 +384,19 @@ def theta_surface(entries: Sequence[dict], key: str = "theta_deg"):
     return surface
 
 
-@lru_cache(maxsize=4)
-def _surface(path: str | None = None):
-    return theta_surface(load_table(path)["entries"])
+@lru_cache(maxsize=8)
+def _surface(path: str | None = None, key: str = "theta_deg"):
+    return theta_surface(load_table(path)["entries"], key)
 
 
 def theta_deg(level: float, angle: float, pair: GearPair | None = None,
-              path: str | None = None) -> float:
+              path: str | None = None, *, mouth_term: bool = True) -> float:
     """θ [deg] of the modified limiting line for a crack of ``level`` % at ``angle`` deg.
 
-    From the shipped calibration table's surface.  The table belongs to one
-    gear pair (the paper's, by default); another pair is refused.
+    From the shipped calibration table's surface: θ fitted with the
+    crack-mouth term (gearcm's MLL, the default) or, with ``mouth_term=False``,
+    without it (the paper's model).  The table belongs to one gear pair (the
+    paper's, by default); another pair is refused.
     """
     table = load_table(path)
     if pair is not None and _pair_record(pair) != table["pair"]:
@@ -384,7 +407,11 @@ def theta_deg(level: float, angle: float, pair: GearPair | None = None,
     if not (min(s["angles"]) <= angle <= max(s["angles"])):
         raise ValueError(f"crack angle {angle}° is outside the calibration table's range "
                          f"[{min(s['angles'])}, {max(s['angles'])}]°")
-    return float(_surface(path)(level, angle)[0])
+    key = "theta_deg" if mouth_term else "theta_beam_only_deg"
+    if key not in table["entries"][0]:
+        raise ValueError(f"the MLL calibration table has no {key!r}: regenerate it with "
+                         "`gearcm calibrate`")
+    return float(_surface(path, key)(level, angle)[0])
 
 
 def leave_one_out(table: dict) -> list[dict]:

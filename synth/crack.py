@@ -64,6 +64,12 @@ class Crack:
     start : ``"form"`` (the paper's start point, where the fillet meets the
         involute) or ``"iso30"`` (the ISO 6336 30°-tangent point of the fillet)
     tooth : index of the cracked pinion tooth (0 is the reference tooth)
+    mouth_term : add the crack-mouth compliance of :mod:`synth.crack_mouth`
+        (the near field of a load close to the mouth, which beam sections
+        cannot carry).  None (default): on for ``"mll"``, whose calibrated θ
+        is fitted together with it, off for the straight and parabolic lines,
+        kept as published.  ``mll`` with ``mouth_term=False`` is the paper's
+        model; the calibration table has a θ for it too.
     """
 
     level_percent: float
@@ -72,6 +78,7 @@ class Crack:
     theta_deg: float | None = None
     start: str = "form"
     tooth: int = 0
+    mouth_term: bool | None = None
 
     def __post_init__(self) -> None:
         check_range("Crack", "level_percent", self.level_percent, 0, MAX_CRACK_LEVEL)
@@ -85,6 +92,15 @@ class Crack:
             raise ValueError(f"Crack.start = {self.start!r}; allowed: {CRACK_STARTS}")
         if int(self.tooth) != self.tooth or self.tooth < 0:
             raise ValueError(f"Crack.tooth = {self.tooth!r} must be a tooth index >= 0")
+        if self.mouth_term not in (None, True, False):
+            raise ValueError(f"Crack.mouth_term = {self.mouth_term!r}; allowed: None, True, False")
+
+    @property
+    def has_mouth_term(self) -> bool:
+        """Whether the crack-mouth compliance is added (see ``mouth_term``)."""
+        if self.mouth_term is None:
+            return self.limiting_line == "mll"
+        return bool(self.mouth_term)
 
     @property
     def angle(self) -> float:

@@ -24,6 +24,10 @@ Two solvers, which must agree:
 - :func:`fit_theta_root` — ΔC (or k) is monotone in θ, so θ is also the root
   of a 1-D equation (brentq).
 
+Whether the crack-mouth compliance (:mod:`synth.crack_mouth`) is part of the
+PE model follows ``Crack.mouth_term`` (None: on, as for every MLL crack; the
+paper's model is ``mouth_term=False``).  It does not depend on θ.
+
 And the improvement SPEC §5 asks to measure: :func:`fit_theta_least_squares`
 fits one θ to several mesh positions at once (least squares of the relative
 pair-stiffness error), since the one-position θ need not carry to the ends of
@@ -40,6 +44,7 @@ import numpy as np
 from scipy.optimize import brentq, minimize, minimize_scalar
 
 from synth.crack import Crack, CrackGeometry, place_crack
+from synth.crack_mouth import crack_mouth_compliance
 from synth.kinematics import load_point
 from synth.params import GearPair
 from synth.profile import ToothProfile, tooth_profile
@@ -87,7 +92,12 @@ class ThetaFit:
 
 
 class _Model:
-    """PE quantities of one crack configuration as functions of θ (cached profile/loads)."""
+    """PE quantities of one crack configuration as functions of θ (cached profile/loads).
+
+    ``crack.mouth_term`` decides whether the crack-mouth compliance
+    (:mod:`synth.crack_mouth`) is part of the model; None means on, as for
+    every MLL crack.  It does not depend on θ, so it is computed once.
+    """
 
     def __init__(self, pair: GearPair, crack: Crack, roll, *, profile_model: str = "generated",
                  hertz: str = "load-dependent", torque: float = 10.0):
@@ -97,8 +107,13 @@ class _Model:
         gear_profile = tooth_profile(pair.gear, profile_model)
         self.roll = np.atleast_1d(np.asarray(roll, dtype=float))
         self._placed = place_crack(self.profile, Crack(crack.level_percent, crack.angle_deg,
-                                                       "mll", theta_deg=0.0, start=crack.start))
+                                                       "mll", theta_deg=0.0, start=crack.start,
+                                                       mouth_term=False))
         self.load = load_point(pair.pinion, self.roll)
+        self.mouth_term = crack.mouth_term is not False
+        self.mouth = np.zeros_like(self.roll)
+        if self.mouth_term and not self._placed.is_healthy:
+            self.mouth = crack_mouth_compliance(self._placed, self.load)
         self.healthy = tooth_compliance(self.profile, self.load).total
         gear_load = load_point(pair.gear, pair.line_of_action_length - self.roll)
         self.gear = tooth_compliance(gear_profile, gear_load).total
@@ -111,7 +126,7 @@ class _Model:
 
     def geometry(self, theta_deg: float, rejoin_u: float | None = None) -> CrackGeometry:
         c = Crack(self.crack.level_percent, self.crack.angle_deg, "mll", theta_deg=theta_deg,
-                  start=self.crack.start)
+                  start=self.crack.start, mouth_term=False)
         # S and T do not depend on θ: reuse the checked placement, change only the line
         geom = dataclasses.replace(self._placed, crack=c, theta=math.radians(theta_deg))
         if rejoin_u is not None:
@@ -120,7 +135,7 @@ class _Model:
 
     def delta_c(self, theta_deg: float, rejoin_u: float | None = None) -> np.ndarray:
         geom = self.geometry(theta_deg, rejoin_u)
-        return tooth_compliance(self.profile, self.load, geom).total - self.healthy
+        return tooth_compliance(self.profile, self.load, geom).total - self.healthy + self.mouth
 
     def target(self, ref: FEReference, match: str) -> np.ndarray:
         """The FE quantity matched: ΔC_FE, or the FE pair compliance."""
@@ -146,6 +161,8 @@ class _FixedRejoin:
         self.profile = geom.profile
         self.is_healthy = geom.is_healthy
         self.tip_point = geom.tip_point
+        self.start_point = geom.start_point
+        self.crack = geom.crack
 
     @property
     def breakpoints(self):

@@ -52,11 +52,14 @@ class ToothCompliance:
     bending: np.ndarray
     shear: np.ndarray
     axial: np.ndarray
+    # near field of a load close to the crack's mouth (synth.crack_mouth); 0 when
+    # the crack has no mouth term or the tooth is healthy
+    crack_mouth: np.ndarray | float = 0.0
 
     @property
     def total(self) -> np.ndarray:
-        """1/k_b + 1/k_s + 1/k_a [m/N]."""
-        return self.bending + self.shear + self.axial
+        """1/k_b + 1/k_s + 1/k_a (+ the crack-mouth term) [m/N]."""
+        return self.bending + self.shear + self.axial + self.crack_mouth
 
 
 @dataclass(frozen=True)
@@ -125,7 +128,9 @@ def tooth_compliance(profile: ToothProfile, load: LoadPoint, crack: CrackGeometr
     ----------
     profile : the tooth (:mod:`synth.profile`); its gear supplies W and the material
     load : load points on this tooth (:func:`synth.kinematics.load_point`)
-    crack : a crack placed on this profile (:func:`synth.crack.place_crack`), or None
+    crack : a crack placed on this profile (:func:`synth.crack.place_crack`), or None;
+        when its ``Crack.has_mouth_term``, the crack-mouth compliance of
+        :mod:`synth.crack_mouth` is added (``ToothCompliance.crack_mouth``)
     order : Gauss–Legendre points per piece
     """
     gear: Gear = profile.gear
@@ -158,7 +163,12 @@ def tooth_compliance(profile: ToothProfile, load: LoadPoint, crack: CrackGeometr
     bending = (a * a * m0 - 2 * a * b * m1 + b * b * m2) / eb
     shear = 1.2 * np.cos(alpha) ** 2 * s_a / mat.shear_modulus
     axial = np.sin(alpha) ** 2 * s_a0 / eb
-    return ToothCompliance(bending=bending, shear=shear, axial=axial)
+    mouth: np.ndarray | float = 0.0
+    if crack is not None and not crack.is_healthy and crack.crack.has_mouth_term:
+        from synth.crack_mouth import crack_mouth_compliance
+
+        mouth = crack_mouth_compliance(crack, load)
+    return ToothCompliance(bending=bending, shear=shear, axial=axial, crack_mouth=mouth)
 
 
 # -- Hertzian contact ---------------------------------------------------------

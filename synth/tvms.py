@@ -186,7 +186,8 @@ def crack_geometry(pair: GearPair, crack: Crack, model: MeshModel | None = None)
                              "installed: give theta_deg")
         from synth import calibration  # the shipped calibration table
 
-        theta = calibration.theta_deg(crack.level_percent, crack.angle_deg, pair)
+        theta = calibration.theta_deg(crack.level_percent, crack.angle_deg, pair,
+                                      mouth_term=crack.has_mouth_term)
     return place_crack(tooth_profile(pair.pinion, model.profile), crack, theta)
 
 

@@ -57,15 +57,20 @@ def test_coarse_recalibration_reproduces_the_shipped_table():
 
 
 @pytest.mark.parametrize("level, angle", [(50.0, 20.0), (40.0, 30.0), (45.0, 35.0)])
-def test_sqp_and_root_solve_agree_on_the_fe_reference(level, angle):
+@pytest.mark.parametrize("mouth", [False, True])
+def test_sqp_and_root_solve_agree_on_the_fe_reference(level, angle, mouth):
+    """The paper's model (mouth=False) gives the stored one-position θ; with the crack-mouth
+    term (constant in θ) the two solvers still agree."""
     entry = _entry(level, angle)
     ref = _reference(entry)
     i = entry["one_position_index"]
-    root = fit_theta_root(PAIR, Crack(level, angle), ref, position=i)
-    sqp = fit_theta_sqp(PAIR, Crack(level, angle), ref, position=i, theta0_deg=root.theta_deg + 5)
+    crack = Crack(level, angle, mouth_term=mouth)
+    root = fit_theta_root(PAIR, crack, ref, position=i)
+    sqp = fit_theta_sqp(PAIR, crack, ref, position=i, theta0_deg=root.theta_deg + 5)
     assert not root.clamped
     assert abs(math.radians(root.theta_deg - sqp.theta_deg)) < 1e-6
-    assert root.theta_deg == pytest.approx(entry["theta_one_position_deg"], abs=1e-6)
+    if not mouth:
+        assert root.theta_deg == pytest.approx(entry["theta_one_position_deg"], abs=1e-6)
 
 
 def test_theta_grows_with_level_and_paper_polynomial_r2():
@@ -77,10 +82,16 @@ def test_theta_grows_with_level_and_paper_polynomial_r2():
         assert all(b >= a - 0.05 for a, b in zip(theta, theta[1:], strict=False))
 
 
-def test_mll_beats_straight_and_parabolic_lines():
+def test_mll_meets_the_goal_and_beats_the_other_models():
+    """SPEC §5 error over all 13 positions of every configuration of the table (5–50 % ×
+    10–40°): gearcm's MLL ≤ 3 %; the paper's model (limiting line alone) is worse where the
+    load sits near the mouth of a shallow crack, and its minimax θ beats its one-position θ."""
     for e in TABLE["entries"]:
+        assert e["max_error"] <= 0.03, (e["level"], e["angle"])
         assert e["max_error"] <= e["max_error_straight"] + 1e-12
-        assert e["max_error"] <= e["max_error_one_position"] + 1e-12
+        assert e["max_error_beam_only"] <= e["max_error_one_position"] + 1e-12
+    shallow = _entry(50.0, 10.0)
+    assert shallow["max_error_beam_only"] > 0.04 > 0.02 > shallow["max_error"]
     deep = [e for e in TABLE["entries"] if e["level"] >= 40 and e["angle"] >= 20]
     assert all(e["max_error_straight"] > 2 * e["max_error"] for e in deep)
 
@@ -88,21 +99,31 @@ def test_mll_beats_straight_and_parabolic_lines():
 def test_lookup_surface_interpolates_the_grid_and_is_used_by_default():
     for e in TABLE["entries"][::7]:
         assert cal.theta_deg(e["level"], e["angle"]) == pytest.approx(e["theta_deg"], abs=1e-6)
+        assert cal.theta_deg(e["level"], e["angle"], mouth_term=False) == pytest.approx(
+            e["theta_beam_only_deg"], abs=1e-6)
     curve = mesh_stiffness(PAIR, Crack(50, 20, "mll"), positions_per_period=10)
     explicit = mesh_stiffness(PAIR, Crack(50, 20, "mll", theta_deg=cal.theta_deg(50, 20)),
                               positions_per_period=10)
     assert np.array_equal(curve.stiffness, explicit.stiffness)
+    paper = mesh_stiffness(PAIR, Crack(50, 20, "mll", mouth_term=False), positions_per_period=10)
+    paper_explicit = mesh_stiffness(
+        PAIR, Crack(50, 20, "mll", mouth_term=False,
+                    theta_deg=cal.theta_deg(50, 20, mouth_term=False)), positions_per_period=10)
+    assert np.array_equal(paper.stiffness, paper_explicit.stiffness)
+    assert not np.array_equal(paper.stiffness, curve.stiffness)
 
 
-def test_leave_one_out_keeps_the_goal_where_the_table_meets_it():
+def test_leave_one_out_keeps_the_goal():
     """θ from the surface without the configuration (recomputed from the stored FE ΔC, no
-    FE rerun): wherever the shipped θ meets the 3 % goal, the left-out θ must meet it too.
-    (Where the table itself misses it, see the README's validation section.)"""
-    loo = {(e["level"], e["angle"]): e["max_error"] for e in cal.leave_one_out(TABLE)}
-    meets = [e for e in TABLE["entries"] if e["max_error"] <= 0.03]
-    assert len(meets) >= 50
-    for e in meets:
-        assert loo[e["level"], e["angle"]] <= 0.03, (e["level"], e["angle"])
+    FE rerun) still meets the 3 % goal, for every configuration; the stored leave-one-out
+    result is what this gives."""
+    loo = cal.leave_one_out(TABLE)
+    assert len(loo) == len(TABLE["entries"])
+    for e in loo:
+        assert e["max_error"] <= 0.03, (e["level"], e["angle"])
+    stored = {(e["level"], e["angle"]): e["max_error"] for e in TABLE["leave_one_out"]}
+    for e in loo:
+        assert e["max_error"] == pytest.approx(stored[e["level"], e["angle"]], rel=1e-9)
 
 
 def test_lookup_refuses_other_pairs_and_ranges():

@@ -60,15 +60,31 @@ def test_level_zero_is_healthy_exactly(line):
 def test_mll_theta_zero_equals_straight_exactly():
     for level, angle in ((10, 10), (40, 20), (50, 30), (25, 45)):
         straight = compliance(Crack(level, angle, "straight"))
-        mll = compliance(Crack(level, angle, "mll", theta_deg=0.0))
+        mll = compliance(Crack(level, angle, "mll", theta_deg=0.0, mouth_term=False))
         assert np.array_equal(mll.total, straight.total)
+        # the default MLL adds the crack-mouth term and nothing else
+        with_mouth = compliance(Crack(level, angle, "mll", theta_deg=0.0))
+        assert np.all(with_mouth.crack_mouth > 0)
+        assert np.array_equal(with_mouth.bending + with_mouth.shear + with_mouth.axial,
+                              straight.total)
+
+
+def test_mouth_term_defaults_per_line():
+    assert Crack(20, 20, "mll").has_mouth_term
+    assert not Crack(20, 20, "straight").has_mouth_term
+    assert not Crack(20, 20, "parabolic").has_mouth_term
+    assert Crack(20, 20, "straight", mouth_term=True).has_mouth_term
+    assert not Crack(20, 20, "mll", mouth_term=False).has_mouth_term
+    with pytest.raises(ValueError, match="mouth_term"):
+        Crack(20, 20, mouth_term="yes")
 
 
 def test_mll_tends_to_healthy_at_90_degrees():
     healthy = tooth_compliance(PROF, LOAD).total
-    c90 = compliance(Crack(50, 20, "mll", theta_deg=90.0)).total
+    c90 = compliance(Crack(50, 20, "mll", theta_deg=90.0, mouth_term=False)).total
     assert np.allclose(c90, healthy, rtol=1e-14)
-    gaps = [np.max(compliance(Crack(50, 20, "mll", theta_deg=t)).total / healthy - 1)
+    gaps = [np.max(compliance(Crack(50, 20, "mll", theta_deg=t, mouth_term=False)).total
+                   / healthy - 1)
             for t in (80, 89, 89.9, 89.99)]
     assert all(b < a for a, b in zip(gaps, gaps[1:], strict=False))
     assert gaps[-1] < 1e-3

@@ -10,15 +10,19 @@ import pytest
 from synth.paper.stiffness import study
 
 
-def test_small_study_one_configuration():
-    """50 % / 20°: FE at 9 positions off the calibration points; MLL with the table's θ
-    within the 3 % goal, the straight line far off (the paper: 20 %)."""
-    res = study(levels=(50.0,), angles=(20.0,), positions=9, workers=1)
-    (row,) = res["rows"]
-    assert row["max_error_mll"] <= 0.03
+def test_small_study_two_configurations():
+    """50 % at 20° and 10°: FE at 9 positions off the calibration points; MLL with the
+    table's θ within the 3 % goal, the straight line far off (the paper: 20 %); at 10° the
+    paper's model (no crack-mouth term) misses the goal near the start of contact."""
+    res = study(levels=(50.0,), angles=(10.0, 20.0), positions=9, workers=2)
+    shallow, row = res["rows"]
+    assert (shallow["angle"], row["angle"]) == (10.0, 20.0)
+    for r in (shallow, row):
+        assert r["max_error_mll"] <= 0.03
+        assert r["max_error_parabolic"] > r["max_error_mll"]
+        assert len(r["errors_mll"]) == 9
     assert row["max_error_straight"] > 0.10
-    assert row["max_error_parabolic"] > row["max_error_mll"]
-    assert len(row["errors_mll"]) == 9
+    assert shallow["max_error_mll_beam_only"] > 0.03
     assert any(res["double_contact"]) and not all(res["double_contact"])
     h = res["healthy"]
     fe, sec, ind = (np.array(h[k]) for k in ("fe", "fe_section", "fe_indentation"))
@@ -32,8 +36,6 @@ def test_bad_study_input(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 3: shallow cracks (10° at 40-50 %) reach 4-5 % "
-                   "at the start of contact, where the load sits just above the crack mouth")
 def test_full_grid_meets_three_percent(tmp_path):
     r = subprocess.run([sys.executable, "-m", "synth.cli", "paper", "stiffness", "--json",
                         "--out", str(tmp_path)], capture_output=True, text=True)

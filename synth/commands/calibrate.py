@@ -91,6 +91,7 @@ def run(args: argparse.Namespace) -> dict:
     summary = {
         "file": str(args.out), "sha256": digest, "n_configurations": len(entries),
         "max_error_mll": max(e["max_error"] for e in entries),
+        "max_error_beam_only": max(e["max_error_beam_only"] for e in entries),
         "max_error_one_position": max(e["max_error_one_position"] for e in entries),
         "max_error_straight": max(e["max_error_straight"] for e in entries),
         "max_error_leave_one_out": max(e["max_error"] for e in table["leave_one_out"]),
@@ -99,7 +100,8 @@ def run(args: argparse.Namespace) -> dict:
     }
     if not args.json:
         print(f"wrote {args.out}: {len(entries)} configurations, MLL max error "
-              f"{100 * summary['max_error_mll']:.2f} % (one-position θ "
+              f"{100 * summary['max_error_mll']:.2f} % (without the crack-mouth term "
+              f"{100 * summary['max_error_beam_only']:.2f} %, the paper's one-position θ "
               f"{100 * summary['max_error_one_position']:.2f} %, straight line "
               f"{100 * summary['max_error_straight']:.2f} %)")
     return summary

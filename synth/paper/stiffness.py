@@ -7,8 +7,11 @@ then the same load sharing for every model.  Errors, SPEC §5:
 
 - *crack model* (the ≤ 3 % goal): mesh stiffness on the PE healthy baseline
   with the model's ΔC against the FE's ΔC, k_model / k_FE − 1, for the
-  straight and parabolic lines, the MLL with θ from the shipped table, and the
-  MLL with the paper's one-position θ (stored in the table);
+  straight and parabolic lines, gearcm's MLL (limiting line + crack-mouth
+  term, :mod:`synth.crack_mouth`) with θ from the shipped table, and the
+  paper's model (the limiting line alone) with the table's minimax θ for it
+  (``mll_beam_only``) and with the paper's one-position θ
+  (``mll_one_position``);
 - *literal* (the paper's comparison, labelled as such): the whole PE cracked
   tooth against the whole FE cracked tooth in the same mesh;
 - *healthy tooth*: FE against PE compliance at every position, split into the
@@ -46,7 +49,7 @@ NAME = "stiffness"
 HELP = "validation study: straight, parabolic and modified limiting lines against FE"
 LEVELS = (10.0, 20.0, 40.0, 50.0)
 ANGLES = (10.0, 20.0, 30.0)
-MODELS = ("straight", "parabolic", "mll", "mll_one_position")
+MODELS = ("straight", "parabolic", "mll", "mll_beam_only", "mll_one_position")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -69,6 +72,7 @@ def _positions(pair, n: int, half_width: float) -> np.ndarray:
 
 
 def _one_position_theta(level: float, angle: float) -> float | None:
+    """The paper's one-position θ, stored for the table's grid points only."""
     for e in load_table()["entries"]:
         if e["level"] == level and e["angle"] == angle:
             return e["theta_one_position_deg"]
@@ -107,14 +111,17 @@ def study(levels=LEVELS, angles=ANGLES, positions: int = 17, refine: float = 1.0
         row = {"level": lv, "angle": an,
                "tip_below_root": place_crack(prof, Crack(lv, an)).tip_below_root}
         ks = {"fe": k_fe}
-        thetas = {"mll": theta_deg(lv, an), "mll_one_position": _one_position_theta(lv, an)}
+        thetas = {"mll": theta_deg(lv, an),
+                  "mll_beam_only": theta_deg(lv, an, mouth_term=False),
+                  "mll_one_position": _one_position_theta(lv, an)}
         for model in MODELS:
             if model in ("straight", "parabolic"):
                 geom = place_crack(prof, Crack(lv, an, model))
             else:
                 if thetas[model] is None:
                     continue
-                geom = place_crack(prof, Crack(lv, an, "mll", theta_deg=thetas[model]))
+                geom = place_crack(prof, Crack(lv, an, "mll", theta_deg=thetas[model],
+                                               mouth_term=model == "mll"))
             c_pe = tooth_compliance(prof, load, geom).total
             k = base.stiffness(c_pe - pe_healthy)
             err = k / k_fe - 1
@@ -127,6 +134,7 @@ def study(levels=LEVELS, angles=ANGLES, positions: int = 17, refine: float = 1.0
                 lit = k / k_lit_fe - 1
                 row["max_error_literal_mll"] = float(np.max(np.abs(lit)))
         row["theta_mll_deg"] = thetas["mll"]
+        row["theta_beam_only_deg"] = thetas["mll_beam_only"]
         row["theta_one_position_deg"] = thetas["mll_one_position"]
         rows.append(row)
         curves[(lv, an)] = {k: v.tolist() for k, v in ks.items()}
@@ -153,8 +161,10 @@ def _figures(res: dict, out: Path) -> dict:
         list(res["curves"])[:2]
     fig, axes = plt.subplots(1, len(keys), figsize=(5.5 * len(keys), 4), squeeze=False)
     styles = {"fe": ("k", "-", "FE (ΔC_FE)"), "straight": ("tab:green", "--", "straight"),
-              "parabolic": ("tab:orange", "-.", "parabolic"), "mll": ("tab:red", "-", "MLL"),
-              "mll_one_position": ("tab:purple", ":", "MLL, one-position θ")}
+              "parabolic": ("tab:orange", "-.", "parabolic"),
+              "mll": ("tab:red", "-", "MLL + crack mouth (gearcm)"),
+              "mll_beam_only": ("tab:blue", "--", "MLL alone (paper's model)"),
+              "mll_one_position": ("tab:purple", ":", "MLL alone, one-position θ (paper)")}
     for ax, key in zip(axes[0], keys, strict=False):
         for a, b in _spans(phi, double):
             ax.axvspan(a, b, color="0.92", lw=0)
@@ -178,8 +188,7 @@ def _figures(res: dict, out: Path) -> dict:
     fig, ax = plt.subplots(figsize=(max(6, 0.7 * len(rows)), 4))
     for i, model in enumerate(MODELS):
         vals = [100 * r.get(f"max_error_{model}", np.nan) for r in rows]
-        ax.bar(x + (i - 1.5) * 0.2, vals, 0.2, label=styles[model if model != "fe" else "fe"][2],
-               color=styles[model][0])
+        ax.bar(x + (i - 2) * 0.16, vals, 0.16, label=styles[model][2], color=styles[model][0])
     ax.axhline(3, color="k", lw=0.8, ls="--")
     ax.set_xticks(x, labels, rotation=45, fontsize=8)
     ax.set_ylabel("max |k_model / k_FE − 1| over the engagement [%]")
