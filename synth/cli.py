@@ -42,6 +42,23 @@ def add_crack_options(parser: argparse.ArgumentParser, *, level_default: float =
                         help="crack angle from the tooth's y axis in degrees (default %(default)s)")
     parser.add_argument("--limiting-line", choices=LIMITING_LINES, default="mll",
                         help="limiting-line model of the cracked section (default %(default)s)")
+    add_crack_mouth_option(parser)
+
+
+CRACK_MOUTH_CHOICES = ("auto", "on", "off")
+
+
+def add_crack_mouth_option(parser) -> None:
+    """``--crack-mouth``: the crack-mouth compliance term (synth.crack_mouth)."""
+    parser.add_argument("--crack-mouth", choices=CRACK_MOUTH_CHOICES, default="auto",
+                        help="crack-mouth compliance term: auto = on for mll (its calibrated "
+                             "θ includes it), off for straight/parabolic; off with mll is the "
+                             "paper's model (default %(default)s)")
+
+
+def crack_mouth_term(args) -> bool | None:
+    """``Crack.mouth_term`` from ``--crack-mouth`` (None for auto)."""
+    return {"auto": None, "on": True, "off": False}[getattr(args, "crack_mouth", "auto")]
 
 
 def add_operating_options(parser: argparse.ArgumentParser, *, rpm: bool = True,

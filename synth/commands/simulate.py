@@ -29,7 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-from synth.cli import UserError, add_crack_options, add_operating_options, parse_rpm
+from synth.cli import (
+    UserError,
+    add_crack_options,
+    add_operating_options,
+    crack_mouth_term,
+    parse_rpm,
+)
 
 NAME = "simulate"
 HELP = "simulate the vibration of the paper's gear pair with a cracked pinion tooth"
@@ -66,7 +72,7 @@ def _crack(level: float, args):
     if level == 0:
         return None
     return Crack(float(level), float(args.crack_angle), args.limiting_line,
-                 theta_deg=args.theta)
+                 theta_deg=args.theta, mouth_term=crack_mouth_term(args))
 
 
 def _check(args, rpms: np.ndarray) -> None:

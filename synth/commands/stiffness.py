@@ -15,7 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from synth.cli import LIMITING_LINES, UserError, add_operating_options
+from synth.cli import (
+    LIMITING_LINES,
+    UserError,
+    add_crack_mouth_option,
+    add_operating_options,
+    crack_mouth_term,
+)
 from synth.crack import Crack
 from synth.params import Gear, GearPair, Material
 from synth.profile import PROFILE_MODELS
@@ -52,6 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     c.add_argument("--theta", type=float, default=None,
                    help="MLL orientation θ [deg] (default: the calibration table, if shipped)")
     c.add_argument("--crack-start", choices=("form", "iso30"), default="form")
+    add_crack_mouth_option(c)
     m = parser.add_argument_group("model")
     m.add_argument("--profile", choices=PROFILE_MODELS, default="generated")
     m.add_argument("--hertz", choices=HERTZ_MODELS, default="load-dependent")
@@ -103,7 +110,8 @@ def compute(args: argparse.Namespace) -> dict:
                                         model=model)}
     for line in _models(args):
         crack = Crack(args.crack_level, args.crack_angle, line,
-                      theta_deg=args.theta if line == "mll" else None, start=args.crack_start)
+                      theta_deg=args.theta if line == "mll" else None, start=args.crack_start,
+                      mouth_term=crack_mouth_term(args))
         curves[line] = mesh_stiffness(pair, crack, torque=args.torque,
                                       positions_per_period=args.positions_per_period,
                                       model=model)
@@ -194,7 +202,7 @@ def run(args: argparse.Namespace) -> dict:
             from synth import calibration
 
             summary["theta_deg"] = calibration.theta_deg(crack.level_percent, crack.angle_deg,
-                                                         pair)
+                                                         pair, mouth_term=crack.has_mouth_term)
             summary["theta_source"] = str(calibration.TABLE_PATH)
     if args.json_curve:
         summary["pinion_angle_rad"] = curves["healthy"].pinion_angle

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from synth.cli import UserError, add_crack_options
+from synth.cli import UserError, add_crack_options, crack_mouth_term
 
 NAME = "fourier"
 HELP = "Fig. 18: mesh stiffness over a revolution and its FFT Fourier-series fit"
@@ -54,7 +54,7 @@ def compute(args) -> dict:
     try:
         crack = None if args.crack_level == 0 else Crack(
             float(args.crack_level), float(args.crack_angle), args.limiting_line,
-            theta_deg=args.theta)
+            theta_deg=args.theta, mouth_term=crack_mouth_term(args))
         curve = mesh_stiffness(pair, crack, torque=args.torque,
                                positions_per_period=args.positions_per_period)
         fit = PeriodicStiffness.from_curve(curve, method="fourier", n_terms=args.terms)
