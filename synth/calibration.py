@@ -167,15 +167,21 @@ def _body(settings: CalibrationSettings):
     return Body(settings.body_model, modulus_factor=settings.body_modulus_factor)
 
 
-def fe_compliance(pair: GearPair, crack: Crack | None, roll, settings: CalibrationSettings) -> \
-        np.ndarray:
-    """FE compliance of the pinion tooth (cracked or healthy) at the rolls [m/N]."""
+def fe_compliance(pair: GearPair, crack: Crack | None, roll, settings: CalibrationSettings, *,
+                  section: bool = False) -> np.ndarray:
+    """FE compliance of the pinion tooth (cracked or healthy) at the rolls [m/N].
+
+    With ``section=True``: a (2, n) array, the compliance and its plane-section
+    part (:attr:`synth.fe.tooth.ToothFE.section_compliance`).
+    """
     from synth.fe.tooth import gear_tooth_compliance
 
     res = gear_tooth_compliance(pair.pinion, roll, crack=crack, body=_body(settings),
                                 refine=settings.refine,
                                 patch_half_width=settings.patch_half_width,
                                 crack_faces=settings.crack_faces)
+    if section:
+        return np.stack([res.compliance, res.section_compliance])
     return res.compliance
 
 
@@ -249,15 +255,16 @@ def _single_pair_index(pair: GearPair, roll) -> int:
 # -- the table ----------------------------------------------------------------------
 
 def _fe_job(args):
-    pair, crack, roll, settings = args
-    return fe_compliance(pair, crack, roll, settings)
+    pair, crack, roll, settings, section = args
+    return fe_compliance(pair, crack, roll, settings, section=section)
 
 
 def fe_compliances(pair: GearPair, cracks: Sequence[Crack], roll,
                    settings: CalibrationSettings, *, workers: int | None = None,
-                   progress: Callable[[int, int], None] | None = None) -> list[np.ndarray]:
+                   progress: Callable[[int, int], None] | None = None,
+                   section: bool = False) -> list[np.ndarray]:
     """:func:`fe_compliance` of several cracks, in worker processes, in input order."""
-    jobs = [(pair, c, roll, settings) for c in cracks]
+    jobs = [(pair, c, roll, settings, section) for c in cracks]
     out = []
     for i, c in enumerate(run_ordered(_fe_job, jobs, worker_count(workers, len(jobs)))):
         out.append(c)

@@ -125,3 +125,23 @@ def test_cli_stiffness_curve_and_errors(tmp_path):
         r = _gearcm("stiffness", "--no-figure", "--out", str(tmp_path), *bad, cwd=tmp_path)
         assert r.returncode == 2
         assert field in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_crack_mouth_option_selects_the_model_and_its_theta(tmp_path):
+    """--crack-mouth off with mll is the paper's model, with the table's θ fitted for it."""
+    from synth import calibration
+
+    outs = {}
+    for mode in ("auto", "off"):
+        r = _gearcm("stiffness", "--json", "--limiting-line", "mll", "--crack-level", "50",
+                    "--crack-angle", "10", "--crack-mouth", mode, "--positions-per-period", "10",
+                    "--no-figure", "--out", str(tmp_path / mode), cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+        outs[mode] = json.loads(r.stdout)
+    assert outs["auto"]["theta_deg"] == pytest.approx(calibration.theta_deg(50, 10))
+    assert outs["off"]["theta_deg"] == pytest.approx(calibration.theta_deg(50, 10,
+                                                                           mouth_term=False))
+    assert outs["auto"]["theta_deg"] > outs["off"]["theta_deg"] + 5
+    r = _gearcm("stiffness", "--crack-mouth", "maybe", "--no-figure", "--out", str(tmp_path),
+                cwd=tmp_path)
+    assert r.returncode == 2 and "crack-mouth" in r.stderr

@@ -15,7 +15,10 @@ then the same load sharing for every model.  Errors, SPEC §5:
 - *literal* (the paper's comparison, labelled as such): the whole PE cracked
   tooth against the whole FE cracked tooth in the same mesh;
 - *healthy tooth*: FE against PE compliance at every position, split into the
-  beam-like (section) part and the local indentation under the load patch.
+  beam-like (section) part and the local indentation under the load patch;
+- *crack mouth*: the local (non-plane-section) part of the FE crack
+  compliance, (C − C_section)_cracked − (C − C_section)_healthy, against the
+  closed form of :mod:`synth.crack_mouth` at every position.
 
 Writes ``errors.csv`` (Table 2 / Fig. 16), ``healthy.csv``, ``tvms_fe.png``
 (Figs. 8/13: stiffness over the cracked tooth's engagement), ``errors.png``
@@ -40,6 +43,7 @@ from synth.calibration import (
     theta_deg,
 )
 from synth.crack import Crack, place_crack
+from synth.crack_mouth import crack_mouth_compliance
 from synth.kinematics import load_point, mesh_period
 from synth.params import paper_pair
 from synth.profile import tooth_profile
@@ -102,11 +106,15 @@ def study(levels=LEVELS, angles=ANGLES, positions: int = 17, refine: float = 1.0
                                  crack_faces=settings.crack_faces)
     base = MeshBaseline(pair, roll, torque=settings.torque)
     configs = [(lv, an) for an in angles for lv in levels]
-    fe_cracked = fe_compliances(pair, [Crack(lv, an) for lv, an in configs], roll, settings,
-                                workers=workers)
-    rows, curves = [], {}
-    for (lv, an), c_fe in zip(configs, fe_cracked, strict=True):
+    fe_parts = fe_compliances(pair, [Crack(lv, an) for lv, an in configs], roll, settings,
+                              workers=workers, section=True)
+    rows, curves, mouth = [], {}, []
+    for (lv, an), (c_fe, c_sec) in zip(configs, fe_parts, strict=True):
         delta_fe = c_fe - fe_h.compliance
+        mouth.append({"level": lv, "angle": an,
+                      "fe_local": ((c_fe - c_sec) - fe_h.indentation).tolist(),
+                      "closed_form": crack_mouth_compliance(place_crack(prof, Crack(lv, an)),
+                                                            load).tolist()})
         k_fe = base.stiffness(delta_fe)
         row = {"level": lv, "angle": an,
                "tip_below_root": place_crack(prof, Crack(lv, an)).tip_below_root}
@@ -143,7 +151,7 @@ def study(levels=LEVELS, angles=ANGLES, positions: int = 17, refine: float = 1.0
                "fe": fe_h.compliance.tolist(), "fe_section": fe_h.section_compliance.tolist(),
                "fe_indentation": fe_h.indentation.tolist(), "pe": pe_healthy.tolist(),
                "k_healthy": base.stiffness(np.zeros_like(roll)).tolist()}
-    return {"rows": rows, "curves": curves, "healthy": healthy,
+    return {"rows": rows, "curves": curves, "healthy": healthy, "crack_mouth": mouth,
             "double_contact": (base.engaged.sum(axis=1) > 1).tolist(),
             "mesh_period_deg": math.degrees(mesh_period(pair))}
 
@@ -157,7 +165,8 @@ def _figures(res: dict, out: Path) -> dict:
     files = {}
     phi = np.array(res["healthy"]["pinion_angle_deg"])
     double = np.array(res["double_contact"])
-    keys = [k for k in res["curves"] if k[1] == 20.0 and k[0] in (40.0, 50.0)] or \
+    # the shallow crack the crack-mouth term is for, and the paper's Fig. 13 case
+    keys = [k for k in ((50.0, 10.0), (50.0, 20.0)) if k in res["curves"]] or \
         list(res["curves"])[:2]
     fig, axes = plt.subplots(1, len(keys), figsize=(5.5 * len(keys), 4), squeeze=False)
     styles = {"fe": ("k", "-", "FE (ΔC_FE)"), "straight": ("tab:green", "--", "straight"),
@@ -177,8 +186,9 @@ def _figures(res: dict, out: Path) -> dict:
         ax.set_xlabel("pinion angle from the cracked tooth's entry [deg]")
         ax.set_ylabel("mesh stiffness [10⁸ N/m]")
         ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     files["tvms"] = _save(fig, out / "tvms_fe.png")
     plt.close(fig)
 
@@ -242,8 +252,14 @@ def _write_csv(res: dict, out: Path) -> dict:
     import pandas as pd
 
     rows = [{k: v for k, v in r.items() if not k.startswith("errors_")} for r in res["rows"]]
+    phi = res["healthy"]["pinion_angle_deg"]
+    mouth = pd.DataFrame([{"level": m["level"], "angle": m["angle"], "pinion_angle_deg": p,
+                           "fe_local_m_per_N": f, "closed_form_m_per_N": c}
+                          for m in res["crack_mouth"]
+                          for p, f, c in zip(phi, m["fe_local"], m["closed_form"], strict=True)])
     files = {}
-    for name, df in (("errors", pd.DataFrame(rows)), ("healthy", pd.DataFrame(res["healthy"]))):
+    for name, df in (("errors", pd.DataFrame(rows)), ("healthy", pd.DataFrame(res["healthy"])),
+                     ("crack_mouth", mouth)):
         path = out / f"{name}.csv"
         tmp = path.with_name(path.name + ".tmp")
         df.to_csv(tmp, index=False)
@@ -269,6 +285,10 @@ def run(args: argparse.Namespace) -> dict:
                "healthy_fe_over_pe": (np.array(h["fe"]) / np.array(h["pe"])).tolist(),
                "healthy_section_over_pe": (np.array(h["fe_section"])
                                            / np.array(h["pe"])).tolist(),
+               # closed-form / FE local part at the first position, per configuration
+               "crack_mouth_ratio_first_position": {
+                   f"{m['level']:g}/{m['angle']:g}": m["closed_form"][0] / m["fe_local"][0]
+                   for m in res["crack_mouth"]},
                "files": files}
     if not args.json:
         for m in (*MODELS, "literal_mll"):
