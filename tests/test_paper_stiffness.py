@@ -24,7 +24,7 @@ def test_small_study_two_configurations():
     assert row["max_error_straight"] > 0.10
     assert shallow["max_error_mll_beam_only"] > 0.03
     # the closed-form crack-mouth term against the FE's local part, first position
-    # (1.0° of roll after the start of contact here): measured 1.17 at 10°, 1.50 at 20°
+    # (0.9° of pinion roll after the start of contact here): measured 1.17 at 10°, 1.50 at 20°
     m10, m20 = res["crack_mouth"]
     assert 0.85 < m10["closed_form"][0] / m10["fe_local"][0] < 1.3
     assert m20["closed_form"][0] / m20["fe_local"][0] > 1.0
