@@ -54,8 +54,8 @@ def _traction(d, psi, s, mode):
     return float(np.array(first) @ sig @ np.array(n))
 
 
-@pytest.mark.parametrize("d, a, psi", [(0.13e-3, 1.5e-3, 0.04), (0.5e-3, 1.0e-3, 0.4),
-                                       (2e-3, 0.3e-3, -0.2)])
+@pytest.mark.parametrize("d, a, psi", [(0.03e-3, 1.7e-3, 0.04), (0.13e-3, 1.5e-3, 0.04),
+                                       (0.5e-3, 1.0e-3, 0.4), (2e-3, 0.3e-3, -0.2)])
 def test_stress_intensity_factors_match_adaptive_quadrature(d, a, psi):
     k1, k2 = near_field_sif(d, a, psi)
     ref = []
@@ -65,21 +65,23 @@ def test_stress_intensity_factors_match_adaptive_quadrature(d, a, psi):
                       * (1.3 - 0.3 * math.sin(t) ** 1.25) * a, 0, math.pi / 2, limit=400,
                       epsabs=0, epsrel=1e-11)
         ref.append(2 / math.sqrt(math.pi * a) * val)
-    assert float(k1) == pytest.approx(ref[0], rel=1e-7)
-    assert float(k2) == pytest.approx(ref[1], rel=1e-7)
+    assert float(k1) == pytest.approx(ref[0], rel=2e-6)
+    assert float(k2) == pytest.approx(ref[1], rel=2e-6)
 
 
-def test_compliance_matches_nested_quadrature_and_scales_with_modulus():
-    d, a, psi = 0.2e-3, 1.2e-3, 0.05
+@pytest.mark.parametrize("d", [0.03e-3, 0.2e-3, 3e-3])
+def test_compliance_matches_nested_quadrature_and_scales_with_modulus(d):
+    a, psi = 1.2e-3, 0.05
     e_beam, w = 206e9, 16e-3
 
     def energy(ap):
         k1, k2 = near_field_sif(d, ap, psi)
         return max(float(k1), 0.0) ** 2 + float(k2) ** 2
 
-    ref = 2 / (e_beam * w) * quad(energy, 0, a, points=[2 * d], limit=200, epsrel=1e-10)[0]
+    ref = 2 / (e_beam * w) * quad(energy, 0, a, points=[min(2 * d, a)], limit=200,
+                                  epsrel=1e-10)[0]
     got = mouth_compliance(d, a, psi, e_beam, w)[0]
-    assert got == pytest.approx(ref, rel=1e-7)
+    assert got == pytest.approx(ref, rel=2e-6)
     assert mouth_compliance(d, a, psi, 2 * e_beam, w)[0] == pytest.approx(got / 2, rel=1e-12)
 
 
