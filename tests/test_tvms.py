@@ -142,6 +142,8 @@ def test_cli_crack_mouth_option_selects_the_model_and_its_theta(tmp_path):
     assert outs["off"]["theta_deg"] == pytest.approx(calibration.theta_deg(50, 10,
                                                                            mouth_term=False))
     assert outs["auto"]["theta_deg"] > outs["off"]["theta_deg"] + 5
+    assert outs["auto"]["crack_mouth_term"] == {"mll": True}
+    assert outs["off"]["crack_mouth_term"] == {"mll": False}
     r = _gearcm("stiffness", "--crack-mouth", "maybe", "--no-figure", "--out", str(tmp_path),
                 cwd=tmp_path)
     assert r.returncode == 2 and "crack-mouth" in r.stderr

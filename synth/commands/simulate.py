@@ -275,4 +275,5 @@ def run(args: argparse.Namespace) -> dict:
     return {"quantity": args.quantity, "unit": res["rows"][0]["unit"], "fs_Hz": args.fs,
             "duration_s": args.duration, "torque_Nm": args.torque,
             "crack_angle_deg": args.crack_angle, "limiting_line": args.limiting_line,
+            "crack_mouth_term": _crack(1.0, args).has_mouth_term,
             "scenarios": scenarios, "files": files}

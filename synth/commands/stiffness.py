@@ -194,6 +194,8 @@ def run(args: argparse.Namespace) -> dict:
     summary = {"contact_ratio": pair.contact_ratio, "base_radius_m": pair.pinion.base_radius,
                "contact_force_N": pair.contact_force(args.torque), **main.summary(),
                "models": {n: c.summary() for n, c in curves.items()}, "files": files}
+    summary["crack_mouth_term"] = {n: c.crack.has_mouth_term for n, c in curves.items()
+                                   if c.crack is not None}
     if "mll" in curves:
         crack = curves["mll"].crack
         if crack.theta_deg is not None:
