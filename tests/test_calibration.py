@@ -151,3 +151,17 @@ def test_failed_calibration_writes_no_table(tmp_path, monkeypatch):
                "--sensitivity-body", "0", "--out", str(target)])
     assert rc == 2
     assert not target.exists() and not list(tmp_path.iterdir())
+
+
+def test_table_theta_is_refused_where_the_table_does_not_apply():
+    """The table was fitted for form-point cracks on the generated profile."""
+    from synth.tvms import MeshModel
+
+    with pytest.raises(ValueError, match="form point"):
+        mesh_stiffness(PAIR, Crack(30, 20, "mll", start="iso30"), positions_per_period=10)
+    with pytest.raises(ValueError, match="generated profile"):
+        mesh_stiffness(PAIR, Crack(30, 20, "mll"), positions_per_period=10,
+                       model=MeshModel(profile="tian"))
+    # an explicit θ is the user's choice
+    mesh_stiffness(PAIR, Crack(30, 20, "mll", theta_deg=10.0, start="iso30"),
+                   positions_per_period=10)
