@@ -5,34 +5,17 @@ from __future__ import annotations
 import json
 
 import pytest
-import test_dataset_doubles as doubles
-from test_replay_helpers import T0, read_messages, write_test_mcap
+from test_replay_helpers import T0, read_messages, write_test_mcap, write_test_shard
 
 from synth.cli import main
-from synth.dataset import generate, loads_spec
 from synth.replay.inspect import format_info, mcap_info, utc_text
 from synth.replay.scan import McapFileError, TruncatedMcap
-
-SPEC = """
-[dataset]
-seed = 7
-records_per_shard = 5
-[parameters]
-crack_level_pct = [0, 50]
-rpm = [900, 1200]
-snr_db = ["none"]
-duration_s = [0.05]
-fs_hz = [4000]
-[output]
-mcap_block = 64
-"""
 
 
 @pytest.fixture(scope="module")
 def shard(tmp_path_factory):
-    out = tmp_path_factory.mktemp("inspect") / "ds"
-    generate(loads_spec(SPEC), out, simulate=doubles.fake_simulate, workers=1, progress=False)
-    return out / "mcap" / "part-00000.mcap"
+    return write_test_shard(tmp_path_factory.mktemp("inspect"), seed=7, records_per_shard=5,
+                            mcap_block=64)
 
 
 @pytest.fixture(scope="module")

@@ -1,10 +1,12 @@
 """MCAP files and a minimal Foxglove WebSocket client for the replay/inspect tests (no tests).
 
-``write_test_mcap`` writes a file like the dataset writer's (same schemas and
-block payloads, :mod:`synth.dataset.mcap_io`) plus a ``/features`` topic with a
-schema of its own, with small chunks so that a truncated copy keeps some
-whole chunks.  Writer options can be switched off to make files that lack one
-of the structures the validator checks.
+``write_test_shard`` writes a real dataset shard (the dataset stage's writer,
+simulation replaced by the test double).  ``write_test_mcap`` writes a file
+like the dataset writer's (same schemas and block payloads,
+:mod:`synth.dataset.mcap_io`) plus a ``/features`` topic with a schema of its
+own, with small chunks so that a truncated copy keeps some whole chunks.
+Writer options can be switched off to make files that lack one of the
+structures the validator checks.
 
 ``FoxgloveClient`` speaks the ``foxglove.websocket.v1`` subprotocol with the
 ``websockets`` package's synchronous client and decodes the server's frames
@@ -29,6 +31,35 @@ FEATURE_SCHEMA = {"title": "test.Features", "type": "object",
                   "properties": {"rms": {"type": "number"}, "kurtosis": {"type": "number"},
                                  "scenario_id": {"type": "string"}},
                   "required": ["rms", "kurtosis"]}
+
+
+SHARD_SPEC = """
+[dataset]
+seed = {seed}
+records_per_shard = {records_per_shard}
+[parameters]
+crack_level_pct = [0, 50]
+rpm = [900, 1200]
+snr_db = ["none"]
+duration_s = [0.05]
+fs_hz = [4000]
+[output]
+mcap_block = {mcap_block}
+"""
+
+
+def write_test_shard(folder: Path, *, seed: int, records_per_shard: int,
+                     mcap_block: int) -> Path:
+    """The first MCAP shard of a tiny dataset written by the dataset stage's own writer
+    (simulation replaced by the test double), 2 levels × 2 speeds, 0.05 s at 4 kHz."""
+    import test_dataset_doubles as doubles
+
+    from synth.dataset import generate, loads_spec
+
+    spec = loads_spec(SHARD_SPEC.format(seed=seed, records_per_shard=records_per_shard,
+                                        mcap_block=mcap_block))
+    generate(spec, folder / "ds", simulate=doubles.fake_simulate, workers=1, progress=False)
+    return folder / "ds" / "mcap" / "part-00000.mcap"
 
 
 def write_test_mcap(path: Path, *, blocks: int = 40, block: int = 64, fs_hz: float = 2560.0,

@@ -20,35 +20,23 @@ import pytest
 pytest.importorskip("websockets", reason="the websockets package is not installed: "
                     "add websockets>=13 to the project dependencies")
 
-import test_dataset_doubles as doubles  # noqa: E402
-from test_replay_helpers import FoxgloveClient, read_messages, write_test_mcap  # noqa: E402
+from test_replay_helpers import (  # noqa: E402
+    FoxgloveClient,
+    read_messages,
+    write_test_mcap,
+    write_test_shard,
+)
 
 from synth.cli import main  # noqa: E402
-from synth.dataset import generate, loads_spec  # noqa: E402
 from synth.replay.scan import McapFileError  # noqa: E402
 from synth.replay.server import ReplayServer  # noqa: E402
-
-SPEC = """
-[dataset]
-seed = 11
-records_per_shard = 4
-[parameters]
-crack_level_pct = [0, 50]
-rpm = [900, 1200]
-snr_db = ["none"]
-duration_s = [0.05]
-fs_hz = [4000]
-[output]
-mcap_block = 50
-"""
 
 
 @pytest.fixture(scope="module")
 def shard(tmp_path_factory):
     """One MCAP shard written by the dataset stage (gearcm generate's writer)."""
-    out = tmp_path_factory.mktemp("replay") / "ds"
-    generate(loads_spec(SPEC), out, simulate=doubles.fake_simulate, workers=1, progress=False)
-    return out / "mcap" / "part-00000.mcap"
+    return write_test_shard(tmp_path_factory.mktemp("replay"), seed=11, records_per_shard=4,
+                            mcap_block=50)
 
 
 @pytest.fixture(scope="module")
