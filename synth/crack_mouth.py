@@ -149,6 +149,13 @@ def mouth_compliance(distance, length, lean, beam_modulus: float, width: float) 
     return 2.0 / (beam_modulus * width) * np.sum(energy * wa, axis=-1)
 
 
+#: Loads closer to the mouth than this are taken at this distance [m].  The
+#: point-load field stops being the contact's below about the Hertz half-width
+#: (≈ 0.05 mm for the seed paper's pair at 10 N m, the FE's load patch); the
+#: seed paper's pair never comes closer than 0.13 mm.
+MIN_LOAD_DISTANCE = 0.05e-3
+
+
 def crack_geometry_near_mouth(geom, load_u, load_y) -> tuple[np.ndarray, float, np.ndarray]:
     """d, crack length a and lean ψ of each load point for a placed crack.
 
@@ -178,12 +185,16 @@ def crack_geometry_near_mouth(geom, load_u, load_y) -> tuple[np.ndarray, float, 
 
 
 def crack_mouth_compliance(geom, load) -> np.ndarray:
-    """ΔC_m of a placed crack at the load points of :func:`synth.kinematics.load_point` [m/N]."""
+    """ΔC_m of a placed crack at the load points of :func:`synth.kinematics.load_point` [m/N].
+
+    Load points within :data:`MIN_LOAD_DISTANCE` of the mouth are taken at that distance.
+    """
     gear = geom.profile.gear
     d, length, lean = crack_geometry_near_mouth(geom, np.atleast_1d(load.u),
                                                 np.atleast_1d(load.h))
-    return mouth_compliance(d, length, lean, gear.material.beam_modulus, gear.face_width)
+    return mouth_compliance(np.maximum(d, MIN_LOAD_DISTANCE), length, lean,
+                            gear.material.beam_modulus, gear.face_width)
 
 
-__all__ = ["flamant_stress", "edge_crack_weight", "near_field_sif", "mouth_compliance",
-           "crack_geometry_near_mouth", "crack_mouth_compliance"]
+__all__ = ["MIN_LOAD_DISTANCE", "flamant_stress", "edge_crack_weight", "near_field_sif",
+           "mouth_compliance", "crack_geometry_near_mouth", "crack_mouth_compliance"]

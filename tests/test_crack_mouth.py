@@ -147,3 +147,20 @@ def test_closed_form_matches_the_fe_local_part_near_the_mouth():
         local_fe = fe.indentation - healthy.indentation
         closed = crack_mouth_compliance(place_crack(PROF, crack), lp)
         assert np.all(np.abs(closed / local_fe - 1) < 0.15), (level, closed / local_fe)
+
+
+def test_a_load_at_the_mouth_is_taken_at_the_minimum_distance():
+    """A pair whose contact starts at the crack's mouth must not fail or blow up."""
+    from types import SimpleNamespace
+
+    from synth.crack_mouth import MIN_LOAD_DISTANCE
+
+    geom = place_crack(PROF, Crack(40, 10))
+    us, ys = geom.start_point
+    at_mouth = SimpleNamespace(u=np.array([us, us + 1e-6]), h=np.array([ys, ys]))
+    c = crack_mouth_compliance(geom, at_mouth)
+    d, a, lean = crack_geometry_near_mouth(geom, np.array([us + 1e-5]), np.array([ys]))
+    ref = mouth_compliance(MIN_LOAD_DISTANCE, a, lean[0], PAIR.pinion.material.beam_modulus,
+                           PAIR.pinion.face_width)[0]
+    assert np.all(np.isfinite(c)) and c[0] == pytest.approx(ref, rel=1e-12)
+    assert c[1] == pytest.approx(ref, rel=1e-12)
