@@ -210,18 +210,27 @@ def _figures(res: dict, out: Path) -> dict:
     plt.close(fig)
 
     table = load_table()
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, (ax, ax_paper) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for angle, poly in table["polynomial"].items():
-        pts = sorted((e["level"], e["theta_deg"]) for e in table["entries"]
-                     if f"{e['angle']:g}" == angle)
-        lv, th = np.array(pts).T
-        line = ax.plot(lv, th, "o", ms=4, label=f"{angle}° (R² = {poly['r2']:.3f})")[0]
+        rows = sorted((e for e in table["entries"] if f"{e['angle']:g}" == angle),
+                      key=lambda e: e["level"])
+        lv = np.array([e["level"] for e in rows])
+        line = ax.plot(lv, [e["theta_deg"] for e in rows], "o", ms=4,
+                       label=f"{angle}° (R² = {poly['r2']:.3f})")[0]
         grid = np.linspace(lv.min(), lv.max(), 100)
         ax.plot(grid, np.polyval(poly["coefficients"], grid), color=line.get_color(), lw=1)
-    ax.set_xlabel("crack level [%]")
+        ax_paper.plot(lv, [e["theta_beam_only_deg"] for e in rows], "s-", ms=3, lw=0.8,
+                      color=line.get_color(), label=f"{angle}°")
+        ax_paper.plot(lv, [e["theta_one_position_deg"] for e in rows], "x:", ms=4, lw=0.8,
+                      color=line.get_color())
+    ax.set_title("gearcm MLL (with crack-mouth term): minimax θ, cubic fit", fontsize=9)
+    ax_paper.set_title("paper's model: minimax θ (squares), one-position θ (crosses)",
+                       fontsize=9)
+    for a in (ax, ax_paper):
+        a.set_xlabel("crack level [%]")
+        a.grid(alpha=0.3)
     ax.set_ylabel("MLL orientation θ [deg]")
     ax.legend(fontsize=7, title="crack angle")
-    ax.grid(alpha=0.3)
     fig.tight_layout()
     files["theta"] = _save(fig, out / "theta.png")
     plt.close(fig)
