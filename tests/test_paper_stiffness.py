@@ -47,3 +47,21 @@ def test_full_grid_meets_three_percent(tmp_path):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["max_error"]["mll"] <= 0.03
+
+
+def test_cli_writes_the_tables_and_the_figures(tmp_path, capsys):
+    from synth.cli import main
+
+    rc = main(["paper", "stiffness", "--levels", "50", "--angles", "10", "20", "--positions",
+               "9", "--workers", "2", "--json", "--out", str(tmp_path)])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["files"]["errors"].endswith("errors.csv")
+    expected = {"errors_figure", "tvms_10deg", "tvms_20deg", "angles_50pct", "theta",
+                "theta_surface", "healthy", "crack_mouth"}
+    assert expected <= set(out["files"])
+    for name in expected:
+        path = tmp_path / out["files"][name].rsplit("/", 1)[-1]
+        assert path.stat().st_size > (10_000 if path.suffix == ".png" else 100), name
+    assert set(out["error_matrix"]["mll"]) == {"50/10", "50/20"}
+    assert not list(tmp_path.glob("*.tmp*"))

@@ -20,11 +20,14 @@ then the same load sharing for every model.  Errors, SPEC §5:
   compliance, (C − C_section)_cracked − (C − C_section)_healthy, against the
   closed form of :mod:`synth.crack_mouth` at every position.
 
-Writes ``errors.csv`` (Table 2 / Fig. 16), ``healthy.csv``, ``tvms_fe.png``
-(Figs. 8/13: stiffness over the cracked tooth's engagement), ``errors.png``
-(Fig. 16: maximum error per configuration and model) and ``theta.png``
-(θ against crack level with the paper's polynomial fits); ``--json`` prints
-the error matrix.
+Writes ``errors.csv`` (Table 2 / Fig. 16), ``healthy.csv``,
+``crack_mouth.csv`` and the figures of :mod:`synth.paper.stiffness_figures`:
+``tvms_fe_<angle>deg.png`` (Figs. 8, 13, 14: stiffness over the cracked
+tooth's engagement per level), ``angles_<level>pct.png`` (Fig. 15: the crack
+angles at one level, MLL and FE), ``errors.png`` (Fig. 16: maximum error per
+level and model, a panel per angle), ``theta.png`` (Fig. 9: θ against crack
+level with the paper's polynomial fits) and ``theta_surface.png`` (Fig. 10:
+θ over level and angle); ``--json`` prints the error matrix.
 """
 
 from __future__ import annotations
@@ -156,107 +159,6 @@ def study(levels=LEVELS, angles=ANGLES, positions: int = 17, refine: float = 1.0
             "mesh_period_deg": math.degrees(mesh_period(pair))}
 
 
-def _figures(res: dict, out: Path) -> dict:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    files = {}
-    phi = np.array(res["healthy"]["pinion_angle_deg"])
-    double = np.array(res["double_contact"])
-    # the shallow crack the crack-mouth term is for, and the paper's Fig. 13 case
-    keys = [k for k in ((50.0, 10.0), (50.0, 20.0)) if k in res["curves"]] or \
-        list(res["curves"])[:2]
-    fig, axes = plt.subplots(1, len(keys), figsize=(5.5 * len(keys), 4), squeeze=False)
-    styles = {"fe": ("k", "-", "FE (ΔC_FE)"), "straight": ("tab:green", "--", "straight"),
-              "parabolic": ("tab:orange", "-.", "parabolic"),
-              "mll": ("tab:red", "-", "MLL + crack mouth (gearcm)"),
-              "mll_beam_only": ("tab:blue", "--", "MLL alone (paper's model)"),
-              "mll_one_position": ("tab:purple", ":", "MLL alone, one-position θ (paper)")}
-    for ax, key in zip(axes[0], keys, strict=False):
-        for a, b in _spans(phi, double):
-            ax.axvspan(a, b, color="0.92", lw=0)
-        ax.plot(phi, np.array(res["healthy"]["k_healthy"]) / 1e8, color="0.5", lw=1,
-                label="healthy")
-        for name, k in res["curves"][key].items():
-            c, ls, lab = styles[name]
-            ax.plot(phi, np.array(k) / 1e8, color=c, ls=ls, marker="o", ms=2.5, label=lab)
-        ax.set_title(f"crack {key[0]:g} % / {key[1]:g}°", fontsize=9)
-        ax.set_xlabel("pinion angle from the cracked tooth's entry [deg]")
-        ax.set_ylabel("mesh stiffness [10⁸ N/m]")
-        ax.grid(alpha=0.3)
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=7, frameon=False)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
-    files["tvms"] = _save(fig, out / "tvms_fe.png")
-    plt.close(fig)
-
-    rows = res["rows"]
-    labels = [f"{r['level']:g}/{r['angle']:g}" for r in rows]
-    x = np.arange(len(rows))
-    fig, ax = plt.subplots(figsize=(max(6, 0.7 * len(rows)), 4))
-    for i, model in enumerate(MODELS):
-        vals = [100 * r.get(f"max_error_{model}", np.nan) for r in rows]
-        ax.bar(x + (i - 2) * 0.16, vals, 0.16, label=styles[model][2], color=styles[model][0])
-    ax.axhline(3, color="k", lw=0.8, ls="--")
-    ax.set_xticks(x, labels, rotation=45, fontsize=8)
-    ax.set_ylabel("max |k_model / k_FE − 1| over the engagement [%]")
-    ax.set_xlabel("crack level [%] / angle [deg]")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3, axis="y")
-    fig.tight_layout()
-    files["errors"] = _save(fig, out / "errors.png")
-    plt.close(fig)
-
-    table = load_table()
-    fig, (ax, ax_paper) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
-    for angle, poly in table["polynomial"].items():
-        rows = sorted((e for e in table["entries"] if f"{e['angle']:g}" == angle),
-                      key=lambda e: e["level"])
-        lv = np.array([e["level"] for e in rows])
-        line = ax.plot(lv, [e["theta_deg"] for e in rows], "o", ms=4,
-                       label=f"{angle}° (R² = {poly['r2']:.3f})")[0]
-        grid = np.linspace(lv.min(), lv.max(), 100)
-        ax.plot(grid, np.polyval(poly["coefficients"], grid), color=line.get_color(), lw=1)
-        ax_paper.plot(lv, [e["theta_beam_only_deg"] for e in rows], "s-", ms=3, lw=0.8,
-                      color=line.get_color(), label=f"{angle}°")
-        ax_paper.plot(lv, [e["theta_one_position_deg"] for e in rows], "x:", ms=4, lw=0.8,
-                      color=line.get_color())
-    ax.set_title("gearcm MLL (with crack-mouth term): minimax θ, cubic fit", fontsize=9)
-    ax_paper.set_title("paper's model: minimax θ (squares), one-position θ (crosses)",
-                       fontsize=9)
-    for a in (ax, ax_paper):
-        a.set_xlabel("crack level [%]")
-        a.grid(alpha=0.3)
-    ax.set_ylabel("MLL orientation θ [deg]")
-    ax.legend(fontsize=7, title="crack angle")
-    fig.tight_layout()
-    files["theta"] = _save(fig, out / "theta.png")
-    plt.close(fig)
-    return files
-
-
-def _spans(phi, mask):
-    out, start = [], None
-    for p, m in zip(phi, mask, strict=True):
-        if m and start is None:
-            start = p
-        if not m and start is not None:
-            out.append((start, p))
-            start = None
-    if start is not None:
-        out.append((start, phi[-1]))
-    return out
-
-
-def _save(fig, path: Path) -> str:
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=130)
-    tmp.replace(path)
-    return str(path)
-
-
 def _write_csv(res: dict, out: Path) -> dict:
     import pandas as pd
 
@@ -283,7 +185,9 @@ def run(args: argparse.Namespace) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     files = _write_csv(res, out)
     if not args.no_figure:
-        files.update(_figures(res, out))
+        from synth.paper.stiffness_figures import write_figures
+
+        files.update(write_figures(res, MODELS, out))
     rows = res["rows"]
     matrix = {m: {f"{r['level']:g}/{r['angle']:g}": r.get(f"max_error_{m}") for r in rows}
               for m in (*MODELS, "literal_mll")}

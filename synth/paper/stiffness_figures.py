@@ -1,0 +1,209 @@
+"""Figures of ``gearcm paper stiffness`` in the look of the seed paper's Figs. 8–10, 13–16.
+
+Each function takes the study's result (:func:`synth.paper.stiffness.study`)
+or the calibration table and writes one PNG (temporary name, then rename).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+STYLES = {"fe": ("k", "-", "FE (ΔC_FE)"), "straight": ("tab:green", "--", "straight"),
+          "parabolic": ("tab:orange", "-.", "parabolic"),
+          "mll": ("tab:red", "-", "MLL + crack mouth (gearcm)"),
+          "mll_beam_only": ("tab:blue", "--", "MLL alone (paper's model)"),
+          "mll_one_position": ("tab:purple", ":", "MLL alone, one-position θ (paper)")}
+ANGLE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> str:
+    tmp = path.with_name(path.name + ".tmp.png")
+    fig.savefig(tmp, dpi=130)
+    tmp.replace(path)
+    return str(path)
+
+
+def _spans(phi, mask):
+    """(start, end) pinion angles of the runs where ``mask`` holds."""
+    out, start = [], None
+    for p, m in zip(phi, mask, strict=True):
+        if m and start is None:
+            start = p
+        if not m and start is not None:
+            out.append((start, p))
+            start = None
+    if start is not None:
+        out.append((start, phi[-1]))
+    return out
+
+
+def _stiffness_axes(ax, res: dict) -> np.ndarray:
+    """Shade the double-contact zones and return the pinion angles [deg]."""
+    phi = np.array(res["healthy"]["pinion_angle_deg"])
+    for a, b in _spans(phi, np.array(res["double_contact"])):
+        ax.axvspan(a, b, color="0.92", lw=0)
+    ax.set_xlabel("pinion angle from the cracked tooth's entry [deg]")
+    ax.set_ylabel("mesh stiffness [10⁸ N/m]")
+    ax.grid(alpha=0.3)
+    return phi
+
+
+def _grid(n: int):
+    cols = 1 if n == 1 else 2
+    return (n + cols - 1) // cols, cols
+
+
+def tvms_figure(res: dict, angle: float, path: Path) -> str:
+    """Mesh stiffness over the cracked tooth's engagement, every model and FE, one panel
+    per crack level at ``angle`` (Figs. 8, 13, 14)."""
+    plt = _plt()
+    keys = sorted(k for k in res["curves"] if k[1] == angle)
+    rows, cols = _grid(len(keys))
+    fig, axes = plt.subplots(rows, cols, figsize=(5.5 * cols, 3.6 * rows + 0.5),
+                             squeeze=False)
+    for ax, key in zip(axes.flat, keys, strict=False):
+        phi = _stiffness_axes(ax, res)
+        ax.plot(phi, np.array(res["healthy"]["k_healthy"]) / 1e8, color="0.5", lw=1,
+                label="healthy")
+        for name, k in res["curves"][key].items():
+            c, ls, lab = STYLES[name]
+            ax.plot(phi, np.array(k) / 1e8, color=c, ls=ls, marker="o", ms=2.5, label=lab)
+        ax.set_title(f"crack {key[0]:g} % / {key[1]:g}°", fontsize=9)
+    for ax in list(axes.flat)[len(keys):]:
+        ax.set_visible(False)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.1 / rows, 1, 1))
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def angle_figure(res: dict, level: float, path: Path) -> str:
+    """Mesh stiffness for every crack angle at one level: gearcm's MLL (left) and FE
+    (right) (Fig. 15)."""
+    plt = _plt()
+    keys = sorted(k for k in res["curves"] if k[0] == level)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for ax, model, title in ((left, "mll", "MLL + crack mouth (gearcm)"), (right, "fe", "FE")):
+        phi = _stiffness_axes(ax, res)
+        for i, key in enumerate(keys):
+            ax.plot(phi, np.array(res["curves"][key][model]) / 1e8, marker="o", ms=2.5,
+                    color=ANGLE_COLOURS[i % len(ANGLE_COLOURS)], label=f"{key[1]:g}°")
+        ax.set_title(f"{title}, crack {level:g} %", fontsize=9)
+    left.legend(fontsize=8, title="crack angle")
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def error_figure(res: dict, models, path: Path) -> str:
+    """Maximum error over the engagement per level and model, one panel per crack angle
+    (Fig. 16 / Table 2), with the 3 % goal."""
+    plt = _plt()
+    angles = sorted({r["angle"] for r in res["rows"]})
+    fig, axes = plt.subplots(1, len(angles), figsize=(4.6 * len(angles), 4), squeeze=False,
+                             sharey=True)
+    width = 0.8 / len(models)
+    for ax, angle in zip(axes[0], angles, strict=True):
+        rows = sorted((r for r in res["rows"] if r["angle"] == angle), key=lambda r: r["level"])
+        x = np.arange(len(rows))
+        for i, model in enumerate(models):
+            vals = [100 * r.get(f"max_error_{model}", np.nan) for r in rows]
+            ax.bar(x + (i - (len(models) - 1) / 2) * width, vals, width,
+                   label=STYLES[model][2], color=STYLES[model][0])
+        ax.axhline(3, color="k", lw=0.8, ls="--")
+        ax.set_xticks(x, [f"{r['level']:g} %" for r in rows])
+        ax.set_title(f"crack angle {angle:g}°", fontsize=9)
+        ax.set_xlabel("crack level")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0][0].set_ylabel("max |k_model / k_FE − 1| over the engagement [%]")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def theta_figure(table: dict, path: Path) -> str:
+    """θ against crack level per angle: gearcm's MLL with the paper's cubic fit (left),
+    the paper's model with its minimax and one-position θ (right) (Fig. 9)."""
+    plt = _plt()
+    fig, (ax, ax_paper) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for angle, poly in table["polynomial"].items():
+        rows = sorted((e for e in table["entries"] if f"{e['angle']:g}" == angle),
+                      key=lambda e: e["level"])
+        lv = np.array([e["level"] for e in rows])
+        line = ax.plot(lv, [e["theta_deg"] for e in rows], "o", ms=4,
+                       label=f"{angle}° (R² = {poly['r2']:.3f})")[0]
+        grid = np.linspace(lv.min(), lv.max(), 100)
+        ax.plot(grid, np.polyval(poly["coefficients"], grid), color=line.get_color(), lw=1)
+        ax_paper.plot(lv, [e["theta_beam_only_deg"] for e in rows], "s-", ms=3, lw=0.8,
+                      color=line.get_color(), label=f"{angle}°")
+        ax_paper.plot(lv, [e["theta_one_position_deg"] for e in rows], "x:", ms=4, lw=0.8,
+                      color=line.get_color())
+    ax.set_title("gearcm MLL (with crack-mouth term): minimax θ, cubic fit", fontsize=9)
+    ax_paper.set_title("paper's model: minimax θ (squares), one-position θ (crosses)",
+                       fontsize=9)
+    for a in (ax, ax_paper):
+        a.set_xlabel("crack level [%]")
+        a.grid(alpha=0.3)
+    ax.set_ylabel("MLL orientation θ [deg]")
+    ax.legend(fontsize=7, title="crack angle")
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def theta_surface_figure(table: dict, surface, path: Path) -> str:
+    """θ(level, angle) from the table's lookup surface, grid points marked (Fig. 10)."""
+    plt = _plt()
+    s = table["settings"]
+    lv = np.linspace(min(s["levels"]), max(s["levels"]), 91)
+    an = np.linspace(min(s["angles"]), max(s["angles"]), 61)
+    gl, ga = np.meshgrid(lv, an)
+    theta = surface(gl.ravel(), ga.ravel()).reshape(gl.shape)
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    mesh = ax.pcolormesh(gl, ga, theta, cmap="coolwarm", shading="auto")
+    ax.contour(gl, ga, theta, levels=np.arange(5, 90, 5), colors="k", linewidths=0.4)
+    pts = np.array([[e["level"], e["angle"]] for e in table["entries"]])
+    ax.plot(pts[:, 0], pts[:, 1], "k.", ms=3)
+    fig.colorbar(mesh, ax=ax, label="MLL orientation θ [deg]")
+    ax.set_xlabel("crack level [%]")
+    ax.set_ylabel("crack angle [deg]")
+    ax.set_title("θ(level, angle): the table's surface (gearcm MLL)", fontsize=9)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def write_figures(res: dict, models, out: Path) -> dict:
+    """All figures of the study into ``out``; returns {name: path}."""
+    from synth.calibration import _surface, load_table
+
+    files = {}
+    for angle in sorted({r["angle"] for r in res["rows"]}):
+        files[f"tvms_{angle:g}deg"] = tvms_figure(res, angle, out / f"tvms_fe_{angle:g}deg.png")
+    for level in sorted({r["level"] for r in res["rows"]}):
+        if sum(1 for r in res["rows"] if r["level"] == level) > 1:
+            files[f"angles_{level:g}pct"] = angle_figure(res, level,
+                                                         out / f"angles_{level:g}pct.png")
+    files["errors_figure"] = error_figure(res, models, out / "errors.png")
+    table = load_table()
+    files["theta"] = theta_figure(table, out / "theta.png")
+    files["theta_surface"] = theta_surface_figure(table, _surface(), out / "theta_surface.png")
+    return files
