@@ -28,9 +28,13 @@ def _plt():
 
 
 def _save(fig, path: Path) -> str:
+    """Write the figure under a temporary name, rename it, close it."""
+    import matplotlib.pyplot as plt
+
     tmp = path.with_name(path.name + ".tmp.png")
     fig.savefig(tmp, dpi=130)
     tmp.replace(path)
+    plt.close(fig)
     return str(path)
 
 
@@ -85,9 +89,7 @@ def tvms_figure(res: dict, angle: float, path: Path) -> str:
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
     fig.tight_layout(rect=(0, 0.1 / rows, 1, 1))
-    out = _save(fig, path)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def angle_figure(res: dict, level: float, path: Path) -> str:
@@ -104,9 +106,7 @@ def angle_figure(res: dict, level: float, path: Path) -> str:
         ax.set_title(f"{title}, crack {level:g} %", fontsize=9)
     left.legend(fontsize=8, title="crack angle")
     fig.tight_layout()
-    out = _save(fig, path)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def error_figure(res: dict, models, path: Path) -> str:
@@ -132,9 +132,7 @@ def error_figure(res: dict, models, path: Path) -> str:
     axes[0][0].set_ylabel("max |k_model / k_FE − 1| over the engagement [%]")
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
-    out = _save(fig, path)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def theta_figure(table: dict, path: Path) -> str:
@@ -163,9 +161,7 @@ def theta_figure(table: dict, path: Path) -> str:
     ax.set_ylabel("MLL orientation θ [deg]")
     ax.legend(fontsize=7, title="crack angle")
     fig.tight_layout()
-    out = _save(fig, path)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def theta_surface_figure(table: dict, surface, path: Path) -> str:
@@ -186,9 +182,7 @@ def theta_surface_figure(table: dict, surface, path: Path) -> str:
     ax.set_ylabel("crack angle [deg]")
     ax.set_title("θ(level, angle): the table's surface (gearcm MLL)", fontsize=9)
     fig.tight_layout()
-    out = _save(fig, path)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def write_figures(res: dict, models, out: Path) -> dict:
