@@ -88,12 +88,16 @@ def test_parquet_rows_carry_the_simulated_records(dataset):
 
 
 def _conforms(payload, schema):
-    """Full JSON-schema validation, and every declared property present, nothing else."""
+    """Full JSON-schema validation, every required (else every declared) property present,
+    nothing undeclared."""
     jsonschema.validate(payload, schema)
     kinds = {"number": (int, float), "integer": (int,), "string": (str,), "array": (list,),
              "null": (type(None),)}
-    assert set(payload) == set(schema["properties"])
+    required = set(schema.get("required", schema["properties"]))
+    assert required <= set(payload) <= set(schema["properties"])
     for key, prop in schema["properties"].items():
+        if key not in payload:
+            continue
         types = prop["type"] if isinstance(prop["type"], list) else [prop["type"]]
         assert isinstance(payload[key], tuple(t for k in types for t in kinds[k])), key
 

@@ -125,3 +125,27 @@ def test_mll_uses_the_calibration_table_and_names_the_scenario_outside_it():
                                       "crack_angle_deg = [60]")).scenarios()[0]
     with pytest.raises(ValueError, match=f"scenario {outside.scenario_id} .*calibration"):
         simulate_scenario(outside)
+
+
+def test_model_crack_mouth_reaches_the_stiffness():
+    """[model] crack_mouth = "off" simulates the paper's MLL (no crack-mouth term, its own θ);
+    "on" with the straight line adds the term to it."""
+    from synth.crack import Crack
+    from synth.dataset.simulate import _stiffness
+
+    mll = SPEC.replace('["straight"]', '["mll"]').replace("[0, 50]", "[50]").replace(
+        "crack_angle_deg = [20]", "crack_angle_deg = [10]")
+    auto = loads_spec(mll).scenarios()[0]
+    off = loads_spec(mll + "[model]\ncrack_mouth = 'off'\n").scenarios()[0]
+    a = simulate_scenario(auto).waveforms["accel_y"]
+    b = simulate_scenario(off).waveforms["accel_y"]
+    assert a.shape == b.shape and not np.array_equal(a, b)
+    k_off = _stiffness(50.0, 10.0, "mll", 10.0, "off")
+    from synth.params import paper_pair
+    from synth.tvms import mesh_stiffness
+
+    ref = mesh_stiffness(paper_pair(), Crack(50.0, 10.0, "mll", mouth_term=False), torque=10.0)
+    assert np.allclose(k_off.stiffness, ref.stiffness, rtol=1e-12)
+    on = _stiffness(50.0, 10.0, "straight", 10.0, "on")
+    plain = _stiffness(50.0, 10.0, "straight", 10.0, "auto")
+    assert np.min(on.stiffness) < np.min(plain.stiffness)

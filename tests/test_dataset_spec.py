@@ -192,3 +192,22 @@ def test_spec_hash_ignores_formatting_but_not_values():
     assert a.spec_hash == b.spec_hash == d.spec_hash
     assert a.spec_hash != c.spec_hash
     assert set(a.config["parameters"]) == set(PARAMETERS)
+
+
+def test_model_section_crack_mouth():
+    base = "[parameters]\ncrack_level_pct = [50]\nlimiting_line = ['mll']\n"
+    plain = loads_spec(base)
+    auto = loads_spec(base + "[model]\ncrack_mouth = 'auto'\n")
+    off = loads_spec(base + "[model]\ncrack_mouth = 'off'\n")
+    # the default section leaves the spec (and so the dataset identity) as it was
+    assert auto.spec_hash == plain.spec_hash and "model" not in plain.config
+    assert off.spec_hash != plain.spec_hash
+    assert plain.crack_mouth == "auto" and off.crack_mouth == "off"
+    s_auto, s_off = plain.scenarios()[0], off.scenarios()[0]
+    # not a design parameter: same id and seed, and auto stays out of the /scenario message
+    assert (s_auto.scenario_id, s_auto.seed) == (s_off.scenario_id, s_off.seed)
+    assert "crack_mouth" not in s_auto.to_dict() and s_off.to_dict()["crack_mouth"] == "off"
+    with pytest.raises(SpecError, match="model.crack_mouth"):
+        loads_spec(base + "[model]\ncrack_mouth = 'maybe'\n")
+    with pytest.raises(SpecError, match="model.mouth"):
+        loads_spec(base + "[model]\nmouth = 'on'\n")

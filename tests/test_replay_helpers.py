@@ -25,6 +25,7 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 
 from synth.dataset.mcap_io import BLOCK_SCHEMA, SCENARIO_SCHEMA, block_message
+from synth.dataset.spec import Scenario
 
 T0 = 946_684_800 * 10**9
 FEATURE_SCHEMA = {"title": "test.Features", "type": "object",
@@ -89,8 +90,12 @@ def write_test_mcap(path: Path, *, blocks: int = 40, block: int = 64, fs_hz: flo
         chans = {c: w.register_channel(f"/{c}", "json", bid) for c in ("accel_y", "tach")}
         feat = w.register_channel("/features", "json", fid)
         w.add_metadata("gearcm.scenario", {"scenario_id": "s0", "rpm": "1000"})
+        scenario = Scenario(index=0, scenario_id="s0", seed=1, repeat=0, split_group="rpm=1000",
+                            crack_level_pct=20.0, crack_angle_deg=20.0, limiting_line="mll",
+                            rpm=1000.0, torque_nm=10.0, snr_db=None,
+                            duration_s=blocks * block / fs_hz, fs_hz=fs_hz)
         w.add_message(scen, log_time=T0, publish_time=T0, data=json.dumps(
-            {"index": 0, "scenario_id": "s0", "rpm": 1000.0, "limiting_line": "mll"}).encode())
+            dict(scenario.to_dict(), n_samples=blocks * block)).encode())
         for i in range(blocks):
             t = T0 + round(i * block / fs_hz * 1e9)
             for c, ch in chans.items():

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from synth.dataset.mcap_io import BLOCK_SCHEMA, SCENARIO_SCHEMA, block_message
+from synth.dataset.spec import Scenario
 from synth.replay.jsoncheck import compile_schema, explain
 
 SCHEMAS = [
@@ -54,12 +55,18 @@ def _corpus():
     rng = random.Random(5)
     block = json.loads(block_message("s", "tach", "V", 4000.0, 0,
                                      np.linspace(-1, 1, 8).astype(np.float32)))
+    scenario = dict(Scenario(index=0, scenario_id="s", seed=3, repeat=0, split_group="g",
+                             crack_level_pct=10.0, crack_angle_deg=20.0, limiting_line="mll",
+                             rpm=900.0, torque_nm=10.0, snr_db=None, duration_s=0.1,
+                             fs_hz=4000.0).to_dict(), n_samples=400)
     fixed = [1, 1.0, 1.5, True, False, None, "a", [1, 2], [1, True], [], {"k": True},
              {"a": 1}, {"a": 1.0, "b": "x"}, {"a": True}, {"a": 1, "c": 2}, {"b": "x"},
              block, dict(block, samples=[1, "2"]), dict(block, samples=[True]),
              dict(block, first_sample=1.5), dict(block, first_sample=2.0), dict(block, rms=None),
              {"snr_db": None, "limiting_line": "mll"}, {"snr_db": "none"},
-             {"limiting_line": "MLL"}, {"repeat": 1.0}]
+             {"limiting_line": "MLL"}, {"repeat": 1.0},
+             scenario, dict(scenario, crack_mouth="off"), dict(scenario, crack_mouth="auto"),
+             {k: v for k, v in scenario.items() if k != "seed"}]
     return fixed + [_random_value(rng) for _ in range(400)]
 
 

@@ -62,8 +62,11 @@ SCENARIO_SCHEMA = {
         "snr_db": {"type": ["number", "null"], "description": "SNR [dB]; null: no noise"},
         "duration_s": {"type": "number"}, "fs_hz": {"type": "number"},
         "n_samples": {"type": "integer"},
+        "crack_mouth": {"type": "string", "enum": ["on", "off"],
+                        "description": "crack-mouth term forced on/off (absent: auto)"},
     },
 }
+SCENARIO_SCHEMA["required"] = [k for k in SCENARIO_SCHEMA["properties"] if k != "crack_mouth"]
 BLOCK_SCHEMA = {
     "title": "gearcm.WaveformBlock",
     "description": "A block of consecutive samples of one sensor channel",

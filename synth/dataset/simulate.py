@@ -52,14 +52,15 @@ def _pair_and_params():
 
 
 @lru_cache(maxsize=512)
-def _stiffness(level: float, angle: float, line: str, torque: float):
+def _stiffness(level: float, angle: float, line: str, torque: float, crack_mouth: str = "auto"):
     """Periodic TVMS of one crack and torque (cached: grids repeat them across speeds)."""
     from synth.crack import Crack
     from synth.mesh_input import PeriodicStiffness
     from synth.tvms import mesh_stiffness
 
     pair, _ = _pair_and_params()
-    crack = None if level == 0 else Crack(level, angle, line)
+    mouth = {"auto": None, "on": True, "off": False}[crack_mouth]
+    crack = None if level == 0 else Crack(level, angle, line, mouth_term=mouth)
     return PeriodicStiffness.from_curve(mesh_stiffness(pair, crack, torque=torque))
 
 
@@ -84,7 +85,7 @@ def _group(scenarios: list[Scenario]) -> list[Record]:
     for s in scenarios:
         try:
             stiff.append(_stiffness(s.crack_level_pct, s.crack_angle_deg, s.limiting_line,
-                                    s.torque_nm))
+                                    s.torque_nm, s.crack_mouth))
         except ValueError as exc:
             raise ValueError(f"{_describe(s)}: {exc}") from None
     rpm = np.array([s.rpm for s in scenarios])

@@ -31,6 +31,11 @@ TOML layout (every key is optional except where noted; see
     by = ["rpm", "torque_nm"]    # parameters whose values form the split group
     bins = { rpm = 100 }         # optional bin widths (needed for lhs ranges)
 
+    [model]                      # model choices for every record of the dataset
+    crack_mouth = "auto"         # auto | on | off: the crack-mouth compliance term
+                                 # (--crack-mouth; auto = on for mll; off + mll = the
+                                 # paper's model)
+
     [output]
     channels = ["accel_y", "tach"]  # waveforms every record must carry
     mcap_block = 1024            # samples per MCAP message
@@ -66,7 +71,7 @@ import numpy as np
 
 from synth.cli import LIMITING_LINES
 
-SECTIONS = ("dataset", "parameters", "split", "output")
+SECTIONS = ("dataset", "parameters", "split", "model", "output")
 DESIGNS = ("grid", "lhs")
 COMPRESSIONS = ("zstd", "snappy", "none")
 MAX_SCENARIOS = 10_000_000
@@ -89,6 +94,10 @@ PARAMETERS = ("crack_level_pct", "crack_angle_deg", "limiting_line", "rpm", "tor
 _DATASET_DEFAULTS = {"name": "", "seed": 0, "design": "grid", "samples": None, "repeats": 1,
                      "records_per_shard": 32}
 _SPLIT_DEFAULTS = {"by": ["rpm", "torque_nm"], "bins": {}}
+# A [model] section equal to the defaults is left out of the normalised spec, so that
+# specs written before it existed keep their spec_hash (and datasets their identity).
+_MODEL_DEFAULTS = {"crack_mouth": "auto"}
+CRACK_MOUTH_CHOICES = ("auto", "on", "off")
 _OUTPUT_DEFAULTS = {"channels": ["accel_y", "tach"], "mcap_block": 1024,
                     "parquet_compression": "zstd"}
 
@@ -116,6 +125,9 @@ class Scenario:
     snr_db : signal-to-noise ratio [dB]; None means no added noise
     duration_s : record length [s]
     fs_hz : sampling rate [Hz]
+    crack_mouth : the spec's ``model.crack_mouth`` (``auto``, ``on``, ``off``); not a
+        design parameter: it does not enter the id, and ``auto`` is left out of
+        :meth:`to_dict` (the MCAP /scenario message)
     """
 
     index: int
@@ -131,6 +143,7 @@ class Scenario:
     snr_db: float | None
     duration_s: float
     fs_hz: float
+    crack_mouth: str = "auto"
 
     @property
     def n_samples(self) -> int:
@@ -138,7 +151,10 @@ class Scenario:
         return int(round(self.duration_s * self.fs_hz))
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        out = asdict(self)
+        if out["crack_mouth"] == "auto":
+            del out["crack_mouth"]
+        return out
 
 
 def _fail(key: str, message: str) -> SpecError:
@@ -259,6 +275,11 @@ class DatasetSpec:
     def parquet_compression(self) -> str:
         return self.config["output"]["parquet_compression"]
 
+    @property
+    def crack_mouth(self) -> str:
+        """``model.crack_mouth``: ``auto``, ``on`` or ``off``."""
+        return self.config.get("model", _MODEL_DEFAULTS)["crack_mouth"]
+
     def canonical_json(self) -> str:
         """The normalised spec as canonical JSON (sorted keys, no spaces)."""
         return json.dumps(self.config, sort_keys=True, separators=(",", ":"), allow_nan=False)
@@ -311,7 +332,8 @@ class DatasetSpec:
                 seen.add(sid)
                 out.append(Scenario(index=len(out), scenario_id=sid,
                                     seed=scenario_seed(self.seed, sid), repeat=rep,
-                                    split_group=self.split_group(point), **point))
+                                    split_group=self.split_group(point),
+                                    crack_mouth=self.crack_mouth, **point))
         return out
 
     def split_group(self, point: dict[str, Any]) -> str:
@@ -409,7 +431,16 @@ def parse_spec(raw: dict) -> DatasetSpec:
         raise _fail("output.parquet_compression", f"= {output['parquet_compression']!r}; "
                                                   f"allowed: {', '.join(COMPRESSIONS)}")
 
-    spec = DatasetSpec({"dataset": ds, "parameters": params, "split": split, "output": output})
+    model = dict(_MODEL_DEFAULTS)
+    model.update(_check_keys(raw.get("model", {}), _MODEL_DEFAULTS, "model"))
+    if model["crack_mouth"] not in CRACK_MOUTH_CHOICES:
+        raise _fail("model.crack_mouth", f"= {model['crack_mouth']!r}; allowed: "
+                                         f"{', '.join(CRACK_MOUTH_CHOICES)}")
+
+    config = {"dataset": ds, "parameters": params, "split": split, "output": output}
+    if model != _MODEL_DEFAULTS:
+        config["model"] = model
+    spec = DatasetSpec(config)
     if spec.n_scenarios > MAX_SCENARIOS:
         raise SpecError(f"spec: the design has {spec.n_scenarios} scenarios; at most "
                         f"{MAX_SCENARIOS} (reduce parameters.* or dataset.repeats)")
