@@ -164,3 +164,47 @@ def test_a_load_at_the_mouth_is_taken_at_the_minimum_distance():
                            PAIR.pinion.face_width)[0]
     assert np.all(np.isfinite(c)) and c[0] == pytest.approx(ref, rel=1e-12)
     assert c[1] == pytest.approx(ref, rel=1e-12)
+
+
+@pytest.mark.parametrize("d_over_a", [0.1, 0.3, 1.0])
+def test_closed_form_matches_fe_of_its_own_half_plane_problem(d_over_a):
+    """Edge crack normal to a half-plane's surface, load at d: the closed form's own
+    problem, solved by FE (synth.fe.half_plane, discretisation and domain checked in the
+    next test).  Measured within 0.5 %."""
+    from synth.fe.half_plane import edge_crack_near_load_fe
+
+    a, mat = 1e-3, Material()
+    d = d_over_a * a
+    fe = edge_crack_near_load_fe(d, a, 0.0, material=mat)
+    closed = mouth_compliance(d, a, 0.0, mat.beam_modulus, 1.0)[0]
+    assert closed == pytest.approx(fe, rel=0.02)
+
+
+def test_half_plane_fe_is_converged_and_the_domain_large_enough():
+    """Measured: 0.05 % for half the element size, 0.01 % for twice the block, 0.1 % for
+    half the patch."""
+    from synth.fe.half_plane import edge_crack_near_load_fe
+
+    a, d = 1e-3, 0.3e-3
+    base = edge_crack_near_load_fe(d, a)
+    assert edge_crack_near_load_fe(d, a, refine=0.5) == pytest.approx(base, rel=3e-3)
+    assert edge_crack_near_load_fe(d, a, domain=60) == pytest.approx(base, rel=3e-3)
+    assert edge_crack_near_load_fe(d, a, patch_half_width=a / 80) == pytest.approx(base,
+                                                                                   rel=5e-3)
+
+
+def test_half_plane_fe_lean_and_free_faces():
+    """A leaning crack: the closed form (weight function of a normal crack) is high by
+    7-14 % (measured); free faces interpenetrate and double the FE value, which is why
+    the closed form keeps only sliding for a closed crack."""
+    from synth.fe.half_plane import edge_crack_near_load_fe
+
+    a, mat, d, lean = 1e-3, Material(), 0.3e-3, math.radians(20)
+    fe = edge_crack_near_load_fe(d, a, lean, material=mat)
+    closed = mouth_compliance(d, a, lean, mat.beam_modulus, 1.0)[0]
+    assert 1.0 < closed / fe < 1.2
+    free = edge_crack_near_load_fe(d, a, 0.0, material=mat, crack_faces="free")
+    contact = edge_crack_near_load_fe(d, a, 0.0, material=mat)
+    assert free > 1.5 * contact
+    with pytest.raises(ValueError, match="distance"):
+        edge_crack_near_load_fe(1e-6, a)
