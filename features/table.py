@@ -51,7 +51,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import sys
 import time
 from collections.abc import Iterable
@@ -64,7 +63,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from synth import __version__
-from synth.dataset.execute import shard_is_whole
+from synth.dataset.execute import shard_digests, shard_is_whole, write_shard_pair
 from synth.dataset.manifest import atomic_write_bytes, file_sha256
 from synth.parallel import run_unordered, worker_count
 from synth.params import check_range
@@ -338,33 +337,13 @@ def extract_shard(task: ShardTask) -> dict:
     table = pa.Table.from_arrays(arrays, schema=schema)
 
     pq_path, mc_path = out_paths(task.out_dir, task.name)
-    tag = f"{os.getpid()}.tmp"
-    pq_tmp = pq_path.with_name(f".{pq_path.name}.{tag}")
-    mc_tmp = mc_path.with_name(f".{mc_path.name}.{tag}")
-    try:
-        pq.write_table(table, str(pq_tmp), compression="zstd",
-                       row_group_size=max(1, table.num_rows))
-        write_features_mcap(mc_tmp, rows, [log_time[sid] for sid in task.scenario_ids],
-                            list(task.carry), names, info)
-        for tmp in (pq_tmp, mc_tmp):
-            fd = os.open(tmp, os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
-    except BaseException:
-        pq_tmp.unlink(missing_ok=True)
-        mc_tmp.unlink(missing_ok=True)
-        raise
-    # Parquet first: a shard counts as done only once its MCAP file is in place too.
-    os.replace(pq_tmp, pq_path)
-    os.replace(mc_tmp, mc_path)
-    return {"name": task.name, "rows": len(rows), **_digests(pq_path, mc_path)}
-
-
-def _digests(pq_path: Path, mc_path: Path) -> dict:
-    return {"parquet_sha256": file_sha256(pq_path), "parquet_bytes": pq_path.stat().st_size,
-            "mcap_sha256": file_sha256(mc_path), "mcap_bytes": mc_path.stat().st_size}
+    digests = write_shard_pair(
+        pq_path, mc_path,
+        lambda tmp: pq.write_table(table, str(tmp), compression="zstd",
+                                   row_group_size=max(1, table.num_rows)),
+        lambda tmp: write_features_mcap(tmp, rows, [log_time[sid] for sid in task.scenario_ids],
+                                        list(task.carry), names, info))
+    return {"name": task.name, "rows": len(rows), **digests}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -636,7 +615,7 @@ def extract_features(dataset: str | Path, out_dir: str | Path, *,
     shards = []
     for t in tasks:
         res = results.get(t.name) or {"name": t.name, "rows": len(t.scenario_ids),
-                                      **_digests(*out_paths(out, t.name))}
+                                      **shard_digests(*out_paths(out, t.name))}
         shards.append(res)
     manifest.update(complete=True, shards=shards)
     atomic_write_bytes(out / MANIFEST, _manifest_bytes(manifest))

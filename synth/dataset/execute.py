@@ -27,6 +27,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -88,25 +89,47 @@ def run_shard(job: ShardJob) -> dict:
                for r, s in zip(results, job.scenarios, strict=True)]
     info = dict(job.info, shard=job.name)
     pq_path, mc_path = shard_paths(job.out_dir, job.name)
+    digests = write_shard_pair(
+        pq_path, mc_path,
+        lambda tmp: write_parquet_shard(tmp, job.scenarios, records, job.channels, info,
+                                        job.compression),
+        lambda tmp: write_mcap_shard(tmp, job.scenarios, records, job.channels, info,
+                                     job.mcap_block, job.slot_ns))
+    return {"name": job.name, "records": len(records), **digests}
+
+
+def write_shard_pair(pq_path: Path, mc_path: Path, write_parquet: Callable[[Path], Any],
+                     write_mcap: Callable[[Path], Any]) -> dict:
+    """Write one shard's Parquet and MCAP files atomically; return their digests.
+
+    Each writer gets a temporary name beside its target; both files are
+    fsynced, then renamed, Parquet first: a shard counts as done only once its
+    MCAP file is in place too (:func:`shard_is_whole`).  On any error the
+    temporary files are removed.  Used by the dataset and the feature stage.
+    """
     tag = f"{os.getpid()}.tmp"
     pq_tmp = pq_path.with_name(f".{pq_path.name}.{tag}")
     mc_tmp = mc_path.with_name(f".{mc_path.name}.{tag}")
-    write_parquet_shard(pq_tmp, job.scenarios, records, job.channels, info, job.compression)
-    write_mcap_shard(mc_tmp, job.scenarios, records, job.channels, info, job.mcap_block,
-                     job.slot_ns)
-    for tmp in (pq_tmp, mc_tmp):
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-    # Parquet first: a shard counts as done only once its MCAP file is in place too.
+    try:
+        write_parquet(pq_tmp)
+        write_mcap(mc_tmp)
+        for tmp in (pq_tmp, mc_tmp):
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+    except BaseException:
+        pq_tmp.unlink(missing_ok=True)
+        mc_tmp.unlink(missing_ok=True)
+        raise
     os.replace(pq_tmp, pq_path)
     os.replace(mc_tmp, mc_path)
-    return {"name": job.name, "records": len(records), **_digests(pq_path, mc_path)}
+    return shard_digests(pq_path, mc_path)
 
 
-def _digests(pq_path: Path, mc_path: Path) -> dict:
+def shard_digests(pq_path: Path, mc_path: Path) -> dict:
+    """SHA-256 and size of a shard's two files (the manifest's entry)."""
     return {"parquet_sha256": file_sha256(pq_path), "parquet_bytes": pq_path.stat().st_size,
             "mcap_sha256": file_sha256(mc_path), "mcap_bytes": mc_path.stat().st_size}
 
@@ -300,7 +323,7 @@ def generate(spec: DatasetSpec, out_dir: str | Path, *, simulate: Simulator | No
         res = results.get(name)
         if res is None:
             n = len(scenarios[k * per:(k + 1) * per])
-            res = {"name": name, "records": n, **_digests(*shard_paths(out, name))}
+            res = {"name": name, "records": n, **shard_digests(*shard_paths(out, name))}
         shards.append({"first_index": k * per, **res})
     manifest.update(complete=True, shards=shards)
     write_manifest(out, manifest)
