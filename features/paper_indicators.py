@@ -42,6 +42,7 @@ import numpy as np
 import pandas as pd
 
 from synth.cli import UserError, add_crack_options, add_operating_options, parse_rpm
+from synth.files import save_figure, write_csv
 
 from .extract import record_features
 
@@ -212,19 +213,12 @@ def plot_fig22(table: pd.DataFrame, path: Path, *, title: str = "") -> Path:
     fig.suptitle("Statistical indicators against crack level (seed paper Fig. 22)"
                  + (f"; {title}" if title else ""), fontsize=10)
     fig.tight_layout()
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save_figure(fig, path, dpi=120)
 
 
 def write_table(table: pd.DataFrame, path: Path) -> Path:
     """Write the study as CSV (temporary name, then rename)."""
-    tmp = path.with_name(path.name + ".tmp")
-    table.to_csv(tmp, index=False, float_format="%.10g")
-    tmp.replace(path)
-    return path
+    return write_csv(table, path, float_format="%.10g")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -32,12 +32,12 @@ import bisect
 import hashlib
 import json
 import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from synth.files import atomic_write
 from synth.params import check_range
 
 #: Bump when the way a surface is built changes, so old cache files are not reused.
@@ -327,13 +327,6 @@ def load_surface(grid: SurfaceGrid, cache_dir: str | Path | None = None) -> Resp
         except (OSError, KeyError, ValueError):
             pass  # unreadable or stale: rebuild and overwrite below
     surf = build_surface(grid)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, key=np.array(grid.key()), mean=surf.mean, root=surf.root)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda tmp: np.savez(tmp, key=np.array(grid.key()), mean=surf.mean,
+                                            root=surf.root))
     return surf

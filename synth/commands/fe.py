@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from synth.cli import UserError, add_crack_options
+from synth.files import write_csv
 
 NAME = "fe"
 HELP = "finite-element reference: tooth compliance, mesh convergence, load-patch study"
@@ -61,10 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _write_csv(columns: dict, path: Path) -> Path:
     import pandas as pd
 
-    tmp = path.with_name(path.name + ".tmp")
-    pd.DataFrame(columns).to_csv(tmp, index=False, float_format="%.8g")
-    tmp.replace(path)
-    return path
+    return write_csv(pd.DataFrame(columns), path, float_format="%.8g")
 
 
 def _cantilever_convergence(args) -> dict:

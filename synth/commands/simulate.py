@@ -36,6 +36,7 @@ from synth.cli import (
     crack_mouth_term,
     parse_rpm,
 )
+from synth.files import atomic_write, save_figure
 
 NAME = "simulate"
 HELP = "simulate the vibration of the paper's gear pair with a cracked pinion tooth"
@@ -169,15 +170,11 @@ def _write_parquet(rows, args, path: Path) -> None:
                            pa.list_(pa.float32())),
         "tach": pa.array([r["tach"].astype(np.float32) for r in rows], pa.list_(pa.float32())),
     })
-    tmp = path.with_name(path.name + ".tmp")
-    pq.write_table(table, tmp)
-    tmp.replace(path)
+    atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def _save(fig, path: Path) -> None:
-    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-    fig.savefig(tmp, dpi=120)
-    tmp.replace(path)
+    save_figure(fig, path, dpi=120)
 
 
 def _response_figure(res, args, path: Path) -> None:

@@ -23,6 +23,7 @@ from synth.cli import (
     crack_mouth_term,
 )
 from synth.crack import Crack
+from synth.files import atomic_write, save_figure, write_csv
 from synth.params import Gear, GearPair, Material
 from synth.profile import PROFILE_MODELS
 from synth.stiffness import HERTZ_MODELS
@@ -149,10 +150,7 @@ def _figure(pair: GearPair, curves: dict, crack_text: str, path: Path) -> None:
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=130)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure(fig, path)
 
 
 def _write_table(curves: dict, out: Path) -> tuple[Path, Path]:
@@ -168,10 +166,8 @@ def _write_table(curves: dict, out: Path) -> tuple[Path, Path]:
         table[f"k_{name}_N_per_m"] = cur.stiffness
     df = pd.DataFrame(table)
     pq, csv = out / "tvms.parquet", out / "tvms.csv"
-    for path, writer in ((pq, df.to_parquet), (csv, df.to_csv)):
-        tmp = path.with_name(path.name + ".tmp")
-        writer(tmp, index=False)
-        tmp.replace(path)
+    atomic_write(pq, lambda tmp: df.to_parquet(tmp, index=False))
+    write_csv(df, csv)
     return pq, csv
 
 

@@ -36,6 +36,7 @@ from synth.cantilever import (
     timoshenko_compliance,
 )
 from synth.fe.cantilever import cantilever_compliance_fe, default_sizes
+from synth.files import save_figure, write_csv
 from synth.fracture import edge_crack_tip_compliance
 from synth.params import Material
 
@@ -170,22 +171,14 @@ def plot_fig2(result: dict, path: Path) -> Path:
     fig.suptitle("Cantilever l = 10 mm, b = 10 mm, d = 5 mm, crack at l1 = 8.5 mm "
                  "(seed paper Appendix A, Fig. 2)", fontsize=10)
     fig.tight_layout()
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=130)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save_figure(fig, path)
 
 
 def write_table(result: dict, path: Path) -> Path:
     """Write the per-depth columns as CSV (temporary name, then rename)."""
     import pandas as pd
 
-    frame = pd.DataFrame({c: result[c] for c in COLUMNS})
-    tmp = path.with_name(path.name + ".tmp")
-    frame.to_csv(tmp, index=False, float_format="%.8g")
-    tmp.replace(path)
-    return path
+    return write_csv(pd.DataFrame({c: result[c] for c in COLUMNS}), path, float_format="%.8g")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from synth.cli import UserError, add_crack_options, crack_mouth_term
+from synth.files import atomic_write, save_figure
 
 NAME = "fourier"
 HELP = "Fig. 18: mesh stiffness over a revolution and its FFT Fourier-series fit"
@@ -74,9 +75,8 @@ def compute(args) -> dict:
 
 
 def _write_csv(path: Path, header: str, columns) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    np.savetxt(tmp, np.column_stack(columns), delimiter=",", header=header, comments="")
-    tmp.replace(path)
+    atomic_write(path, lambda tmp: np.savetxt(tmp, np.column_stack(columns), delimiter=",",
+                                              header=header, comments=""))
 
 
 def _figure(res, args, path: Path) -> None:
@@ -103,10 +103,7 @@ def _figure(res, args, path: Path) -> None:
     axes[1].set_title("zoom: the cracked tooth's engagement")
     axes[1].legend()
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-    fig.savefig(tmp, dpi=120)
-    tmp.replace(path)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def run(args: argparse.Namespace) -> dict:

@@ -47,6 +47,7 @@ from synth.calibration import (
 )
 from synth.crack import Crack, place_crack
 from synth.crack_mouth import crack_mouth_compliance
+from synth.files import write_csv
 from synth.kinematics import load_point, mesh_period
 from synth.params import paper_pair
 from synth.profile import tooth_profile
@@ -171,11 +172,7 @@ def _write_csv(res: dict, out: Path) -> dict:
     files = {}
     for name, df in (("errors", pd.DataFrame(rows)), ("healthy", pd.DataFrame(res["healthy"])),
                      ("crack_mouth", mouth)):
-        path = out / f"{name}.csv"
-        tmp = path.with_name(path.name + ".tmp")
-        df.to_csv(tmp, index=False)
-        tmp.replace(path)
-        files[name] = str(path)
+        files[name] = str(write_csv(df, out / f"{name}.csv"))
     return files
 
 

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from synth.files import save_figure
+
 STYLES = {"fe": ("k", "-", "FE (ΔC_FE)"), "straight": ("tab:green", "--", "straight"),
           "parabolic": ("tab:orange", "-.", "parabolic"),
           "mll": ("tab:red", "-", "MLL + crack mouth (gearcm)"),
@@ -28,14 +30,7 @@ def _plt():
 
 
 def _save(fig, path: Path) -> str:
-    """Write the figure under a temporary name, rename it, close it."""
-    import matplotlib.pyplot as plt
-
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=130)
-    tmp.replace(path)
-    plt.close(fig)
-    return str(path)
+    return str(save_figure(fig, path))
 
 
 def _spans(phi, mask):
