@@ -25,6 +25,11 @@ def worker_count(workers: int | None, n_jobs: int) -> int:
     return max(1, min(workers, n_jobs))
 
 
+def _pool(workers: int) -> ProcessPoolExecutor:
+    """A spawning pool (see the module docstring for why not fork)."""
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+
 def run_unordered(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> Iterable[Any]:
     """Yield ``fn(job)`` for every job as each finishes; in this process when workers == 1.
 
@@ -34,8 +39,7 @@ def run_unordered(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -
         for job in jobs:
             yield fn(job)
         return
-    with ProcessPoolExecutor(max_workers=workers,
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
+    with _pool(workers) as pool:
         futures = [pool.submit(fn, job) for job in jobs]
         try:
             for fut in as_completed(futures):
@@ -52,6 +56,5 @@ def run_ordered(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> 
         for job in jobs:
             yield fn(job)
         return
-    with ProcessPoolExecutor(max_workers=workers,
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
+    with _pool(workers) as pool:
         yield from pool.map(fn, jobs)
