@@ -208,37 +208,36 @@ def fit_configuration(pair: GearPair, level: float, angle: float, ref: FEReferen
     roll = np.asarray(ref.roll)
     base = MeshBaseline(pair, roll, torque=torque)
     k_fe = base.stiffness(ref.delta)
-    models = {"mouth": _Model(pair, Crack(level, angle), roll, torque=torque),
-              "beam": _Model(pair, Crack(level, angle, mouth_term=False), roll, torque=torque)}
+    model = _Model(pair, Crack(level, angle), roll, torque=torque)
 
-    def errors(theta, which="mouth"):
-        return base.stiffness(models[which].delta_c(theta)) / k_fe - 1.0
+    def errors(theta, mouth=True):
+        return base.stiffness(model.delta_c(theta, mouth=mouth)) / k_fe - 1.0
 
-    def worst(theta, which="mouth"):
-        return float(np.max(np.abs(errors(theta, which))))
+    def worst(theta, mouth=True):
+        return float(np.max(np.abs(errors(theta, mouth))))
 
     theta_mm = _minimax_theta(worst)
-    theta_beam = _minimax_theta(lambda t: worst(t, "beam"))
+    theta_beam = _minimax_theta(lambda t: worst(t, mouth=False))
     # paper: the limiting line alone, one position in the middle of the single-pair zone
     single = _single_pair_index(pair, roll)
     one = fit_theta_root(pair, Crack(level, angle, mouth_term=False), ref, position=single,
                          torque=torque)
-    beam = models["beam"]
-    geoms = {line: place_crack(beam.profile, Crack(level, angle, line))
+    geoms = {line: place_crack(model.profile, Crack(level, angle, line))
              for line in ("straight", "parabolic")}
     out = {
         "level": float(level), "angle": float(angle),
         "theta_deg": theta_mm, "max_error": worst(theta_mm),
         "errors": errors(theta_mm).tolist(),
-        "theta_beam_only_deg": theta_beam, "max_error_beam_only": worst(theta_beam, "beam"),
+        "theta_beam_only_deg": theta_beam,
+        "max_error_beam_only": worst(theta_beam, mouth=False),
         "theta_one_position_deg": one.theta_deg, "one_position_clamped": one.clamped,
         "one_position_index": int(single),
-        "max_error_one_position": worst(one.theta_deg, "beam"),
-        "tip_below_root": place_crack(beam.profile, Crack(level, angle)).tip_below_root,
-        "crack_mouth_compliance": models["mouth"].mouth.tolist(),
+        "max_error_one_position": worst(one.theta_deg, mouth=False),
+        "tip_below_root": place_crack(model.profile, Crack(level, angle)).tip_below_root,
+        "crack_mouth_compliance": model.mouth.tolist(),
     }
     for line, geom in geoms.items():
-        d = tooth_compliance(beam.profile, beam.load, geom).total - beam.healthy
+        d = tooth_compliance(model.profile, model.load, geom).total - model.healthy
         out[f"max_error_{line}"] = float(np.max(np.abs(base.stiffness(d) / k_fe - 1.0)))
     return out
 

@@ -111,8 +111,9 @@ class _Model:
                                                        mouth_term=False))
         self.load = load_point(pair.pinion, self.roll)
         self.mouth_term = crack.mouth_term is not False
+        # the crack-mouth compliance itself, whether or not the model includes it
         self.mouth = np.zeros_like(self.roll)
-        if self.mouth_term and not self._placed.is_healthy:
+        if not self._placed.is_healthy:
             self.mouth = crack_mouth_compliance(self._placed, self.load)
         self.healthy = tooth_compliance(self.profile, self.load).total
         gear_load = load_point(pair.gear, pair.line_of_action_length - self.roll)
@@ -133,9 +134,12 @@ class _Model:
             geom = _FixedRejoin(geom, rejoin_u)
         return geom
 
-    def delta_c(self, theta_deg: float, rejoin_u: float | None = None) -> np.ndarray:
+    def delta_c(self, theta_deg: float, rejoin_u: float | None = None, *,
+                mouth: bool | None = None) -> np.ndarray:
+        """PE ΔC at θ; ``mouth`` overrides whether the crack-mouth term is included."""
         geom = self.geometry(theta_deg, rejoin_u)
-        return tooth_compliance(self.profile, self.load, geom).total - self.healthy + self.mouth
+        beam = tooth_compliance(self.profile, self.load, geom).total - self.healthy
+        return beam + self.mouth if (self.mouth_term if mouth is None else mouth) else beam
 
     def target(self, ref: FEReference, match: str) -> np.ndarray:
         """The FE quantity matched: ΔC_FE, or the FE pair compliance."""
