@@ -420,6 +420,27 @@ def theta_deg(level: float, angle: float, pair: GearPair | None = None,
     return float(_surface(path, key)(level, angle)[0])
 
 
+#: What every table is fitted for: cracks from the form point on the generated profile
+#: (the defaults of synth.crack.Crack and synth.profile.tooth_profile, used throughout).
+TABLE_CRACK_START = "form"
+TABLE_PROFILE = "generated"
+
+
+def theta_for_crack(crack: Crack, pair: GearPair | None = None, *,
+                    profile_model: str = TABLE_PROFILE, path: str | None = None) -> float:
+    """θ [deg] from the table for ``crack`` (its level, angle and crack-mouth choice).
+
+    Refused for cracks the table was not fitted for: another start point or
+    profile model, another gear pair, angles outside the table.
+    """
+    if crack.start != TABLE_CRACK_START or profile_model != TABLE_PROFILE:
+        raise ValueError("the MLL calibration table was fitted for cracks starting at the "
+                         f"{TABLE_CRACK_START} point of the {TABLE_PROFILE} profile (this crack: "
+                         f"start={crack.start!r}, profile={profile_model!r}): give theta_deg")
+    return theta_deg(crack.level_percent, crack.angle_deg, pair, path,
+                     mouth_term=crack.has_mouth_term)
+
+
 def leave_one_out(table: dict) -> list[dict]:
     """For each entry: θ from the surface without it, and its SPEC §5 max error.
 
@@ -442,6 +463,6 @@ def leave_one_out(table: dict) -> list[dict]:
     return out
 
 
-__all__ = ["CalibrationSettings", "build_table", "theta_deg", "load_table", "leave_one_out",
-           "fit_configuration", "crack_model_errors", "MeshBaseline",
+__all__ = ["CalibrationSettings", "build_table", "theta_deg", "theta_for_crack", "load_table",
+           "leave_one_out", "fit_configuration", "crack_model_errors", "MeshBaseline",
            "engagement_rolls", "polynomial_fits", "write_table", "table_hash", "provenance"]

@@ -186,12 +186,7 @@ def crack_geometry(pair: GearPair, crack: Crack, model: MeshModel | None = None)
                              "installed: give theta_deg")
         from synth import calibration  # the shipped calibration table
 
-        if crack.start != "form" or model.profile != "generated":
-            raise ValueError("the MLL calibration table was fitted for cracks starting at the "
-                             "form point of the generated profile (this crack: start="
-                             f"{crack.start!r}, profile={model.profile!r}): give theta_deg")
-        theta = calibration.theta_deg(crack.level_percent, crack.angle_deg, pair,
-                                      mouth_term=crack.has_mouth_term)
+        theta = calibration.theta_for_crack(crack, pair, profile_model=model.profile)
     return place_crack(tooth_profile(pair.pinion, model.profile), crack, theta)
 
 

@@ -165,3 +165,8 @@ def test_table_theta_is_refused_where_the_table_does_not_apply():
     # an explicit θ is the user's choice
     mesh_stiffness(PAIR, Crack(30, 20, "mll", theta_deg=10.0, start="iso30"),
                    positions_per_period=10)
+    # the same check for every caller of the lookup, e.g. the stiffness command's summary
+    with pytest.raises(ValueError, match="form point"):
+        cal.theta_for_crack(Crack(30, 20, "mll", start="iso30"))
+    assert cal.theta_for_crack(Crack(30, 20, "mll", mouth_term=False)) == \
+        cal.theta_deg(30, 20, mouth_term=False)

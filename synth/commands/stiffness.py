@@ -199,8 +199,8 @@ def run(args: argparse.Namespace) -> dict:
         else:
             from synth import calibration
 
-            summary["theta_deg"] = calibration.theta_deg(crack.level_percent, crack.angle_deg,
-                                                         pair, mouth_term=crack.has_mouth_term)
+            summary["theta_deg"] = calibration.theta_for_crack(crack, pair,
+                                                               profile_model=args.profile)
             summary["theta_source"] = str(calibration.TABLE_PATH)
     if args.json_curve:
         summary["pinion_angle_rad"] = curves["healthy"].pinion_angle
