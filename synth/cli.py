@@ -56,9 +56,15 @@ def add_crack_mouth_option(parser) -> None:
                              "paper's model (default %(default)s)")
 
 
+def mouth_term(choice: str) -> bool | None:
+    """``Crack.mouth_term`` of a crack-mouth choice (``--crack-mouth``, a spec's
+    ``model.crack_mouth``): None for auto."""
+    return {"auto": None, "on": True, "off": False}[choice]
+
+
 def crack_mouth_term(args) -> bool | None:
-    """``Crack.mouth_term`` from ``--crack-mouth`` (None for auto)."""
-    return {"auto": None, "on": True, "off": False}[getattr(args, "crack_mouth", "auto")]
+    """``Crack.mouth_term`` from ``--crack-mouth``."""
+    return mouth_term(getattr(args, "crack_mouth", "auto"))
 
 
 def add_operating_options(parser: argparse.ArgumentParser, *, rpm: bool = True,

@@ -54,13 +54,13 @@ def _pair_and_params():
 @lru_cache(maxsize=512)
 def _stiffness(level: float, angle: float, line: str, torque: float, crack_mouth: str = "auto"):
     """Periodic TVMS of one crack and torque (cached: grids repeat them across speeds)."""
+    from synth.cli import mouth_term
     from synth.crack import Crack
     from synth.mesh_input import PeriodicStiffness
     from synth.tvms import mesh_stiffness
 
     pair, _ = _pair_and_params()
-    mouth = {"auto": None, "on": True, "off": False}[crack_mouth]
-    crack = None if level == 0 else Crack(level, angle, line, mouth_term=mouth)
+    crack = None if level == 0 else Crack(level, angle, line, mouth_term=mouth_term(crack_mouth))
     return PeriodicStiffness.from_curve(mesh_stiffness(pair, crack, torque=torque))
 
 

@@ -69,7 +69,7 @@ from typing import Any
 
 import numpy as np
 
-from synth.cli import LIMITING_LINES
+from synth.cli import CRACK_MOUTH_CHOICES, LIMITING_LINES
 
 SECTIONS = ("dataset", "parameters", "split", "model", "output")
 DESIGNS = ("grid", "lhs")
@@ -97,7 +97,6 @@ _SPLIT_DEFAULTS = {"by": ["rpm", "torque_nm"], "bins": {}}
 # A [model] section equal to the defaults is left out of the normalised spec, so that
 # specs written before it existed keep their spec_hash (and datasets their identity).
 _MODEL_DEFAULTS = {"crack_mouth": "auto"}
-CRACK_MOUTH_CHOICES = ("auto", "on", "off")
 _OUTPUT_DEFAULTS = {"channels": ["accel_y", "tach"], "mcap_block": 1024,
                     "parquet_compression": "zstd"}
 
