@@ -91,7 +91,8 @@ def test_mll_meets_the_goal_and_beats_the_other_models():
         assert e["max_error"] <= e["max_error_straight"] + 1e-12
         assert e["max_error_beam_only"] <= e["max_error_one_position"] + 1e-12
     shallow = _entry(50.0, 10.0)
-    assert shallow["max_error_beam_only"] > 0.04 > 0.02 > shallow["max_error"]
+    assert shallow["max_error_beam_only"] > 0.04
+    assert shallow["max_error"] < 0.02
     deep = [e for e in TABLE["entries"] if e["level"] >= 40 and e["angle"] >= 20]
     assert all(e["max_error_straight"] > 2 * e["max_error"] for e in deep)
 

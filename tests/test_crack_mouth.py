@@ -100,11 +100,20 @@ def test_limits_no_crack_far_load_and_growth_with_length():
         mouth_compliance(np.array([0.0, 1e-4]), 1e-3, 0.0, e_beam, w)
 
 
-def test_plane_strain_uses_the_plane_strain_modulus():
-    stress = Material(plane="stress")
-    strain = Material(plane="strain")
-    ratio = strain.beam_modulus / stress.beam_modulus
-    assert ratio == pytest.approx(1 / (1 - 0.3 ** 2))
+def test_plane_strain_tooth_uses_the_plane_strain_modulus():
+    """ΔC_m ∝ 1/E′: a plane-strain tooth's term is (1 − ν²) × the plane-stress one, and it
+    scales as 1/W with the face width."""
+    roll = np.array([PAIR.start_of_contact_roll, PAIR.start_of_contact_roll + 1e-3])
+
+    def term(**gear):
+        pinion = paper_pair(**gear).pinion
+        prof = tooth_profile(pinion)
+        return crack_mouth_compliance(place_crack(prof, Crack(40, 10)), load_point(pinion, roll))
+
+    stress = term(material=Material(plane="stress"))
+    strain = term(material=Material(plane="strain"))
+    assert np.allclose(strain / stress, 1 - 0.3 ** 2, rtol=1e-12)
+    assert np.allclose(term(face_width=20e-3) / stress, 0.5, rtol=1e-12)
 
 
 def test_geometry_lean_is_the_crack_angle_from_the_flank_normal():
