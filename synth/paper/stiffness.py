@@ -46,7 +46,6 @@ from synth.calibration import (
     theta_deg,
 )
 from synth.crack import Crack, place_crack
-from synth.crack_mouth import crack_mouth_compliance
 from synth.files import write_csv
 from synth.kinematics import load_point, mesh_period
 from synth.params import paper_pair
@@ -115,14 +114,10 @@ def study(levels=LEVELS, angles=ANGLES, positions: int = 17, refine: float = 1.0
     rows, curves, mouth = [], {}, []
     for (lv, an), (c_fe, c_sec) in zip(configs, fe_parts, strict=True):
         delta_fe = c_fe - fe_h.compliance
-        mouth.append({"level": lv, "angle": an,
-                      "fe_local": ((c_fe - c_sec) - fe_h.indentation).tolist(),
-                      "closed_form": crack_mouth_compliance(place_crack(prof, Crack(lv, an)),
-                                                            load).tolist()})
         k_fe = base.stiffness(delta_fe)
         row = {"level": lv, "angle": an,
                "tip_below_root": place_crack(prof, Crack(lv, an)).tip_below_root}
-        ks = {"fe": k_fe}
+        ks, pe = {"fe": k_fe}, {}
         thetas = {"mll": theta_deg(lv, an),
                   "mll_beam_only": theta_deg(lv, an, mouth_term=False),
                   "mll_one_position": _one_position_theta(lv, an)}
@@ -134,7 +129,8 @@ def study(levels=LEVELS, angles=ANGLES, positions: int = 17, refine: float = 1.0
                     continue
                 geom = place_crack(prof, Crack(lv, an, "mll", theta_deg=thetas[model],
                                                mouth_term=model == "mll"))
-            c_pe = tooth_compliance(prof, load, geom).total
+            pe[model] = tooth_compliance(prof, load, geom)
+            c_pe = pe[model].total
             k = base.stiffness(c_pe - pe_healthy)
             err = k / k_fe - 1
             ks[model] = k
@@ -149,6 +145,11 @@ def study(levels=LEVELS, angles=ANGLES, positions: int = 17, refine: float = 1.0
         row["theta_beam_only_deg"] = thetas["mll_beam_only"]
         row["theta_one_position_deg"] = thetas["mll_one_position"]
         rows.append(row)
+        mouth.append({"level": lv, "angle": an, "fe_delta_c": delta_fe.tolist(),
+                      "fe_local": ((c_fe - c_sec) - fe_h.indentation).tolist(),
+                      "closed_form": np.broadcast_to(pe["mll"].crack_mouth, roll.shape).tolist(),
+                      # θ = 0, the most compliant the limiting line alone can be
+                      "straight_delta_c": (pe["straight"].total - pe_healthy).tolist()})
         curves[(lv, an)] = {k: v.tolist() for k, v in ks.items()}
     phi = (roll - pair.start_of_contact_roll) / pair.pinion.base_radius
     healthy = {"pinion_angle_deg": np.degrees(phi).tolist(),
@@ -166,9 +167,12 @@ def _write_csv(res: dict, out: Path) -> dict:
     rows = [{k: v for k, v in r.items() if not k.startswith("errors_")} for r in res["rows"]]
     phi = res["healthy"]["pinion_angle_deg"]
     mouth = pd.DataFrame([{"level": m["level"], "angle": m["angle"], "pinion_angle_deg": p,
-                           "fe_local_m_per_N": f, "closed_form_m_per_N": c}
+                           "fe_delta_c_m_per_N": t, "fe_local_m_per_N": f,
+                           "closed_form_m_per_N": c, "straight_delta_c_m_per_N": s}
                           for m in res["crack_mouth"]
-                          for p, f, c in zip(phi, m["fe_local"], m["closed_form"], strict=True)])
+                          for p, t, f, c, s in zip(phi, m["fe_delta_c"], m["fe_local"],
+                                                   m["closed_form"], m["straight_delta_c"],
+                                                   strict=True)])
     files = {}
     for name, df in (("errors", pd.DataFrame(rows)), ("healthy", pd.DataFrame(res["healthy"])),
                      ("crack_mouth", mouth)):
