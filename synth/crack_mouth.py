@@ -54,10 +54,11 @@ import math
 import numpy as np
 
 # Composite Gauss–Legendre, each integral split where the near field peaks
-# (about 2d) and where its tail flattens (5 × that): 10 nodes a piece keep the
-# quadrature within 2e-6 of adaptive quad for loads down to 0.03 mm from the
-# mouth (tests), far below the model's own accuracy, at 8 ms for a revolution.
-_NODES = 10
+# (about 2d) and where its tail flattens (5 × that): 12 nodes a piece keep the
+# quadrature within 1.3e-7 of adaptive quad for loads down to 0.03 mm from the
+# mouth (the tests ask 1e-6), far below the model's own accuracy, at about 11 ms
+# of a cracked revolution's TVMS.
+_NODES = 12
 
 
 def flamant_stress(x, z):

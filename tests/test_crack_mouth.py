@@ -65,8 +65,8 @@ def test_stress_intensity_factors_match_adaptive_quadrature(d, a, psi):
                       * (1.3 - 0.3 * math.sin(t) ** 1.25) * a, 0, math.pi / 2, limit=400,
                       epsabs=0, epsrel=1e-11)
         ref.append(2 / math.sqrt(math.pi * a) * val)
-    assert float(k1) == pytest.approx(ref[0], rel=2e-6)
-    assert float(k2) == pytest.approx(ref[1], rel=2e-6)
+    assert float(k1) == pytest.approx(ref[0], rel=1e-6)
+    assert float(k2) == pytest.approx(ref[1], rel=1e-6)
 
 
 @pytest.mark.parametrize("d", [0.03e-3, 0.2e-3, 3e-3])
@@ -81,7 +81,7 @@ def test_compliance_matches_nested_quadrature_and_scales_with_modulus(d):
     ref = 2 / (e_beam * w) * quad(energy, 0, a, points=[min(2 * d, a)], limit=200,
                                   epsrel=1e-10)[0]
     got = mouth_compliance(d, a, psi, e_beam, w)[0]
-    assert got == pytest.approx(ref, rel=2e-6)
+    assert got == pytest.approx(ref, rel=1e-6)
     assert mouth_compliance(d, a, psi, 2 * e_beam, w)[0] == pytest.approx(got / 2, rel=1e-12)
 
 
