@@ -32,7 +32,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from . import gear_metrics as gm
 from .indicators import INDICATOR_NAMES, _as_signal, indicators, method2_indicators
 from .indicators import percent_difference as _pdiff
-from .spectral import order_spectrum
+from .spectral import max_mesh_harmonic, order_spectrum
 from .tsa import constant_speed_pulses, pulse_times, time_synchronous_average
 
 TSA_SCALARS = ("shaft_frequency", "revolutions", "tsa_rms", "fm0", "fm4", "m6a", "m8a", "na4",
@@ -198,7 +198,7 @@ def _tsa_features(avg, teeth, harmonics, sidebands, ser_sidebands, shaft_harmoni
     z = int(teeth)
     sig = gm.gear_signals(t, z, shaft_harmonics=shaft_harmonics)
     amps = order_spectrum(t)
-    h_all = (p // 2) // z
+    h_all = max_mesh_harmonic(p, z)
     if harmonics > h_all:
         raise ValueError(f"harmonics = {harmonics}: a {p}-point average reaches only "
                          f"{h_all} mesh harmonics of a {z}-tooth gear")

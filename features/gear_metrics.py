@@ -57,6 +57,7 @@ from .spectral import (
     _check_teeth,
     _orders_in_range,
     band_envelope,
+    max_mesh_harmonic,
     mesh_harmonic_amplitudes,
 )
 
@@ -138,7 +139,7 @@ def fm0(tsa, teeth: int, mesh_harmonics: int | None = None, axis: int = -1) -> n
     """
     x = _as_signal(tsa, axis, min_length=8, name="tsa")
     p = x.shape[axis]
-    h = (p // 2) // _check_teeth(teeth) if mesh_harmonics is None else mesh_harmonics
+    h = max_mesh_harmonic(p, teeth) if mesh_harmonics is None else mesh_harmonics
     amps = mesh_harmonic_amplitudes(x, teeth, h, axis)
     total = amps.sum(axis=-1)
     pp = peak_to_peak(x, axis)

@@ -131,16 +131,6 @@ def _import_command(ep) -> Any | None:
         return None
 
 
-def load_commands(group: str = "gearcm.commands") -> dict[str, Any]:
-    """Import every command module registered in an entry-point group."""
-    commands = {}
-    for ep in entry_points(group=group):
-        module = _import_command(ep)
-        if module is not None:
-            commands[ep.name] = module
-    return dict(sorted(commands.items()))
-
-
 def add_command_parsers(sub: argparse._SubParsersAction, group: str,
                         argv: list[str] | None = None) -> None:
     """Add one sub-parser per command of ``group`` (each gets ``--json``).

@@ -63,13 +63,6 @@ def max_pairs_in_contact(pair: GearPair) -> int:
     return int(math.ceil(pair.contact_ratio - 1e-12))
 
 
-def pinion_roll(pair: GearPair, pinion_angle, tooth) -> np.ndarray:
-    """Roll distance ℓ1 of pinion tooth ``tooth`` at pinion angle φ [m] (not masked)."""
-    phi = np.mod(np.asarray(pinion_angle, float) - np.asarray(tooth) * mesh_period(pair),
-                 2 * math.pi)
-    return pair.start_of_contact_roll + pair.pinion.base_radius * phi
-
-
 def contact_zones(pair: GearPair) -> dict:
     """Zone boundaries within one mesh period, as pinion angles from the period's start [rad].
 
