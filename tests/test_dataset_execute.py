@@ -239,3 +239,41 @@ def test_full_size_records_identical_across_executors(tmp_path):
     assert one == tree_bytes(tmp_path / "two") == tree_bytes(tmp_path / "dask")
     df = read_dataset(tmp_path / "two", "mcap")
     assert len(df) == 42 and {len(w) for w in df["accel_y"]} == {25600}
+
+
+def test_shard_pair_writer_leaves_nothing_behind_on_error(tmp_path):
+    """Both stages write shards with it: a failing writer leaves no temporary and no target."""
+    from synth.dataset.execute import write_shard_pair
+
+    pq_path, mc_path = tmp_path / "a.parquet", tmp_path / "a.mcap"
+
+    def boom(tmp):
+        tmp.write_bytes(b"half")
+        raise OSError("disk full (simulated)")
+
+    with pytest.raises(OSError, match="disk full"):
+        write_shard_pair(pq_path, mc_path, lambda tmp: tmp.write_bytes(b"pq"), boom)
+    assert list(tmp_path.iterdir()) == []
+    digests = write_shard_pair(pq_path, mc_path, lambda tmp: tmp.write_bytes(b"pq"),
+                               lambda tmp: tmp.write_bytes(b"mcap"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.mcap", "a.parquet"]
+    assert digests["parquet_bytes"] == 2 and digests["mcap_bytes"] == 4
+
+
+def test_atomic_write_keeps_the_suffix_and_cleans_up(tmp_path):
+    """synth.files.atomic_write: writers that read the format from the suffix get it; a
+    failure keeps the old file and leaves no temporary."""
+    from synth.files import atomic_write
+
+    seen = []
+    target = tmp_path / "fig.png"
+    atomic_write(target, lambda tmp: (seen.append(tmp.suffix), tmp.write_bytes(b"new")))
+    assert seen == [".png"] and target.read_bytes() == b"new"
+
+    def boom(tmp):
+        tmp.write_bytes(b"partial")
+        raise ValueError("writer failed")
+
+    with pytest.raises(ValueError, match="writer failed"):
+        atomic_write(target, boom)
+    assert target.read_bytes() == b"new" and [p.name for p in tmp_path.iterdir()] == ["fig.png"]
