@@ -518,7 +518,7 @@ def separated_orbit(request, stiffness, order: int, start=None,
 
 
 def _finish(prep: _Prepared, realism: RealismSpec, response, transient=None,
-            kept: list | None = None):
+            kept: list | None = None, noise: bool = True):
     from synth.record import Record
     from synth.sensor import tachometer_signal, tachometer_times
     from synth.transfer import digitise
@@ -563,7 +563,11 @@ def _finish(prep: _Prepared, realism: RealismSpec, response, transient=None,
     waveforms, units = {}, {}
     for ch in real.channels:
         gear, shaft = comps[ch.name]
-        x = gear + shaft + _electrical(real, gear, fs, rng, meta, ch.name)
+        if noise:
+            x = gear + shaft + _electrical(real, gear, fs, rng, meta, ch.name)
+        else:   # the shaft-locked content alone: no other source and no noise (step 5 off)
+            x = gear + shaft
+            meta[f"realism.{ch.name}.gear_power_ms2sq"] = float(gear_power(gear))
         x, info = digitise(ch, x, fs)
         meta[f"realism.{ch.name}.clipped_fraction"] = info["clipped_fraction"]
         waveforms[ch.name] = x.astype(np.float32)
@@ -628,13 +632,19 @@ def transient_solver(request, operating: OperatingPoint, k_bar: float) -> tuple[
     return ("quasi-steady" if ok else "integrator"), eta
 
 
-def simulate_realistic_batch(requests) -> list:
+def simulate_realistic_batch(requests, *, noise: bool = True) -> list:
     """(record, steady response or None, tach times) of realistic requests, in order.
 
     Steady records of one rig, speed, band and hunting period share one
     harmonic-balance call (its members are solved independently, so a record
     does not depend on its neighbours); non-stationary records are integrated
     one by one.
+
+    ``noise=False``: every record without step 5 (tones, mains, 1/f, impulsive and
+    white noise): the same draw of every other nuisance from the same seeds, the gear
+    and shaft components through the same transfer path and ADC — the record's
+    noise-free content, which :mod:`learn.bound` takes as the ideal observer's
+    templates.  The default leaves the records as they were, byte for byte.
     """
     from synth.dynamics import batch_member
     from synth.harmonic_balance import simulate_harmonic
@@ -673,7 +683,7 @@ def simulate_realistic_batch(requests) -> list:
             for i, out in zip(part, _transients([preps[i] for i in part], key[0]), strict=True):
                 transients[i] = out
     kept: list = []
-    out = [_finish(p, p.request.realism, resp, tra, kept)
+    out = [_finish(p, p.request.realism, resp, tra, kept, noise=bool(noise))
            for p, resp, tra in zip(preps, responses, transients, strict=True)]
     _warn_kept(kept)
     return out

@@ -139,6 +139,30 @@ def test_snr_is_defined_on_the_gear_component():
     assert own.metadata["realism.sources.snr_db"] == 20.0
 
 
+def test_noise_off_keeps_every_other_draw():
+    """simulate_realistic_batch(noise=False) is the record with step 5 turned off and nothing
+    else changed: the same as a spec whose other sources are silenced (second method), and
+    what it leaves out of the noisy record holds at least the white noise at the SNR."""
+    from synth.realistic import simulate_realistic_batch
+
+    spec = parse_realism({"machines": 1})
+    silent = parse_realism({"machines": 1, "sources": {
+        "tones": 0, "line_level_db": -200, "pink_level_db": -200, "impulse_rate_hz": 0,
+        "snr_db": 300.0}})
+    req = RecordRequest(rpm=1000.0, seed=11, snr_db=20.0, realism=spec, machine_seed=77)
+    clean = simulate_realistic_batch([req], noise=False)[0][0]
+    noisy = simulate_realistic_batch([req])[0][0]
+    quiet = simulate_realistic_batch([RecordRequest(rpm=1000.0, seed=11, snr_db=300.0,
+                                                    realism=silent, machine_seed=77)])[0][0]
+    c, q = (r.waveforms["accel_y"].astype(float) for r in (clean, quiet))
+    assert np.max(np.abs(c - q)) < 1e-6 * np.max(np.abs(c))
+    assert np.array_equal(clean.waveforms["tach"], noisy.waveforms["tach"])
+    pg = clean.metadata["realism.accel_y.gear_power_ms2sq"]
+    assert pg == pytest.approx(noisy.metadata["realism.accel_y.gear_power_ms2sq"], rel=1e-12)
+    left = noisy.waveforms["accel_y"].astype(float) - c
+    assert np.mean(left ** 2) > 0.95 * pg * 10 ** (-20 / 10)
+
+
 def test_coloured_and_impulsive_noise_statistics():
     rng = np.random.default_rng(1)
     fs, n = 25600.0, 2**18
