@@ -65,9 +65,14 @@ def bin_variance(band_noise, teeth: int, harmonics: int) -> np.ndarray:
     n = np.asarray(band_noise, dtype=float)
     if n.ndim < 1 or n.shape[-1] != harmonics:
         raise ValueError(f"bin_variance: {harmonics} band noises expected, got shape {n.shape}")
+    return n[..., bin_band(teeth, harmonics)]
+
+
+def bin_band(teeth: int, harmonics: int) -> np.ndarray:
+    """The mesh-harmonic band h − 1 (0 … H − 1) of each mesh-band order (:func:`mesh_orders`):
+    (h − ½)z ≤ o < (h + ½)z, the upper edge's order in band H."""
     orders = mesh_orders(teeth, harmonics)
-    band = np.clip(np.floor(orders / teeth + 0.5).astype(int), 1, harmonics) - 1
-    return n[..., band]
+    return np.clip(np.floor(orders / teeth + 0.5).astype(int), 1, harmonics) - 1
 
 
 def whiten(bins, variance) -> np.ndarray:
@@ -131,6 +136,45 @@ def nearest_template_confusion(truths, hypotheses, labels, variance, n_labels: i
         tied = dist <= dist.min(axis=1, keepdims=True) + scale
         pick = np.argmax(np.where(tied, rng.random(dist.shape), -1.0), axis=1)
         out[i] = np.bincount(lab[pick], minlength=int(n_labels)) / float(draws)
+    return out
+
+
+def band_noncentrality(templates, reference, variance, band) -> np.ndarray:
+    """λ_ℓh = Σ_{o ∈ h} 2|t_ℓo − r_o|² / v_o: each template's distance² from a reference
+    (the healthy TSA) within each band (``band`` (B,): the band index 0 … H − 1 of each
+    bin), shape (L, H)."""
+    w = np.abs(np.asarray(templates) - np.asarray(reference)) ** 2 * (
+        2.0 / np.asarray(variance, dtype=float))
+    b = np.asarray(band, dtype=int)
+    out = np.zeros(w.shape[:-1] + (int(b.max()) + 1,))
+    np.add.at(out.T, b, np.moveaxis(w, -1, 0))
+    return out
+
+
+def band_energy_confusion(noncentrality, dof, draws: int, rng: np.random.Generator
+                          ) -> np.ndarray:
+    """P(decided level k | true level ℓ) of the observer that reads only each band's
+    residual energy over its noise, R_h = Σ_{o ∈ h} 2|y_o − t_0o|² / v_o (docs/features.md
+    §9): R_h is noncentral χ² with ``dof`` (H,) degrees of freedom (two per order bin) and
+    noncentrality λ_ℓh (``noncentrality`` (L, H), :func:`band_noncentrality`); the
+    observer knows every λ_ℓh and takes the most likely level, Σ_h ln f(R_h; λ_kh).  What
+    the residual's phases carry is lost to it: the bound of band-energy features at a known
+    condition.  Ties broken at random as in :func:`nearest_template_confusion`."""
+    from scipy.stats import ncx2
+
+    lam = np.atleast_2d(np.asarray(noncentrality, dtype=float))
+    k = np.asarray(dof, dtype=float)
+    if lam.shape[-1] != k.size or np.any(k <= 0) or np.any(lam < 0):
+        raise ValueError(f"band_energy_confusion: noncentrality {lam.shape} (>= 0) and dof "
+                         f"{k.shape} (> 0) do not agree")
+    L = lam.shape[0]
+    out = np.zeros((L, L))
+    for i in range(L):
+        r = ncx2.rvs(k, lam[i], size=(int(draws), k.size), random_state=rng)
+        ll = ncx2.logpdf(r[:, None, :], k, lam[None]).sum(axis=-1)        # (draws, L)
+        tied = ll >= ll.max(axis=1, keepdims=True) - 1e-9 * (1.0 + np.abs(ll).max())
+        pick = np.argmax(np.where(tied, rng.random(ll.shape), -1.0), axis=1)
+        out[i] = np.bincount(pick, minlength=L) / float(draws)
     return out
 
 
