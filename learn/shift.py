@@ -31,7 +31,12 @@ pipeline − plain RF over the same groups.
 Detection: AUC of healthy against each crack level from the pipeline's
 probability of a crack, 1 − P(0 %), on held-out records; the detectability
 map (:func:`detectability`) is the smallest crack level detected with ≥ 90 %
-probability at a 1 % false-alarm rate, per operating point and SNR.
+probability at a 1 % false-alarm rate, per operating point and SNR.  A
+probability's alarm threshold is fitted on the logit scale (a Gaussian tail on
+[0, 1] can end above 1), and the map states what its records resolve: a few
+dozen healthy records cannot show 1 % false alarms empirically (that needs 299
+without an alarm at 95 %), so the threshold rests on the fitted tail, whose false
+alarms on unseen speeds are counted by setting it on the other speeds alone.
 """
 
 from __future__ import annotations
@@ -589,60 +594,183 @@ def _pooled(pooled, recipes, level, groups, at_goal, bins, seed) -> dict:
 # detectability
 
 
+#: Scales on which the Gaussian tail of the healthy scores is fitted (see detectability).
+TAIL_SCALES = ("linear", "logit")
+#: A probability of 0 or 1 is read as this distance from the bound on the logit scale: a
+#: forest's vote fraction has no finer step below 500 trees (the pipeline's has 0.01).
+PROBABILITY_CLIP = 1e-3
+#: Confidence of the bounds the detectability table states (false alarms, detection).
+RESOLUTION_CONFIDENCE = 0.95
+
+
+def _to_tail_scale(s: np.ndarray, scale: str) -> np.ndarray:
+    if scale == "logit":
+        p = np.clip(s, PROBABILITY_CLIP, 1.0 - PROBABILITY_CLIP)
+        return np.log(p / (1.0 - p))
+    return s
+
+
+def _from_tail_scale(t: float, scale: str) -> float:
+    return float(1.0 / (1.0 + np.exp(-t))) if scale == "logit" else float(t)
+
+
+def alarm_threshold(healthy: np.ndarray, far: float, scale: str = "linear") -> float:
+    """The alarm threshold for false-alarm rate ``far`` from healthy scores.
+
+    The larger of their empirical (1 − far) quantile and the Gaussian one,
+    mean + z_(1−far) · std, both taken on ``scale`` and mapped back: with a few
+    dozen healthy records the empirical 1 % quantile is about their maximum, and the
+    Gaussian one does not rest on one record.  A Gaussian tail cannot hold on a
+    score bounded above within it — a probability: mean + 2.33 std of 36 forest
+    votes of healthy records read 1.006, above any score — so a probability's
+    tail is fitted on the logit scale, which has no bound (``scale="logit"``).
+    """
+    from statistics import NormalDist
+
+    if scale not in TAIL_SCALES:
+        raise ValueError(f"unknown tail scale {scale!r}; known: {list(TAIL_SCALES)}")
+    t = _to_tail_scale(np.asarray(healthy, dtype=float), scale)
+    z = NormalDist().inv_cdf(1 - far)
+    thr = max(float(np.quantile(t, 1 - far)), float(t.mean() + z * t.std(ddof=1)))
+    return _from_tail_scale(thr, scale)
+
+
+def rate_bounds(k: int, n: int, confidence: float = RESOLUTION_CONFIDENCE
+                ) -> tuple[float, float]:
+    """One-sided Clopper-Pearson bounds (lower, upper) of a rate seen as k of n."""
+    from scipy.stats import beta
+
+    a = 1.0 - confidence
+    lower = 0.0 if k == 0 else float(beta.ppf(a, k, n - k + 1))
+    upper = 1.0 if k == n else float(beta.ppf(1 - a, k + 1, n - k))
+    return lower, upper
+
+
+def false_alarm_resolution(n_healthy: int, false_alarms: int, far: float,
+                           confidence: float = RESOLUTION_CONFIDENCE) -> dict:
+    """What ``n_healthy`` healthy records can say about a false-alarm rate ``far``.
+
+    The smallest rate they resolve is 1 / n; with k alarms among them the rate is
+    below the Clopper-Pearson upper bound at ``confidence``; to show a rate ≤ far
+    empirically (no alarm among n) needs n ≥ ln(1 − confidence) / ln(1 − far)
+    records (299 for 1 % at 95 %).  Below that the threshold rests on the fitted tail.
+    """
+    need = int(np.ceil(np.log(1 - confidence) / np.log(1 - far)))
+    return {"healthy_records": int(n_healthy), "false_alarms": int(false_alarms),
+            "false_alarm_rate": false_alarms / n_healthy,
+            "false_alarm_upper": rate_bounds(false_alarms, n_healthy, confidence)[1],
+            "smallest_empirical_rate": 1.0 / n_healthy, "records_for_empirical": need,
+            "basis": "empirical" if n_healthy >= need else "tail model",
+            "confidence": confidence}
+
+
+def _crossfit_false_alarms(s: np.ndarray, healthy: np.ndarray, rpm: np.ndarray, far: float,
+                           scale: str) -> tuple[int, int] | None:
+    """False alarms of each speed's healthy records against a threshold set on the
+    other speeds' healthy records alone: (alarms, records), or None with one speed."""
+    speeds = np.unique(rpm[healthy])
+    if speeds.size < 2:
+        return None
+    alarms = n = 0
+    for v in speeds:
+        own, rest = healthy & np.isclose(rpm, v), healthy & ~np.isclose(rpm, v)
+        if rest.sum() < 2:
+            continue
+        thr = alarm_threshold(s[rest], far, scale)
+        alarms += int((s[own] > thr).sum())
+        n += int(own.sum())
+    return (alarms, n) if n else None
+
+
 def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
-                  pod: float = 0.9, bins: SeverityBins | None = None) -> dict:
+                  pod: float = 0.9, bins: SeverityBins | None = None,
+                  scale: str = "linear", upper: float | None = None) -> dict:
     """Smallest crack level detected with probability ≥ ``pod`` at false-alarm rate ``far``.
 
     The alarm threshold is set per SNR on the healthy records pooled over
-    operating points (a monitoring system has one threshold per sensor
-    chain): the larger of their empirical (1 − far) quantile and the Gaussian
-    one, mean + z_(1−far) · std (with a few dozen healthy records the empirical
-    1 % quantile is their maximum; the Gaussian one does not rest on one record).
+    operating points (a monitoring system has one threshold per sensor chain),
+    by :func:`alarm_threshold` on ``scale`` (``"logit"`` for a probability).
     Then for each operating point (rpm, torque) and SNR the probability of
     detection of each crack level is the fraction of its records above the
     threshold; the map holds the smallest level with POD ≥ ``pod`` (None: none).
+
+    What the records can resolve is stated beside it (:func:`false_alarm_resolution`,
+    and a one-sided lower bound of each POD): a few dozen healthy records cannot
+    show 1 % false alarms empirically, so the threshold then rests on the fitted
+    tail; the false alarms of each speed's healthy records against a threshold set
+    on the other speeds' (``crossfit``) say whether that tail holds on unseen
+    speeds.  A threshold at or above ``upper``, the largest value the score can
+    take (1 for ``scale="logit"``), detects nothing by construction: its cells
+    read "not resolvable" (``resolvable`` False), not "none".
 
     Parameters
     ----------
     table : held-out records (crack level, rpm, torque, SNR columns)
     score : crack score of each record (higher: more likely cracked), e.g. 1 − P(0 %)
+    scale : ``linear`` or ``logit`` (a score in [0, 1]), see :func:`alarm_threshold`
+    upper : the score's largest possible value (default 1 on the logit scale, else none)
     """
-    from statistics import NormalDist
-
+    if scale not in TAIL_SCALES:
+        raise ValueError(f"unknown tail scale {scale!r}; known: {list(TAIL_SCALES)}")
     bins = SeverityBins() if bins is None else bins
+    upper = (1.0 if scale == "logit" else np.inf) if upper is None else float(upper)
     level = severity_target(table)
     s = np.asarray(score, dtype=float)
+    if s.shape != (len(table),):
+        raise ValueError(f"score has shape {s.shape}; the table has {len(table)} records")
+    if scale == "logit" and s.size and (np.nanmin(s) < 0 or np.nanmax(s) > 1):
+        raise ValueError("scale='logit' takes a score in [0, 1] (a probability); got "
+                         f"{np.nanmin(s):g} .. {np.nanmax(s):g}")
     snr = condition_values(table, "snr_db") if "snr_db" in table.columns else np.full(len(s),
                                                                                        np.inf)
-    z = NormalDist().inv_cdf(1 - far)
+    rpm_all = table["rpm"].to_numpy(float)
+    tq_all = table["torque_nm"].to_numpy(float)
     rows, thresholds = [], {}
     for sv in np.unique(snr):
         m = snr == sv
         h = s[m & (level == 0)]
         if h.size < 2:
             continue
-        thr = max(float(np.quantile(h, 1 - far)), float(h.mean() + z * h.std(ddof=1)))
+        thr = alarm_threshold(h, far, scale)
+        resolvable = thr < upper
         key = None if np.isinf(sv) else float(sv)
-        thresholds[str(key)] = {"threshold": thr, "healthy_records": int(h.size),
-                                "false_alarms": int((h > thr).sum())}
-        ops = sorted(set(zip(table.loc[m, "rpm"].astype(float),
-                             table.loc[m, "torque_nm"].astype(float), strict=True)))
+        entry = {"threshold": thr, "resolvable": bool(resolvable),
+                 **false_alarm_resolution(h.size, int((h > thr).sum()), far)}
+        cf = _crossfit_false_alarms(s, m & (level == 0), rpm_all, far, scale)
+        if cf is not None:
+            entry["crossfit"] = {"false_alarms": cf[0], "healthy_records": cf[1],
+                                 "false_alarm_upper": rate_bounds(*cf)[1],
+                                 "what": "each speed's healthy records against the "
+                                         "threshold of the other speeds' healthy records"}
+        thresholds[str(key)] = entry
+        ops = sorted(set(zip(rpm_all[m], tq_all[m], strict=True)))
         for rpm, tq in ops:
-            cell = m & np.isclose(table["rpm"].to_numpy(float), rpm) & \
-                np.isclose(table["torque_nm"].to_numpy(float), tq)
-            pods = {}
+            cell = m & np.isclose(rpm_all, rpm) & np.isclose(tq_all, tq)
+            pods, lower = {}, {}
             for q in bins.levels_pct[1:]:
                 c = cell & np.isclose(level, q)
                 if c.any():
-                    pods[float(q)] = float(np.mean(s[c] > thr))
-            smallest = next((q for q in sorted(pods) if pods[q] >= pod), None)
+                    hits = int((s[c] > thr).sum())
+                    pods[float(q)] = hits / int(c.sum())
+                    lower[float(q)] = rate_bounds(hits, int(c.sum()))[0]
+            smallest = next((q for q in sorted(pods) if pods[q] >= pod), None) \
+                if resolvable else None
             rows.append({"snr_db": key, "rpm": rpm, "torque_nm": tq, "pod": pods,
-                         "smallest_detected_pct": smallest,
+                         "pod_lower": lower, "smallest_detected_pct": smallest,
+                         "resolvable": bool(resolvable),
                          "records_per_level": int(min((cell & np.isclose(level, q)).sum()
                                                       for q in pods)) if pods else 0})
-    return {"far": far, "pod": pod, "thresholds": thresholds, "cells": rows,
+    return {"far": far, "pod": pod, "scale": scale, "upper": upper,
+            "thresholds": thresholds, "cells": rows,
             "rule": "threshold per SNR on pooled healthy held-out records: max(empirical "
-                    f"{1 - far:g} quantile, mean + {z:.3f} std)"}
+                    f"{1 - far:g} quantile, mean + {_z(far):.3f} std)"
+                    + (" on the logit scale" if scale == "logit" else "")}
+
+
+def _z(far: float) -> float:
+    from statistics import NormalDist
+
+    return NormalDist().inv_cdf(1 - far)
 
 
 def plot_detectability(det: dict, path: str | Path) -> Path:
@@ -666,15 +794,17 @@ def plot_detectability(det: dict, path: str | Path) -> Path:
         rpms = sorted({c["rpm"] for c in cells})
         tqs = sorted({c["torque_nm"] for c in cells})
         grid = np.full((len(tqs), len(rpms)), np.nan)
+        labels = {}
         for c in cells:
             v = c["smallest_detected_pct"]
-            grid[tqs.index(c["torque_nm"]), rpms.index(c["rpm"])] = 60.0 if v is None else v
+            ij = (tqs.index(c["torque_nm"]), rpms.index(c["rpm"]))
+            grid[ij] = 60.0 if v is None else v
+            labels[ij] = "n/r" if not c.get("resolvable", True) else "—" if v is None \
+                else f"{v:g}"
         im = ax.imshow(grid, origin="lower", cmap="viridis_r", vmin=0, vmax=60, aspect="auto")
-        for i in range(len(tqs)):
-            for j in range(len(rpms)):
-                v = grid[i, j]
-                ax.text(j, i, "—" if v == 60 else f"{v:g}", ha="center", va="center",
-                        color="white" if v > 30 else "black", fontsize=8)
+        for (i, j), text in labels.items():
+            ax.text(j, i, text, ha="center", va="center",
+                    color="white" if grid[i, j] > 30 else "black", fontsize=8)
         ax.set_xticks(range(len(rpms)), [f"{r:g}" for r in rpms], fontsize=7)
         ax.set_yticks(range(len(tqs)), [f"{t:g}" for t in tqs], fontsize=7)
         ax.set_xlabel("speed [rpm]")
@@ -682,7 +812,8 @@ def plot_detectability(det: dict, path: str | Path) -> Path:
         ax.set_title(f"SNR {'none' if sv is None else f'{sv:g} dB'}: smallest crack [%]\n"
                      f"POD ≥ {det['pod']:.0%} at {det['far']:.0%} false alarms", fontsize=8)
     if im is not None:
-        fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="crack level [%] (— none)")
+        fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8,
+                     label="crack level [%] (— none, n/r not resolvable)")
     return save_figure(fig, Path(path))
 
 
@@ -739,15 +870,43 @@ def plot_shift(report: dict, path: str | Path) -> Path:
 
 
 def detectability_markdown(det: dict) -> str:
+    """Markdown of a :func:`detectability` map, with what its records can resolve."""
     lines = [f"Smallest crack level detected with POD ≥ {det['pod']:.0%} at "
-             f"{det['far']:.0%} false alarms ({det['rule']}).", "",
-             "| SNR [dB] | rpm | torque [N m] | smallest [%] | POD per level |",
-             "|---|---|---|---|---|"]
+             f"{det['far']:.0%} false alarms ({det['rule']}).", ""]
+    for key, t in det["thresholds"].items():
+        sn = "no noise" if key == "None" else f"{float(key):g} dB"
+        basis = "records" if t["basis"] == "empirical" else "fitted tail"
+        line = (f"- {sn}: threshold {t['threshold']:.4g} from {t['healthy_records']} healthy "
+                f"records, {t['false_alarms']} above it ({t['false_alarm_rate']:.1%}; "
+                f"≤ {t['false_alarm_upper']:.1%} at {t['confidence']:.0%}); "
+                f"{t['healthy_records']} records resolve {t['smallest_empirical_rate']:.1%} "
+                f"empirically and {det['far']:.0%} needs ≥ {t['records_for_empirical']}, so "
+                f"the threshold rests on the {basis}")
+        if "crossfit" in t:
+            c = t["crossfit"]
+            line += (f"; each speed's healthy records against the other speeds' threshold: "
+                     f"{c['false_alarms']} of {c['healthy_records']} false alarms "
+                     f"(≤ {c['false_alarm_upper']:.1%})")
+        if not t.get("resolvable", True):
+            line += (f"; the threshold is at or above the score's largest value "
+                     f"{det.get('upper', np.inf):g}: **not resolvable**")
+        lines.append(line + ".")
+    lines += ["", "| SNR [dB] | rpm | torque [N m] | smallest [%] | POD per level | "
+              "records per level |", "|---|---|---|---|---|---|"]
     for c in det["cells"]:
         pods = ", ".join(f"{q:g}: {p:.2f}" for q, p in c["pod"].items())
-        sm = "none" if c["smallest_detected_pct"] is None else f"{c['smallest_detected_pct']:g}"
+        sm = "not resolvable" if not c.get("resolvable", True) else \
+            "none" if c["smallest_detected_pct"] is None else f"{c['smallest_detected_pct']:g}"
         sn = "none" if c["snr_db"] is None else f"{c['snr_db']:g}"
-        lines.append(f"| {sn} | {c['rpm']:g} | {c['torque_nm']:g} | {sm} | {pods} |")
+        lines.append(f"| {sn} | {c['rpm']:g} | {c['torque_nm']:g} | {sm} | {pods} | "
+                     f"{c['records_per_level']} |")
+    n = min((c["records_per_level"] for c in det["cells"]), default=0)
+    if n:
+        k = int(np.ceil(det["pod"] * n - 1e-9))
+        lines += ["", f"With {n} records per level (the fewest in a cell) a POD ≥ "
+                  f"{det['pod']:.0%} means ≥ {k} of {n} detected; the one-sided "
+                  f"{RESOLUTION_CONFIDENCE:.0%} lower bound of the POD at {k} of {n} is "
+                  f"{rate_bounds(k, n)[0]:.2f}."]
     return "\n".join(lines) + "\n"
 
 

@@ -223,7 +223,9 @@ def detectability_files(model, table, out, *, baseline_select: str = "auto",
                     bins=model.bins, scope=baseline_scope, random_state=seed,
                     workers=workers, cache=cache)
     proba = next(iter(res["predictions"].values()))["proba"]
-    det = detectability(scored, 1.0 - proba[:, 0], bins=model.bins)
+    # a probability is bounded at 1 inside its healthy tail: the tail is fitted on the
+    # logit scale (on the linear one the 1 % threshold of `gearcm run` read 1.006)
+    det = detectability(scored, 1.0 - proba[:, 0], bins=model.bins, scale="logit")
     from learn.data import severity_target
 
     level = severity_target(scored)
@@ -238,7 +240,8 @@ def detectability_files(model, table, out, *, baseline_select: str = "auto",
     stat = detection_statistic(scored, base)
     if stat is not None:
         # the same map from the detection statistic (trained on nothing)
-        ds = detectability(scored, stat, bins=model.bins)
+        # a residual over noise, unbounded above: its tail is fitted where it lies
+        ds = detectability(scored, stat, bins=model.bins, scale="linear")
         ds["statistic"] = DETECTOR
         ds["auc_vs_healthy"] = score_auc_table(level, stat, groups, model.bins, seed)
         ds["figure"] = str(plot_detectability(ds, out / "detectability_statistic.png"))

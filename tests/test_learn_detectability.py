@@ -1,0 +1,149 @@
+"""The detectability map's alarm threshold and what its records resolve (learn.shift)."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.special import expit, logit
+from scipy.stats import binom
+
+from learn.data import SeverityBins
+from learn.shift import (
+    alarm_threshold,
+    detectability,
+    detectability_markdown,
+    false_alarm_resolution,
+    rate_bounds,
+)
+
+Z99 = 2.3263478740408408   # z_0.99, written out: the test does not call the module's NormalDist
+
+
+def _forest_vote_table() -> tuple[pd.DataFrame, np.ndarray]:
+    """36 healthy records whose crack probability is a 100-tree vote spread over
+    0.22-0.90 (as the `gearcm run` forest's: a healthy record is often called 10 %),
+    and at each of 4 operating points 6 records of 10 % (votes 0.60-0.85) and of 20 %
+    (votes 0.95-1.00): a 20 % crack is above every healthy record."""
+    rows, score = [], []
+    healthy = np.round(np.linspace(0.22, 0.90, 36), 2)
+    ops = [(800.0, 6.0), (800.0, 14.0), (1500.0, 6.0), (1500.0, 14.0)]
+    for i, v in enumerate(healthy):
+        rpm, tq = ops[i % 4]
+        rows.append(dict(crack_level_pct=0.0, rpm=rpm, torque_nm=tq))
+        score.append(v)
+    for rpm, tq in ops:
+        for q, votes in ((10.0, np.linspace(0.60, 0.85, 6)), (20.0, np.linspace(0.95, 1.0, 6))):
+            for v in np.round(votes, 2):
+                rows.append(dict(crack_level_pct=q, rpm=rpm, torque_nm=tq))
+                score.append(v)
+    t = pd.DataFrame(rows).assign(snr_db=20.0)
+    return t, np.asarray(score)
+
+
+BINS = SeverityBins((0, 10, 20))
+
+
+def test_a_probability_is_thresholded_on_the_logit_scale():
+    t, s = _forest_vote_table()
+    h = s[t.crack_level_pct.to_numpy() == 0]
+    # on the linear scale the Gaussian 1 % threshold of these votes lies above 1: no
+    # score can pass it, and a 20 % crack above every healthy record is "not detected"
+    assert h.mean() + Z99 * h.std(ddof=1) > 1.0
+    old = detectability(t, s, bins=BINS)
+    assert [c["smallest_detected_pct"] for c in old["cells"]] == [None] * 4
+    # told the score's bound, the linear rule says so instead of "none"
+    bounded = detectability(t, s, bins=BINS, upper=1.0)
+    assert not bounded["thresholds"]["20.0"]["resolvable"]
+    assert all(not c["resolvable"] for c in bounded["cells"])
+    assert "not resolvable" in detectability_markdown(bounded)
+    # on the logit scale (the scale a probability's tail can be Gaussian on) the same
+    # rule sets the threshold between the healthy votes and the 20 % ones
+    new = detectability(t, s, bins=BINS, scale="logit")
+    lh = logit(h)
+    want = max(expit(lh.mean() + Z99 * lh.std(ddof=1)), expit(np.quantile(lh, 0.99)))
+    thr = new["thresholds"]["20.0"]["threshold"]
+    assert thr == pytest.approx(want, rel=1e-12)
+    assert h.max() < thr < 0.95
+    assert [c["smallest_detected_pct"] for c in new["cells"]] == [20.0] * 4
+    assert all(c["pod"] == {10.0: 0.0, 20.0: 1.0} for c in new["cells"])
+    assert new["scale"] == "logit" and "logit" in new["rule"]
+
+
+def test_logit_threshold_of_votes_at_the_bounds_stays_finite():
+    # a healthy vote of 0 or 1 would be an infinite logit: it is read at the clip, so a
+    # healthy record all trees call cracked pulls the threshold to the bound (and the map
+    # then says the records cannot resolve the rate) rather than to NaN
+    h = np.r_[np.zeros(10), np.ones(3), np.full(20, 0.5)]
+    thr = alarm_threshold(h, 0.01, "logit")
+    assert np.isfinite(thr) and 0.99 < thr <= 1.0
+
+
+def test_rate_bounds_match_closed_forms_and_the_binomial_tail():
+    # no event in n: upper bound 1 − (1 − c)^(1/n); all n: lower bound (1 − c)^(1/n)
+    assert rate_bounds(0, 36)[1] == pytest.approx(1 - 0.05 ** (1 / 36), rel=1e-9)   # 8.0 %
+    assert rate_bounds(6, 6)[0] == pytest.approx(0.05 ** (1 / 6), rel=1e-9)         # 0.61
+    assert rate_bounds(0, 36)[0] == 0.0 and rate_bounds(6, 6)[1] == 1.0
+    # Clopper-Pearson: at the upper bound p, seeing <= k of n has probability 1 − c
+    lo, up = rate_bounds(3, 40)
+    assert binom.cdf(3, 40, up) == pytest.approx(0.05, rel=1e-6)
+    assert binom.sf(2, 40, lo) == pytest.approx(0.05, rel=1e-6)
+
+
+def test_false_alarm_resolution_of_36_healthy_records():
+    r = false_alarm_resolution(36, 0, 0.01)
+    # ln 0.05 / ln 0.99 = 298.07: 299 healthy records without an alarm show 1 %
+    assert r["records_for_empirical"] == 299 and r["basis"] == "tail model"
+    assert r["smallest_empirical_rate"] == pytest.approx(1 / 36)
+    assert r["false_alarm_upper"] == pytest.approx(0.0799, abs=1e-4)
+    assert false_alarm_resolution(299, 0, 0.01)["basis"] == "empirical"
+
+
+def test_crossfit_counts_alarms_of_a_speed_against_the_other_speeds_threshold():
+    # healthy scores ~ N(0, 1) at two speeds, N(3, 1) at a third: pooled, the third
+    # speed widens the threshold it is tested against; against the other two speeds'
+    # threshold its records alarm
+    rng = np.random.default_rng(1)
+    rows, s = [], []
+    for rpm, mu in ((800.0, 0.0), (1000.0, 0.0), (1200.0, 3.0)):
+        for v in rng.normal(mu, 1.0, 30):
+            rows.append(dict(crack_level_pct=0.0, rpm=rpm, torque_nm=10.0))
+            s.append(v)
+        rows.append(dict(crack_level_pct=10.0, rpm=rpm, torque_nm=10.0))
+        s.append(10.0)
+    t = pd.DataFrame(rows).assign(snr_db=20.0)
+    s = np.asarray(s)
+    det = detectability(t, s, bins=SeverityBins((0, 10)))
+    th = det["thresholds"]["20.0"]
+    h = t.crack_level_pct.to_numpy() == 0
+    want = 0
+    for rpm in (800.0, 1000.0, 1200.0):
+        own, rest = h & (t.rpm == rpm).to_numpy(), h & (t.rpm != rpm).to_numpy()
+        r = s[rest]
+        thr = max(np.quantile(r, 0.99), r.mean() + Z99 * r.std(ddof=1))
+        want += int((s[own] > thr).sum())
+    assert th["crossfit"]["false_alarms"] == want and th["crossfit"]["healthy_records"] == 90
+    assert want > th["false_alarms"] + 5
+
+
+def test_detectability_refuses_bad_input():
+    t, s = _forest_vote_table()
+    with pytest.raises(ValueError, match="tail scale"):
+        detectability(t, s, scale="log")
+    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+        detectability(t, s * 2, scale="logit")
+    with pytest.raises(ValueError, match="shape"):
+        detectability(t, s[:-1])
+
+
+def test_the_model_map_thresholds_its_crack_probability_on_the_logit_scale(tmp_path):
+    # the map `gearcm evaluate --detectability` writes for a model: its score is a
+    # probability, so the caller must ask for the logit scale
+    from learn.commands.evaluate import detectability_files
+    from learn.models import train
+    from learn.synthetic import feature_table
+
+    table = feature_table(rpm=(800, 1000, 1200), repeats=3, n_noise=0, sigma=0.05)
+    model = train(table, kind="rf", search=False, fit_regressor=False)
+    det = detectability_files(model, table, tmp_path, workers=1)
+    assert det["scale"] == "logit" and det["upper"] == 1.0
+    assert (tmp_path / "detectability.png").exists()
+    assert "fitted tail" in (tmp_path / "detectability.md").read_text()
