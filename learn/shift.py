@@ -783,7 +783,7 @@ def plot_detectability(det: dict, path: str | Path) -> Path:
 
     snrs = sorted({c["snr_db"] for c in det["cells"]}, key=lambda v: -np.inf if v is None
                   else -v)
-    fig, axes = plt.subplots(1, max(len(snrs), 1), figsize=(4.2 * max(len(snrs), 1), 3.6),
+    fig, axes = plt.subplots(1, max(len(snrs), 1), figsize=(4.2 * max(len(snrs), 1), 4.0),
                              dpi=110, squeeze=False)
     im = None
     if not snrs:   # no operating point with healthy and cracked held-out records
@@ -809,8 +809,14 @@ def plot_detectability(det: dict, path: str | Path) -> Path:
         ax.set_yticks(range(len(tqs)), [f"{t:g}" for t in tqs], fontsize=7)
         ax.set_xlabel("speed [rpm]")
         ax.set_ylabel("torque [N m]")
+        th = det["thresholds"].get(str(sv), {})
+        basis = (f"\n{th['healthy_records']} healthy records: the threshold rests on the "
+                 f"{'records' if th['basis'] == 'empirical' else 'fitted tail'}"
+                 if "basis" in th else "")
         ax.set_title(f"SNR {'none' if sv is None else f'{sv:g} dB'}: smallest crack [%]\n"
-                     f"POD ≥ {det['pod']:.0%} at {det['far']:.0%} false alarms", fontsize=8)
+                     f"POD ≥ {det['pod']:.0%} at {det['far']:.0%} false alarms{basis}",
+                     fontsize=8)
+    fig.subplots_adjust(top=0.8)   # room for the three-line titles
     if im is not None:
         fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8,
                      label="crack level [%] (— none, n/r not resolvable)")

@@ -12,6 +12,7 @@ from learn.shift import (
     detectability,
     detectability_markdown,
     false_alarm_resolution,
+    plot_detectability,
     rate_bounds,
 )
 
@@ -42,7 +43,7 @@ def _forest_vote_table() -> tuple[pd.DataFrame, np.ndarray]:
 BINS = SeverityBins((0, 10, 20))
 
 
-def test_a_probability_is_thresholded_on_the_logit_scale():
+def test_a_probability_is_thresholded_on_the_logit_scale(tmp_path):
     t, s = _forest_vote_table()
     h = s[t.crack_level_pct.to_numpy() == 0]
     # on the linear scale the Gaussian 1 % threshold of these votes lies above 1: no
@@ -55,6 +56,7 @@ def test_a_probability_is_thresholded_on_the_logit_scale():
     assert not bounded["thresholds"]["20.0"]["resolvable"]
     assert all(not c["resolvable"] for c in bounded["cells"])
     assert "not resolvable" in detectability_markdown(bounded)
+    assert plot_detectability(bounded, tmp_path / "bounded.png").stat().st_size > 0
     # on the logit scale (the scale a probability's tail can be Gaussian on) the same
     # rule sets the threshold between the healthy votes and the 20 % ones
     new = detectability(t, s, bins=BINS, scale="logit")
