@@ -38,7 +38,7 @@ from . import gear_metrics as gm
 from .indicators import INDICATOR_NAMES, as_signal, indicators
 from .indicators import percent_difference as _pdiff
 from .options import TACH_KINDS, FeatureOptions, default_teeth
-from .order import AngularPlan, angular_plan, band_limit, common_band, extrapolated_band_noise
+from .order import AngularPlan, angular_plan, band_limit, band_noise_and_leak, common_band
 from .resample import SplineSampler, spline_coefficients
 from .spectral import max_mesh_harmonic, peak_amplitudes
 from .tsa import TsaPlan, constant_speed_pulses, pulse_times, tsa_plan
@@ -90,12 +90,15 @@ class RecordAnalysis:
         :func:`features.order.common_band`), None without TSA, order or keep_average
     order_noise : with it, the noise per order bin it holds in each mesh-harmonic band
         1 … average_harmonics (:func:`features.order.extrapolated_band_noise`)
+    order_leak : and the order spectrum (complex, orders 0 … P/2 of it) that the record's
+        non-synchronous lines leave in it (:func:`features.order.line_leak`)
     teeth : the tooth count the mesh orders were taken from
     """
 
     features: dict[str, float]
     order_average: np.ndarray | None
     order_noise: np.ndarray | None
+    order_leak: np.ndarray | None
     teeth: int
 
 
@@ -331,7 +334,7 @@ def _analyse_group(recs: list[_Record], na4s: list, nb4s: list) -> list[RecordAn
     healthy_cols: dict[str, np.ndarray] = {}
     if with_h:
         healthy_cols = _methods(x, recs, with_h, cols, first.zone)
-    order_avg = order_noise = None
+    order_avg = order_noise = order_leak = None
     if plan is not None:
         tsa, ang, samples = plan.averages(x)
         cols.update(_tsa_features(tsa, plan.tsa, o, na4s, nb4s))
@@ -342,13 +345,14 @@ def _analyse_group(recs: list[_Record], na4s: list, nb4s: list) -> list[RecordAn
                 # the stored average: a wider band, orders above the record's Nyquist zero
                 band, points = common_band(o.teeth, o.average_harmonics)
                 order_avg = band_limit(ang, min(band, ang.shape[-1] // 2 - 1), points)
-                # and the noise it holds per mesh-harmonic band (one record at a time: the
+                # and the noise and the lines' leak it holds (one record at a time: the
                 # same bits whatever the batch)
                 ap = plan.angular
-                order_noise = [extrapolated_band_noise(
+                order_noise, order_leak = zip(*(band_noise_and_leak(
                     np.ascontiguousarray(samples[:, k]).reshape(ap.revolutions,
                                                                 ap.points_per_rev),
-                    o.teeth, o.average_harmonics, points) for k in range(len(recs))]
+                    o.teeth, o.average_harmonics, points) for k in range(len(recs))),
+                    strict=True)
     names = list(cols)
     results = []
     for k in range(len(recs)):
@@ -359,6 +363,7 @@ def _analyse_group(recs: list[_Record], na4s: list, nb4s: list) -> list[RecordAn
         feats.update({name: float(cols[name][k]) for name in names[len(INDICATOR_NAMES):]})
         results.append(RecordAnalysis(feats, None if order_avg is None else order_avg[k],
                                       None if order_noise is None else order_noise[k],
+                                      None if order_leak is None else order_leak[k],
                                       o.teeth))
     return results
 

@@ -19,8 +19,9 @@ file per dataset shard, the same shard names as the dataset's own
   (ns from :data:`synth.dataset.mcap_io.EPOCH_NS`), so that opened together
   in Foxglove / Lichtblick the features appear at the start of the record
   they describe.
-- The order-domain TSA column of the Parquet table (``ord_tsa``, a waveform)
-  and its noise per mesh-harmonic band (``ord_tsa_noise``) are not repeated here.
+- The order-domain TSA column of the Parquet table (``ord_tsa``, a waveform),
+  its noise per mesh-harmonic band (``ord_tsa_noise``) and its lines' order
+  spectrum (``ord_tsa_leak``) are not repeated here.
 - Metadata record ``gearcm.features`` (key ``info``: the same JSON as the
   feature Parquet ``gearcm`` metadata).
 - zstd-compressed chunks, CRCs, indexes, statistics and summary offsets,

@@ -435,22 +435,259 @@ def extrapolated_band_noise(samples: np.ndarray, teeth: int, harmonics: int, poi
     Returns n_h for h = 1 … ``harmonics`` (0 beyond the record's Nyquist order, or R < 2).
     """
     r, p = np.shape(samples)
-    out = np.zeros(int(harmonics))
     if r < 2:
+        return np.zeros(int(harmonics))
+    bands = _BandMedians.of(_record_power(samples), r, teeth, harmonics)
+    return bands.noise(p, harmonics, points)
+
+
+@dataclass(frozen=True)
+class _BandMedians:
+    """m_j of every mesh-harmonic band that holds orders (``inside``, orders lo … hi − 1):
+    median_o |X_{oR+j}|² / ln 2 for j = 1 … R − 1, shape (bands, R − 1)."""
+
+    r: int
+    lo: np.ndarray
+    hi: np.ndarray
+    inside: np.ndarray
+    m: np.ndarray
+
+    @classmethod
+    def of(cls, power: np.ndarray, r: int, teeth: int, harmonics: int) -> _BandMedians:
+        orders, lo, hi, inside = _band_layout(power.size, r, teeth, harmonics)
+        m = np.zeros((0, r - 1))
+        if inside.size:
+            grid = power[:orders * r].reshape(orders, r)[:, 1:]  # (order, j = 1 … R − 1)
+            m = _column_medians(grid, lo[inside], hi[inside], teeth) / np.log(2.0)
+        return cls(r, lo, hi, inside, m)
+
+    def noise(self, p: int, harmonics: int, points: int) -> np.ndarray:
+        """n_h of :func:`extrapolated_band_noise`."""
+        out = np.zeros(int(harmonics))
+        if self.inside.size:
+            r = self.r
+            at_zero = np.linalg.pinv(_fit_basis(r))[0]      # least-squares a_h = at_zero · m
+            out[self.inside] = np.maximum(self.m @ at_zero, 0.0) / (r * r) * (points / p) ** 2
         return out
-    power = _record_power(samples)
-    orders = (power.size - 1) // r                      # whole orders with all R bins
-    grid = power[:orders * r].reshape(orders, r)[:, 1:]  # (order, j = 1 … R − 1)
+
+    def local_noise(self) -> tuple[int, np.ndarray, np.ndarray]:
+        """(o0, mean, dof): the noise mean at the non-synchronous bins oR + j of the bands,
+        orders o0, o0 + 1, … (the bands are contiguous), shape (orders, R − 1): the fit
+        a_h + b_h (1 − cos 2πj/R) of the band's m_j read at j, floored at the band's least
+        m_j (a fit is no noise level where it dips below every median); and per order the
+        degrees of freedom ν of that mean, as the scatter of a mean of ν exponential
+        variables: a median of c exponential variables scatters by 1/(c (ln 2)²) of its
+        square (the median's asymptotic variance 1/(4 c f²), f = ½ the density at the
+        median ln 2), and the fit's value by its largest leverage of that, so
+        ν_h = (ln 2)² c_h / max_j λ_j."""
+        if not self.inside.size:
+            return 0, np.zeros((0, self.r - 1)), np.zeros(0)
+        basis = _fit_basis(self.r)
+        hat = np.linalg.pinv(basis)
+        level = (self.m @ hat.T) @ basis.T                          # (bands, R − 1)
+        level = np.maximum(level, self.m.min(axis=1, keepdims=True))
+        counts = self.hi[self.inside] - self.lo[self.inside]
+        leverage = float(np.max(np.sum(basis * hat.T, axis=1)))
+        dof = np.log(2.0) ** 2 * counts / leverage
+        return (int(self.lo[self.inside[0]]), np.repeat(level, counts, axis=0),
+                np.repeat(dof, counts))
+
+
+# -- non-synchronous lines and what the average keeps of them ----------------------------------
+
+#: Family-wise false-alarm probability of :func:`nonsync_lines` per record: the chance that
+#: white Gaussian noise alone puts one of the tested bins above the threshold.
+LINE_FALSE_ALARM = 0.01
+#: Lines fitted per record at most (the strongest first).
+MAX_LINES = 32
+#: Bins each side of a line's peak its fit reads (synchronous bins left out).
+_FIT_HALF_WIDTH = 3
+_UNIT_GRID = np.linspace(-1.0, 1.0, 41)
+
+
+def dirichlet_kernel(u: np.ndarray, n: int) -> np.ndarray:
+    """DFT at bin offset u of a unit complex tone over n samples (docs/features.md §7.1):
+
+    .. math:: K_n(u) = \\sum_{k=0}^{n-1} e^{2\\pi i u k / n}
+              = e^{i\\pi u (n-1)/n}\\,\\frac{\\sin \\pi u}{\\sin(\\pi u / n)}
+
+    (u in bins of the n-point DFT; K_n(0) = n, zero at every other whole u of (−n, n))."""
+    u = np.asarray(u, dtype=float)
+    den = np.sin(np.pi * u / n)
+    small = np.abs(den) < 1e-300
+    ratio = np.where(small, float(n), np.sin(np.pi * u) / np.where(small, 1.0, den))
+    return np.exp(1j * np.pi * u * (n - 1) / n) * ratio
+
+
+def line_threshold(tested: int, false_alarm: float = LINE_FALSE_ALARM,
+                   dof: float | np.ndarray = np.inf) -> float | np.ndarray:
+    """The power over the estimated local noise mean that M = ``tested`` bins of white
+    Gaussian noise exceed anywhere with probability at most α = ``false_alarm``
+    (Bonferroni over M: each bin at α/M).  |X_m|² over its mean is Exp(1) (a chi-square of
+    2 degrees of freedom over 2); over a mean estimated with the scatter of a mean of ν
+    such variables (``dof``, a Gamma(ν, 1/ν) variable independent of the bin),
+
+    .. math:: P(|X_m|^2 / \\hat\\mu > t) = (1 + t/\\nu)^{-\\nu}, \\qquad
+              t = \\nu\\left((M/\\alpha)^{1/\\nu} - 1\\right)
+
+    (an F(2, 2ν) tail), which tends to t = ln(M / α) as ν → ∞."""
+    if not 0.0 < false_alarm < 1.0:
+        raise ValueError(f"false_alarm = {false_alarm!r} must lie in (0, 1)")
+    log_odds = float(np.log(max(int(tested), 1) / false_alarm))
+    nu = np.asarray(dof, dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        t = np.where(np.isfinite(nu), nu * np.expm1(log_odds / np.where(nu > 0, nu, 1.0)),
+                     log_odds)
+    return float(t) if t.ndim == 0 else t
+
+
+def _band_layout(power_size: int, r: int, teeth: int, harmonics: int):
+    """(orders, lo, hi, inside): whole orders with all R bins, the bands' order bounds
+    ⌈(h ∓ ½)z⌉ cut at them, and the bands that hold orders."""
+    orders = (power_size - 1) // r
     h = np.arange(1, int(harmonics) + 1)
     lo = np.ceil((h - 0.5) * teeth).astype(int)
     hi = np.minimum(np.ceil((h + 0.5) * teeth).astype(int), orders)
-    inside = np.flatnonzero(hi > lo)
-    if not inside.size:
-        return out
+    return orders, lo, hi, np.flatnonzero(hi > lo)
+
+
+def _fit_basis(r: int) -> np.ndarray:
     shape = 1.0 - np.cos(2.0 * np.pi * np.arange(1, r) / r)
     # R = 3 gives one value of the shape for both j: no fit, their mean
-    basis = np.column_stack([np.ones(r - 1), shape]) if r >= 4 else np.ones((r - 1, 1))
-    at_zero = np.linalg.pinv(basis)[0]                  # least-squares a_h = at_zero · m
-    m = _column_medians(grid, lo[inside], hi[inside], teeth) / np.log(2.0)
-    out[inside] = np.maximum(m @ at_zero, 0.0) / (r * r) * (points / p) ** 2
+    return np.column_stack([np.ones(r - 1), shape]) if r >= 4 else np.ones((r - 1, 1))
+
+
+def _fit_line(spec: np.ndarray, peak: int, r: int, n: int) -> tuple[float, complex]:
+    """(m0, C): the tone C·K_n(m0 − m) that fits ``spec`` best in least squares over the
+    non-synchronous bins within :data:`_FIT_HALF_WIDTH` of ``peak``, m0 in [peak − 1, peak + 1]
+    (C in closed form for each m0, which leaves |Σ K̄ y|² / Σ |K|² to maximise: on a grid of
+    41 points, then on grids 20 times finer about the best, to 1e-5 bins)."""
+    w = np.arange(max(peak - _FIT_HALF_WIDTH, 0), min(peak + _FIT_HALF_WIDTH + 1, spec.size))
+    w = w[w % r != 0]
+    y = spec[w]
+    best, half = float(peak), 1.0
+    for _ in range(4):
+        grid = np.clip(best + half * _UNIT_GRID, peak - 1.0, peak + 1.0)
+        k = dirichlet_kernel(grid[:, None] - w[None, :], n)
+        captured = np.abs(k.conj() @ y) ** 2 / np.sum(np.abs(k) ** 2, axis=1)
+        best, half = float(grid[int(np.argmax(captured))]), half / 20.0
+    k = dirichlet_kernel(best - w, n)
+    return best, complex(np.vdot(k, y) / np.vdot(k, k).real)
+
+
+def nonsync_lines(spectrum: np.ndarray, n: int, r: int, teeth: int, harmonics: int, *,
+                  false_alarm: float = LINE_FALSE_ALARM, max_lines: int = MAX_LINES
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(positions, amplitudes): the non-synchronous spectral lines of a whole record.
+
+    ``spectrum``: the rfft X_m of the n = R·P points of the R revolutions of an
+    angle-domain record.  The bins tested are m = oR + j, 0 < j < R, of the mesh-harmonic
+    bands h = 1 … ``harmonics`` (what the stored average and the baseline residual read); a
+    bin whose |X_m|² stands above t = :func:`line_threshold` (M tested bins, α =
+    ``false_alarm``) times its local noise mean holds a line (the mean: the fit
+    a_h + b_h (1 − cos 2πj/R) of the band's medians m_j of :func:`extrapolated_band_noise`
+    read at j, so that a smooth rise of the noise towards the synchronous orders is not
+    taken for lines).  The strongest is fitted as one tone C·K_n(m0 − m)
+    (:func:`dirichlet_kernel`, m0 the line's position in bins, between the peak's
+    neighbours), subtracted from the spectrum wherever its sidelobes exceed the least noise
+    mean (|K_n(u)| ≤ n / (2|u|) for |u| ≤ n/2), and the search repeats (at most
+    ``max_lines``): a strong tone's sidelobes go with it instead of reading as lines of
+    their own.  Then the medians are taken again without the lines found (a strong tone's
+    sidelobes fill the bins of its band and raise them) and the search goes on against
+    them, :data:`_ROUNDS` times at most.  White noise alone gives no line with
+    probability ≥ 1 − α."""
+    pos, amp, _ = _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines, None)
+    return pos, amp
+
+
+#: Rounds of :func:`nonsync_lines`: searches against medians taken without the lines found.
+_ROUNDS = 3
+
+
+def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines,
+                bands: _BandMedians | None):
+    """(positions, amplitudes, medians without the lines) of :func:`nonsync_lines` (the
+    medians given, or taken from ``spectrum``; the same object when no line is found)."""
+    if bands is None:
+        bands = _BandMedians.of(np.abs(spectrum) ** 2, r, teeth, harmonics) if r >= 2 else None
+    positions, amplitudes = [], []
+    if bands is None:
+        return np.zeros(0), np.zeros(0, dtype=complex), bands
+    y = np.array(spectrum, dtype=complex)
+    for _ in range(_ROUNDS):
+        o0, mean, dof = bands.local_noise()
+        if not mean.size:
+            break
+        floor = float(mean.min())
+        # the power each bin must exceed: its mean times the threshold of that mean's
+        # degrees of freedom
+        limit = mean * line_threshold(mean.size, false_alarm, dof)[:, None]
+        tested = y[o0 * r:(o0 + mean.shape[0]) * r].reshape(-1, r)[:, 1:]   # a view of y
+        found = 0
+        ratio = (tested.real ** 2 + tested.imag ** 2) / limit
+        while len(positions) < int(max_lines):
+            k = int(np.argmax(ratio))
+            if ratio.flat[k] <= 1.0:
+                break
+            o, j = divmod(k, r - 1)
+            m0, c = _fit_line(y, (o0 + o) * r + j + 1, r, n)
+            reach = int(np.ceil(abs(c) * n / (2.0 * np.sqrt(floor)))) + _FIT_HALF_WIDTH + 1
+            near = np.arange(max(int(m0) - reach, 0), min(int(m0) + reach + 1, y.size))
+            y[near] -= c * dirichlet_kernel(m0 - near, n)
+            # the tested orders the subtraction touched
+            rows = slice(max(near[0] // r - o0, 0), max(near[-1] // r - o0 + 1, 0))
+            part = tested[rows]
+            ratio[rows] = (part.real ** 2 + part.imag ** 2) / limit[rows]
+            positions.append(m0)
+            amplitudes.append(c)
+            found += 1
+        if not found:
+            break
+        bands = _BandMedians.of(np.abs(y) ** 2, r, teeth, harmonics)
+    return (np.asarray(positions, dtype=float), np.asarray(amplitudes, dtype=complex), bands)
+
+
+def line_leak(positions: np.ndarray, amplitudes: np.ndarray, r: int, p: int, points: int
+              ) -> np.ndarray:
+    """What non-synchronous lines leave in a stored order-domain TSA: its order spectrum.
+
+    The average of R revolutions keeps bin oR of the whole record's DFT, X_avg[o] = X[oR]/R
+    (docs/features.md §7.1), and a tone C·K_n(m0 − m) (:func:`nonsync_lines`, n = R·P)
+    puts C·K_n(m0 − oR) there: for a tone at order o + δ, |K_n(Rδ)| / n ≈
+    |sin πRδ / (R sin πδ)| · |sinc δ| of its amplitude, the Dirichlet kernel of the
+    R-revolution average.  In the unit of the stored average's rfft (P_s = ``points``
+    points, :func:`band_limit`), at its orders o = 0 … P_s/2:
+
+    .. math:: \\Lambda_o = \\frac{P_s}{P R} \\sum_l C_l K_n(m_l - oR)
+
+    (complex: a line whose phase repeats from record to record, a sideband of the other
+    gear's rotation, cancels against a baseline's; a tone of another source with its own
+    phase does not; 0 above the record's Nyquist order)."""
+    out = np.zeros(int(points) // 2 + 1, dtype=complex)
+    if not np.size(positions):
+        return out
+    n = int(r) * int(p)
+    orders = np.arange(min(out.size, (n // 2) // int(r) + 1))
+    k = dirichlet_kernel(np.asarray(positions)[:, None] - orders[None, :] * int(r), n)
+    out[orders] = (np.asarray(amplitudes)[:, None] * k).sum(axis=0) * (points / (p * r))
     return out
+
+
+def band_noise_and_leak(samples: np.ndarray, teeth: int, harmonics: int, points: int, *,
+                        false_alarm: float = LINE_FALSE_ALARM
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """(n_h, Λ_o): the :func:`line_leak` of the lines :func:`nonsync_lines` finds, and
+    :func:`extrapolated_band_noise` of the record without them (its value where there is
+    none), from one DFT of the angle-domain record ``samples`` (R, P) (both zero for
+    R < 2)."""
+    from scipy.fft import rfft
+
+    r, p = np.shape(samples)
+    if r < 2:
+        return np.zeros(int(harmonics)), np.zeros(int(points) // 2 + 1, dtype=complex)
+    x = np.ascontiguousarray(np.asarray(samples, dtype=float)).ravel()
+    spectrum = rfft(x)
+    pos, amp, bands = _find_lines(spectrum, x.size, r, teeth, harmonics, false_alarm,
+                                  MAX_LINES, None)
+    # the noise from the medians without the lines (those of the record when there is none)
+    return bands.noise(p, harmonics, points), line_leak(pos, amp, r, p, points)

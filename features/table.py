@@ -18,7 +18,10 @@ record and writes, per dataset shard:
   :func:`features.order.common_band` points over one revolution; what
   :mod:`learn.baseline` takes residuals of) and ``ord_tsa_noise``, the noise per
   order bin it holds in each of those mesh-harmonic bands (list<float32>,
-  :func:`features.order.extrapolated_band_noise`).  The tooth
+  :func:`features.order.extrapolated_band_noise`), and ``ord_tsa_leak``, the order
+  spectrum that the record's non-synchronous lines leave in that average (orders
+  0 … P/2, complex as interleaved re, im float32 pairs,
+  :func:`features.order.line_leak`).  The tooth
   count of each record's mesh orders comes from its own metadata column
   (:data:`TEETH_COLUMNS`, ``pinion_teeth`` first) unless ``FeatureOptions.teeth``
   is given, and for datasets that predate gear pairs the paper's pinion
@@ -106,7 +109,8 @@ from .options import FeatureOptions, default_teeth
 if TYPE_CHECKING:  # pandas is imported where a frame is made: the shard workers never need it
     import pandas as pd
 
-__all__ = ["AVERAGE_COLUMN", "NOISE_COLUMN", "FeatureOptions", "TEETH_COLUMNS", "TEETH_COLUMN",
+__all__ = ["AVERAGE_COLUMN", "LEAK_COLUMN", "NOISE_COLUMN", "FeatureOptions", "TEETH_COLUMNS",
+           "TEETH_COLUMN",
            "row_teeth", "extract_features", "healthy_partners", "plan_dataset", "read_features",
            "read_info", "record_teeth"]
 
@@ -136,6 +140,9 @@ AVERAGE_COLUMN = "ord_tsa"
 #: Beside it, the noise per order bin it holds in each mesh-harmonic band (float32 list,
 #: :func:`features.order.extrapolated_band_noise`), for noise-referenced baseline residuals.
 NOISE_COLUMN = "ord_tsa_noise"
+#: And the order spectrum (orders 0 … P/2 of it, complex as interleaved re, im float32 pairs)
+#: that the record's non-synchronous lines leave in it (:func:`features.order.line_leak`).
+LEAK_COLUMN = "ord_tsa_leak"
 WORKER_MODULES = _WORKER_MODULES    # features.options.WORKER_MODULES
 
 
@@ -419,7 +426,7 @@ def _analyse_row_group(task: ShardTask, labels: pa.Table, signals: list, tachs: 
 
 
 def _shard_table(task: ShardTask, label_tables: list, rows: list, averages: list,
-                 noises: list) -> pa.Table:
+                 noises: list, leaks: list) -> pa.Table:
     """The feature shard: the carried labels, the healthy partner, the features (and the
     order-domain averages and noise), with the table's info in the schema metadata."""
     o = task.options
@@ -437,6 +444,8 @@ def _shard_table(task: ShardTask, label_tables: list, rows: list, averages: list
         fields.append(pa.field(AVERAGE_COLUMN, pa.list_(pa.float32())))
         arrays.append(_float32_lists(noises))
         fields.append(pa.field(NOISE_COLUMN, pa.list_(pa.float32())))
+        arrays.append(_float32_lists(leaks))
+        fields.append(pa.field(LEAK_COLUMN, pa.list_(pa.float32())))
     info = dict(task.info, shard=task.name)
     schema = pa.schema(fields, metadata={METADATA_KEY: json.dumps(
         info, sort_keys=True, separators=(",", ":")).encode()})
@@ -451,7 +460,7 @@ def extract_shard(task: ShardTask) -> dict:
     """
     names = task.options.names()
     partner_sig = _load_partner_signals(task)
-    label_tables, rows, averages, noises = [], [], [], []
+    label_tables, rows, averages, noises, leaks = [], [], [], [], []
     pos = 0
     try:
         pf = pq.ParquetFile(task.parquet)
@@ -466,6 +475,7 @@ def extract_shard(task: ShardTask) -> dict:
             feats = res.features
             averages.append(res.order_average)
             noises.append(res.order_noise)
+            leaks.append(None if res.order_leak is None else res.order_leak.view(np.float64))
             row["healthy_scenario_id"] = None if partner is None else partner[0]
             row.update({c: float(feats.get(c, np.nan)) for c in names})
             rows.append(row)
@@ -480,7 +490,7 @@ def extract_shard(task: ShardTask) -> dict:
     if missing:
         raise InputError(f"{task.mcap}: no /scenario message for records {missing[:3]}; the "
                          "dataset's MCAP and Parquet shards disagree")
-    table = _shard_table(task, label_tables, rows, averages, noises)
+    table = _shard_table(task, label_tables, rows, averages, noises, leaks)
     info = dict(task.info, shard=task.name)
     pq_path, mc_path = out_paths(task.out_dir, task.name)
     digests = write_shard_pair(
@@ -811,7 +821,7 @@ def extract_features(dataset: str | Path, out_dir: str | Path, *,
     files = [f"features/{t.name}.parquet" for t in tasks] + [f"mcap/{t.name}.mcap"
                                                              for t in tasks]
     return {"out": str(out), "rows": plan.n_records,
-            "columns": len(plan.carry) + 1 + len(names) + 2 * int(keeps_average(options)),
+            "columns": len(plan.carry) + 1 + len(names) + 3 * int(keeps_average(options)),
             "features": len(names), "files": files, "shards": len(tasks),
             "shards_written": len(todo), "shards_resumed": len(tasks) - len(todo),
             "shards_damaged": damaged,

@@ -91,6 +91,11 @@ OPERATING_COLUMNS = ("rpm", "torque_nm")
 AVERAGE_COLUMN = "ord_tsa"
 #: The noise per order bin of ``ord_tsa`` in each mesh-harmonic band (features.table).
 NOISE_COLUMN = "ord_tsa_noise"
+#: The order spectrum that non-synchronous lines leave in ``ord_tsa`` (features.table).
+LEAK_COLUMN = "ord_tsa_leak"
+#: An order where the lines hold more than this many times its noise is left out of the
+#: noise-referenced residual (:func:`noise_referenced`).
+LINE_NOISE_RATIO = 100.0
 #: The residual against the noise expected in it (tables with :data:`NOISE_COLUMN`).
 NOISE_FEATURES = ("b_resid_snr", "b_resid_band_snr")
 #: Teeth of the pinion of tables without a ``pinion_teeth`` column (the paper's pair).
@@ -136,7 +141,8 @@ def band_energies(average: np.ndarray, teeth: int) -> np.ndarray:
 
 
 def noise_referenced(average: np.ndarray, baseline: np.ndarray, teeth: int,
-                     noise: np.ndarray) -> tuple[float, float]:
+                     noise: np.ndarray, lines: tuple[np.ndarray, np.ndarray] | None = None,
+                     ratio: float = LINE_NOISE_RATIO) -> tuple[float, float]:
     """(b_resid_snr, b_resid_band_snr): the mesh-band residual against the noise expected in it.
 
     ``noise``: n_h, the noise per order bin in mesh-harmonic band h of the record and of
@@ -155,7 +161,24 @@ def noise_referenced(average: np.ndarray, baseline: np.ndarray, teeth: int,
     sidebands reach the sensor in proportion to what the transfer path passes of the
     harmonic they surround (B_h), against that band's noise (N_h) — the weights of a
     detector of a known spectral shape in noise of known level per band.
+
+    ``lines``: (Λ, Λ_b), the order spectra that the non-synchronous lines of the record and
+    of the baseline mean leave in them (column ``ord_tsa_leak``,
+    :func:`features.order.line_leak`; docs/features.md §8).  The noise estimate, a median,
+    ignores a line, and a tone of another source keeps its own phase in every record, so no
+    baseline cancels what the finite average keeps of it (a sideband of the other gear's
+    rotation repeats its phase and does cancel).  The residual's spectrum is read without
+    them, r_o − (Λ_o − Λ_b,o), which is right for either kind; an order where they hold
+    more than ``ratio`` (:data:`LINE_NOISE_RATIO`) times its noise n_h,
+    |Λ_o|² + |Λ_b,o|² > ratio · n_h, is left out of R_h, N_h and B_h (and c_h): there an
+    error ε of the fitted line would leave ε² |Λ|² of it, more than the noise for ε above
+    1/√ratio, and the band keeps its other orders.  Without lines (None or all zero) the
+    values are those of the estimate without them, bit for bit.
     """
+    if lines is not None and any(np.any(np.asarray(v) != 0) for v in lines):
+        return _with_lines(np.asarray(average, dtype=float), np.asarray(baseline, dtype=float),
+                           teeth, np.asarray(noise, dtype=float),
+                           (np.asarray(lines[0]), np.asarray(lines[1])), ratio)
     r = mesh_band(np.asarray(average, dtype=float) - baseline, teeth)
     rb, bb = band_energies(r, teeth), band_energies(baseline, teeth)
     counts = _bands(np.ones(np.asarray(baseline).size // 2 + 1), teeth)
@@ -168,6 +191,48 @@ def noise_referenced(average: np.ndarray, baseline: np.ndarray, teeth: int,
     wtot = float(w.sum())
     return (float(rb[live].sum()) / tot if tot > 0 else np.nan,
             float(np.sum(w * rb[live] / nn[live])) / wtot if wtot > 0 else np.nan)
+
+
+def line_spectrum(values) -> np.ndarray:
+    """The complex order spectrum of a stored ``ord_tsa_leak`` value (interleaved re, im)."""
+    v = np.asarray(values, dtype=float)
+    return v[0::2] + 1j * v[1::2]
+
+
+def _with_lines(average: np.ndarray, baseline: np.ndarray, teeth: int, noise: np.ndarray,
+                lines: tuple[np.ndarray, np.ndarray], ratio: float) -> tuple[float, float]:
+    """:func:`noise_referenced` with the lines' spectra (its docstring)."""
+    own, base_lines = lines
+    r = mesh_band(average - baseline, teeth)
+    size = r.size // 2 + 1
+    band = _order_bands(size, teeth)                   # band index of every order, −1 below
+    h = min(int(band.max()) + 1 if band.size else 0, noise.size)
+    inband = (band >= 0) & (band < h)
+    per_order = np.where(inband, noise[np.clip(band, 0, max(h - 1, 0))], 0.0)
+    own_c, base_c = np.zeros(size, dtype=complex), np.zeros(size, dtype=complex)
+    own_c[:min(own.size, size)] = own[:size]
+    base_c[:min(base_lines.size, size)] = base_lines[:size]
+    res = np.abs(np.fft.rfft(r) - np.where(inband, own_c - base_c, 0.0)) ** 2
+    base = np.abs(np.fft.rfft(baseline) - base_c) ** 2
+    leak = np.abs(own_c) ** 2 + np.abs(base_c) ** 2
+    keep = inband & (per_order > 0) & (leak <= ratio * per_order)
+    idx = band[keep]
+    rb = np.bincount(idx, res[keep], minlength=h)[:h]
+    bb = np.bincount(idx, base[keep], minlength=h)[:h]
+    nn = np.bincount(idx, per_order[keep], minlength=h)[:h]
+    live = nn > 0
+    tot = float(nn[live].sum())
+    w = bb[live] / nn[live]
+    wtot = float(w.sum())
+    return (float(rb[live].sum()) / tot if tot > 0 else np.nan,
+            float(np.sum(w * rb[live] / nn[live])) / wtot if wtot > 0 else np.nan)
+
+
+def _order_bands(size: int, teeth: int) -> np.ndarray:
+    """Mesh-harmonic band h − 1 of each order 0 … size − 1 ((h − ½)z ≤ o < (h + ½)z, as
+    :func:`band_energies`), −1 below z/2."""
+    o = np.arange(size)
+    return np.where(o >= np.ceil(teeth / 2), np.floor(o / teeth + 0.5).astype(int) - 1, -1)
 
 
 def _bands(power: np.ndarray, teeth: int) -> np.ndarray:
@@ -288,6 +353,8 @@ class HealthyBaseline:
     features: list[str]
     keys: frozenset
     machine_columns: tuple[str, ...]
+    #: :data:`LINE_NOISE_RATIO` of the noise-referenced residual (:func:`noise_referenced`)
+    line_noise_ratio: float = LINE_NOISE_RATIO
 
     @classmethod
     def from_table(cls, baseline: pd.DataFrame, features: Sequence[str]) -> HealthyBaseline:
@@ -305,6 +372,8 @@ class HealthyBaseline:
         extra = [AVERAGE_COLUMN] if AVERAGE_COLUMN in baseline.columns else []
         if extra and NOISE_COLUMN in baseline.columns:
             extra.append(NOISE_COLUMN)
+            if LEAK_COLUMN in baseline.columns:
+                extra.append(LEAK_COLUMN)
         cols = list(dict.fromkeys([*OPERATING_COLUMNS, *machine, *feats] + extra))
         return cls(baseline[cols].reset_index(drop=True), feats,
                    frozenset(record_keys(baseline)), machine)
@@ -400,6 +469,10 @@ class HealthyBaseline:
             raise ValueError(f"the table has no {NOISE_COLUMN!r} column for the baseline's "
                              "noise-referenced residual (gearcm features writes it)")
         noises = table[NOISE_COLUMN].tolist() if with_noise else None
+        # the lines' leak where both tables carry it (tables written before it: none)
+        with_leak = with_noise and LEAK_COLUMN in self.table.columns and \
+            LEAK_COLUMN in table.columns
+        leaks = table[LEAK_COLUMN].tolist() if with_leak else None
         snr = np.full((n, len(NOISE_FEATURES)), np.nan)
         cache: dict[tuple, tuple] = {}
         for i in range(n):
@@ -416,7 +489,7 @@ class HealthyBaseline:
             best = np.array([j for j in best if (b_rpm[j], b_tq[j]) == pts[0]])
             ck = (t_machine[i], pts[0])
             if ck not in cache:
-                avg = b_noise = None
+                avg = b_noise = b_leak = None
                 if with_avg:
                     avgs = [np.asarray(self.table[AVERAGE_COLUMN].iloc[j], dtype=float)
                             for j in best]
@@ -424,8 +497,11 @@ class HealthyBaseline:
                 if with_noise:   # the noise of a mean of len(best) records
                     b_noise = np.mean([np.asarray(self.table[NOISE_COLUMN].iloc[j], dtype=float)
                                        for j in best], axis=0) / len(best)
-                cache[ck] = (BX[best].mean(axis=0), avg, b_noise)
-            mean, avg, b_noise = cache[ck]
+                if with_leak:    # the lines of the mean of the baseline's averages
+                    b_leak = np.mean([line_spectrum(self.table[LEAK_COLUMN].iloc[j])
+                                      for j in best], axis=0)
+                cache[ck] = (BX[best].mean(axis=0), avg, b_noise, b_leak)
+            mean, avg, b_noise, b_leak = cache[ck]
             z[i] = (X[i] - mean) / scales[t_machine[i]]
             with np.errstate(divide="ignore", invalid="ignore"):
                 lr[i] = np.log(np.abs(X[i, pos_idx]) / mean[pos_idx])
@@ -441,7 +517,16 @@ class HealthyBaseline:
                     if nz.shape != b_noise.shape:
                         raise ValueError(f"record {i}: its {NOISE_COLUMN} has {nz.size} bands, "
                                          f"the baseline's {b_noise.size}")
-                    snr[i] = noise_referenced(a, avg, int(teeth[i]), nz + b_noise)
+                    lines = None
+                    if with_leak:
+                        lk = line_spectrum(leaks[i])
+                        if lk.shape != b_leak.shape:
+                            raise ValueError(f"record {i}: its {LEAK_COLUMN} has {lk.size} "
+                                             f"orders, the baseline's {b_leak.size}")
+                        lines = (lk, b_leak)
+                    snr[i] = noise_referenced(a, avg, int(teeth[i]), nz + b_noise, lines,
+                                              getattr(self, "line_noise_ratio",
+                                                      LINE_NOISE_RATIO))
         out = {f"bz_{f}": z[:, j] for j, f in enumerate(self.features)}
         out.update({f"br_{self.features[j]}": lr[:, k] for k, j in enumerate(pos_idx)})
         if with_avg:

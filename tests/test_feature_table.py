@@ -126,7 +126,7 @@ def test_labels_carried_over_unchanged(dataset, table):
         assert dst.field(name).type == src.field(name).type, name
     names = FeatureOptions().names()
     assert list(feats.columns) == LABELS + ["healthy_scenario_id"] + names + \
-        ["ord_tsa", "ord_tsa_noise"]
+        ["ord_tsa", "ord_tsa_noise", "ord_tsa_leak"]
     assert all(dst.field(n).type == pa.float64() for n in names)
     assert dst.field("ord_tsa").type == pa.list_(pa.float32())
     assert dst.field("ord_tsa_noise").type == pa.list_(pa.float32())
@@ -134,7 +134,10 @@ def test_labels_carried_over_unchanged(dataset, table):
     assert {len(v) for v in feats.ord_tsa} == {2048}
     # and its noise per mesh-harmonic band, 1 ... 20
     assert {len(v) for v in feats.ord_tsa_noise} == {20}
-    assert summary["rows"] == 12 and summary["columns"] == len(LABELS) + 3 + len(names)
+    # and the lines' order spectrum there, orders 0 ... 1024 as (re, im) pairs
+    assert dst.field("ord_tsa_leak").type == pa.list_(pa.float32())
+    assert {len(v) for v in feats.ord_tsa_leak} == {2 * 1025}
+    assert summary["rows"] == 12 and summary["columns"] == len(LABELS) + 4 + len(names)
     assert summary["files"] == [f"features/part-0000{k}.parquet" for k in range(3)] + \
         [f"mcap/part-0000{k}.mcap" for k in range(3)]
     assert summary["rows_without_healthy"] == 0
@@ -187,7 +190,7 @@ def test_without_methods_no_partner_is_read(dataset, tmp_path, monkeypatch):
     feats = read_features(tmp_path / "ft")
     names = feature_names(healthy=False)
     assert list(feats.columns) == LABELS + ["healthy_scenario_id"] + names + \
-        ["ord_tsa", "ord_tsa_noise"]
+        ["ord_tsa", "ord_tsa_noise", "ord_tsa_leak"]
     assert calls == [0, 0, 0] and summary["rows_without_healthy"] is None
     assert feats.healthy_scenario_id.isna().all()
     from learn.data import feature_columns, feature_matrix
@@ -229,8 +232,9 @@ def test_mcap_values_equal_the_parquet_table(table):
     msgs = read_features_mcap(out)
     assert len(msgs) == len(feats)
     # the average (a waveform) and its noise per band are lists: Parquet only
-    assert "ord_tsa" not in msgs.columns and "ord_tsa_noise" not in msgs.columns
-    for col in feats.columns.drop(["ord_tsa", "ord_tsa_noise"]):
+    lists = ["ord_tsa", "ord_tsa_noise", "ord_tsa_leak"]
+    assert not set(lists) & set(msgs.columns)
+    for col in feats.columns.drop(lists):
         a, b = feats[col].tolist(), msgs[col].tolist()
         for x, y in zip(a, b, strict=True):
             if isinstance(x, float) and math.isnan(x):

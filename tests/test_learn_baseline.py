@@ -290,3 +290,88 @@ def test_the_noise_referenced_residual_as_a_model_input_reads_a_machine_of_other
     back = load_model(save_model(model, tmp_path / "m.skops"))
     assert back.reads_noise
     np.testing.assert_array_equal(back.predict_proba(test_t, hb), model.predict_proba(test_t, hb))
+
+
+def _tone_table(tone_amp, phases, seed, *, lines=True, r=37, p=512, sigma=1.0):
+    """Healthy records of one machine and operating point through the feature stage's
+    order-domain steps (z = 36, 5 stored harmonics): shaft-locked mesh harmonics and
+    sidebands, white noise σ, and a tone of another source at order 54.07 (0.07 orders from
+    order 54, where band 2 begins) of amplitude ``tone_amp`` and phase ``phases[k]`` in
+    record k; columns ``ord_tsa``, ``ord_tsa_noise``, ``ord_tsa_leak`` as
+    :mod:`features.table` writes them (``lines=False``: the estimate before the lines, the
+    noise of :func:`features.order.extrapolated_band_noise` and no ``ord_tsa_leak``)."""
+    from features.order import (band_limit, band_noise_and_leak, common_band,
+                                extrapolated_band_noise)
+
+    z, h = 36, 5
+    band, points = common_band(z, h)
+    rng = np.random.default_rng(seed)
+    theta = np.arange(r * p) / p
+    orders = np.concatenate([np.arange(1, h + 1) * z + d for d in (-2, -1, 0, 1, 2)])
+    amp = np.where(orders % z == 0, 20.0, 2.0)
+    phase = rng.uniform(0, 2 * np.pi, orders.size)
+    gear = (amp[:, None] * np.cos(2 * np.pi * orders[:, None] * theta + phase[:, None])).sum(0)
+    rows = []
+    for k, ph in enumerate(phases):
+        x = gear + sigma * rng.standard_normal(r * p) \
+            + tone_amp * np.cos(2 * np.pi * 54.07 * theta + ph)
+        samples = x.reshape(r, p)
+        row = {"scenario_id": f"h{k}", "seed": k, "machine_id": "m0", "rpm": 1150.0,
+               "torque_nm": 6.0, "crack_level_pct": 0.0, "pinion_teeth": z,
+               "ord_tsa": band_limit(samples.mean(axis=0), band, points)}
+        if lines:
+            noise, leak = band_noise_and_leak(samples, z, h, points)
+            row.update(ord_tsa_noise=noise,
+                       ord_tsa_leak=leak.view(np.float64).astype(np.float32))
+        else:
+            row.update(ord_tsa_noise=extrapolated_band_noise(samples, z, h, points))
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _band_snr(table):
+    base, rest = table.iloc[:1], table.iloc[1:]
+    rel = HealthyBaseline.from_table(base, []).reference(rest, noise=True)
+    return rel["b_resid_band_snr"].to_numpy()
+
+
+def test_a_tone_near_a_shaft_order_does_not_read_as_a_crack():
+    """The detection statistic of healthy records with a tone 0.07 orders from order 54 that
+    keeps its own phase in every record (another stage's tone, as on the six-machine
+    design's machine m4, README): the 37-revolution average keeps |sinc(37 · 0.07)|² =
+    −18.6 dB of it, and no baseline cancels it.  The estimate before (the noise a median,
+    no lines) reads the healthy records far above 1 (measured 0.93-40.7, median 16.3: the
+    residual's line |A e^{iφ} − A e^{iφ_b}|² follows the phase difference); with the lines
+    (the residual read without them, the noise taken without them), ≈ 1 (measured
+    0.90-1.11, mean 1.00), as the same records without a tone (0.93-1.14, mean 1.03).  A
+    tone whose phase repeats in every record (a sideband of the other gear's rotation)
+    cancels against the baseline: ≈ 1 with the lines too."""
+    rng = np.random.default_rng(11)
+    phases = rng.uniform(0, 2 * np.pi, 13)
+    fixed = _band_snr(_tone_table(10.0, phases, 5))
+    before = _band_snr(_tone_table(10.0, phases, 5, lines=False))
+    assert np.median(before) > 10.0
+    assert fixed.mean() == pytest.approx(1.0, abs=0.1) and fixed.max() < 1.5
+    clean = _band_snr(_tone_table(0.0, phases, 5))
+    assert clean.mean() == pytest.approx(1.0, abs=0.1)
+    locked = _band_snr(_tone_table(10.0, np.full(13, 0.4), 5))
+    assert locked.mean() == pytest.approx(1.0, abs=0.1)
+
+
+def test_records_without_lines_read_as_before_bit_for_bit():
+    """White noise under shaft-locked orders puts no line above the false-alarm threshold
+    (α = 1 % per record): ``ord_tsa_leak`` is zero, ``ord_tsa_noise`` that of the estimate
+    before and the statistic that of the table without lines, bit for bit; and a
+    ``noise_referenced`` call with all-zero lines is the call without them."""
+    from learn.baseline import line_spectrum, noise_referenced
+
+    t = _tone_table(0.0, np.zeros(8), 3)
+    old = _tone_table(0.0, np.zeros(8), 3, lines=False)
+    assert all(not np.any(line_spectrum(v)) for v in t.ord_tsa_leak)
+    for a, b in zip(t.ord_tsa_noise, old.ord_tsa_noise, strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(_band_snr(t), _band_snr(old))
+    a, b = t.ord_tsa.iloc[1], t.ord_tsa.iloc[0]
+    nz = t.ord_tsa_noise.iloc[1] + t.ord_tsa_noise.iloc[0]
+    zero = np.zeros(b.size // 2 + 1, dtype=complex)
+    assert noise_referenced(a, b, 36, nz, (zero, zero)) == noise_referenced(a, b, 36, nz)

@@ -236,3 +236,70 @@ def test_extrapolated_band_noise_is_the_fit_of_each_band_s_medians():
                     expected[h - 1] = max(m @ w, 0.0) / (r * r) * (points / p) ** 2
         np.testing.assert_allclose(extrapolated_band_noise(x, z, harmonics, points), expected,
                                    rtol=1e-12, atol=0)
+
+
+def test_dirichlet_kernel_is_the_dft_of_a_tone():
+    """K_n(u) against the direct sum Σ_k e^{2πi u k / n} (n = 97 and 1000, whole, fractional
+    and negative offsets): to 1e-9 of n; zero at whole u ≠ 0, n at u = 0."""
+    from features.order import dirichlet_kernel
+
+    for n in (97, 1000):
+        u = np.array([0.0, 0.3, -0.5, 1.0, 2.66, -7.25, 40.5])
+        direct = np.exp(2j * np.pi * np.outer(u, np.arange(n)) / n).sum(axis=1)
+        np.testing.assert_allclose(dirichlet_kernel(u, n), direct, rtol=0, atol=1e-9 * n)
+    assert dirichlet_kernel(np.array([0.0]), 50)[0] == 50
+    assert np.abs(dirichlet_kernel(np.array([1.0, -3.0]), 50)).max() < 1e-12
+
+
+def test_line_leak_is_what_the_average_keeps_of_a_tone():
+    """A tone of amplitude 3 at order 54.07 (another source's, with its own phase) under
+    shaft-locked orders and white noise σ = 1, 37 revolutions, three noise draws: the lines
+    found give the order spectrum that the stored average keeps of the tone alone (the TSA
+    of the tone, band limited; |sinc(37 · 0.07)|² = −18.6 dB of it at order 54, 27.7 dB above
+    the noise per order there) within 2 % at order 54 (measured 0.2-0.6 %), with an error
+    whose power is below 5 % of the noise per order there (measured 0.3-2.3 %) and below
+    1 % at every other stored order (measured 0.10 %: the cosine's negative-frequency image
+    is left out of the fit).  The noise estimate is taken without the line: its mean over
+    the bands and draws is within 5 % of the closed form P_s²σ²/(P R) (measured +3 %), and
+    in the tone's bands 1-2 it is below the estimate before, whose medians the tone's
+    sidelobes raise (measured 4-12 % lower)."""
+    from features.order import (band_limit, band_noise_and_leak, common_band,
+                                extrapolated_band_noise)
+
+    z, h, r, p, sigma = 36, 5, 37, 512, 1.0
+    band, points = common_band(z, h)
+    theta = np.arange(r * p) / p
+    gear = sum(np.cos(2 * np.pi * k * z * theta + k) * 20.0 for k in range(1, h + 1))
+    tone = 3.0 * np.cos(2 * np.pi * 54.07 * theta + 0.3)
+    true = np.fft.rfft(band_limit(tone.reshape(r, p).mean(axis=0), band, points))
+    per_order = points ** 2 * sigma ** 2 / (p * r)
+    assert abs(true[54]) ** 2 > 500 * per_order
+    ratios = []
+    for seed in (2, 3, 4):
+        rng = np.random.default_rng(seed)
+        x = (gear + tone + sigma * rng.standard_normal(r * p)).reshape(r, p)
+        noise, leak = band_noise_and_leak(x, z, h, points)
+        err = np.abs(leak - true) ** 2
+        assert abs(leak[54] - true[54]) < 0.02 * abs(true[54])
+        assert err[54] < 0.05 * per_order
+        assert np.delete(err, 54).max() < 0.01 * per_order
+        assert (noise[:2] < extrapolated_band_noise(x, z, h, points)[:2]).all()
+        ratios.append(noise / per_order)
+    assert np.mean(ratios) == pytest.approx(1.0, abs=0.05)
+
+
+def test_white_noise_puts_a_line_in_at_most_the_false_alarm_share_of_records():
+    """400 records of white Gaussian noise each, at R = 4 and 37 revolutions: the records
+    with a line found are at most the binomial bound for α = 1 % (mean 4 of 400; 10 or
+    more with probability 0.3 %; measured 1 and 4).  The threshold counts the scatter of the
+    noise mean estimated from medians (an F tail); taken as exact (t = ln(M/α)) the same
+    records give 17 and 8; the one-bin test without Bonferroni flags nearly every record."""
+    from scipy.fft import rfft
+
+    from features.order import nonsync_lines
+
+    for r, p, z, h in ((4, 256, 20, 3), (37, 512, 36, 5)):
+        rng = np.random.default_rng(0)
+        found = sum(nonsync_lines(rfft(rng.standard_normal(r * p)), r * p, r, z, h)[0].size > 0
+                    for _ in range(400))
+        assert found < 10, (r, found)
