@@ -561,7 +561,9 @@ def _fit_line(spec: np.ndarray, peak: int, r: int, n: int) -> tuple[float, compl
     """(m0, C): the tone C·K_n(m0 − m) that fits ``spec`` best in least squares over the
     non-synchronous bins within :data:`_FIT_HALF_WIDTH` of ``peak``, m0 in [peak − 1, peak + 1]
     (C in closed form for each m0, which leaves |Σ K̄ y|² / Σ |K|² to maximise: on a grid of
-    41 points, then on grids 20 times finer about the best, to 1e-5 bins)."""
+    41 points, then on grids 20 times finer about the best, to 1e-5 bins).  m0 stays at least
+    half a bin from every synchronous bin: a tone closer than that puts most of itself in the
+    bin the fit does not read (the gear's), and fitted there C would be ill-conditioned."""
     w = np.arange(max(peak - _FIT_HALF_WIDTH, 0), min(peak + _FIT_HALF_WIDTH + 1, spec.size))
     w = w[w % r != 0]
     y = spec[w]
@@ -570,6 +572,7 @@ def _fit_line(spec: np.ndarray, peak: int, r: int, n: int) -> tuple[float, compl
         grid = np.clip(best + half * _UNIT_GRID, peak - 1.0, peak + 1.0)
         k = dirichlet_kernel(grid[:, None] - w[None, :], n)
         captured = np.abs(k.conj() @ y) ** 2 / np.sum(np.abs(k) ** 2, axis=1)
+        captured[np.abs(grid - r * np.round(grid / r)) < 0.5] = -np.inf
         best, half = float(grid[int(np.argmax(captured))]), half / 20.0
     k = dirichlet_kernel(best - w, n)
     return best, complex(np.vdot(k, y) / np.vdot(k, k).real)
@@ -633,7 +636,11 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines,
             m0, c = _fit_line(y, (o0 + o) * r + j + 1, r, n)
             reach = int(np.ceil(abs(c) * n / (2.0 * np.sqrt(floor)))) + _FIT_HALF_WIDTH + 1
             near = np.arange(max(int(m0) - reach, 0), min(int(m0) + reach + 1, y.size))
-            y[near] -= c * dirichlet_kernel(m0 - near, n)
+            after = y[near] - c * dirichlet_kernel(m0 - near, n)
+            if np.vdot(after, after).real >= np.vdot(y[near], y[near]).real:
+                ratio.flat[k] = 0.0        # no tone explains this bin: not a line
+                continue
+            y[near] = after
             # the tested orders the subtraction touched
             rows = slice(max(near[0] // r - o0, 0), max(near[-1] // r - o0 + 1, 0))
             part = tested[rows]
