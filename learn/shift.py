@@ -589,8 +589,13 @@ def _pooled(pooled, recipes, level, groups, at_goal, bins, seed) -> dict:
 # detectability
 
 
+#: Probabilities are clipped to [ε, 1 − ε] before their log-odds (:func:`detectability`).
+PROBABILITY_CLIP = 1e-6
+
+
 def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
-                  pod: float = 0.9, bins: SeverityBins | None = None) -> dict:
+                  pod: float = 0.9, bins: SeverityBins | None = None,
+                  probability: bool = False) -> dict:
     """Smallest crack level detected with probability ≥ ``pod`` at false-alarm rate ``far``.
 
     The alarm threshold is set per SNR on the healthy records pooled over
@@ -601,6 +606,14 @@ def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
     Then for each operating point (rpm, torque) and SNR the probability of
     detection of each crack level is the fraction of its records above the
     threshold; the map holds the smallest level with POD ≥ ``pod`` (None: none).
+
+    ``probability``: the score is a probability (the model's crack probability
+    1 − P(0 %)); the Gaussian quantile is then taken on its log-odds ln(s / (1 − s)) (s
+    clipped to [ε, 1 − ε], ε = :data:`PROBABILITY_CLIP`) and mapped back.  A Gaussian
+    tail needs a scale without bounds: on ``gearcm run``'s healthy held-out records the
+    forest's crack probability has median 0.67 (it reads most of them as 10 %) and
+    standard deviation 0.15, so mean + 2.33 std lay at 1.006, above every score, and the
+    map found no level at all (README, Learning).
 
     Parameters
     ----------
@@ -621,7 +634,12 @@ def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
         h = s[m & (level == 0)]
         if h.size < 2:
             continue
-        thr = max(float(np.quantile(h, 1 - far)), float(h.mean() + z * h.std(ddof=1)))
+        if probability:
+            odds = _log_odds(h)
+            gauss = float(1.0 / (1.0 + np.exp(-(odds.mean() + z * odds.std(ddof=1)))))
+        else:
+            gauss = float(h.mean() + z * h.std(ddof=1))
+        thr = max(float(np.quantile(h, 1 - far)), gauss)
         key = None if np.isinf(sv) else float(sv)
         thresholds[str(key)] = {"threshold": thr, "healthy_records": int(h.size),
                                 "false_alarms": int((h > thr).sum())}
@@ -640,9 +658,15 @@ def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
                          "smallest_detected_pct": smallest,
                          "records_per_level": int(min((cell & np.isclose(level, q)).sum()
                                                       for q in pods)) if pods else 0})
+    scale = " of the log-odds" if probability else ""
     return {"far": far, "pod": pod, "thresholds": thresholds, "cells": rows,
             "rule": "threshold per SNR on pooled healthy held-out records: max(empirical "
-                    f"{1 - far:g} quantile, mean + {z:.3f} std)"}
+                    f"{1 - far:g} quantile, mean + {z:.3f} std{scale})"}
+
+
+def _log_odds(p: np.ndarray) -> np.ndarray:
+    q = np.clip(np.asarray(p, dtype=float), PROBABILITY_CLIP, 1.0 - PROBABILITY_CLIP)
+    return np.log(q / (1.0 - q))
 
 
 def plot_detectability(det: dict, path: str | Path) -> Path:

@@ -300,8 +300,7 @@ def _tone_table(tone_amp, phases, seed, *, lines=True, r=37, p=512, sigma=1.0):
     record k; columns ``ord_tsa``, ``ord_tsa_noise``, ``ord_tsa_leak`` as
     :mod:`features.table` writes them (``lines=False``: the estimate before the lines, the
     noise of :func:`features.order.extrapolated_band_noise` and no ``ord_tsa_leak``)."""
-    from features.order import (band_limit, band_noise_and_leak, common_band,
-                                extrapolated_band_noise)
+    from features.order import band_limit, band_noise_and_leak, common_band, extrapolated_band_noise
 
     z, h = 36, 5
     band, points = common_band(z, h)

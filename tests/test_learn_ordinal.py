@@ -82,6 +82,31 @@ def test_detectability_by_hand():
     assert thr == pytest.approx(max(np.quantile(h, 0.99), h.mean() + 2.3263479 * h.std(ddof=1)))
 
 
+def test_detectability_of_a_probability_takes_the_gaussian_tail_of_its_log_odds():
+    """Healthy crack probabilities spread about 0.67 (sd 0.15, as the forest's on gearcm run's
+    healthy records): mean + 2.33 std of the probability lies above 1 and detects nothing,
+    even cracks at 0.97; on the log-odds the same rule gives a threshold below 1 (here the
+    closed form 1 / (1 + e^−(m + 2.33 s)) of the log-odds' mean m and std s), which 0.97
+    exceeds and no healthy record of this set does."""
+    from learn.shift import detectability
+
+    h = np.clip(np.random.default_rng(4).normal(0.67, 0.15, 36), 0.05, 0.9)
+    rows = [dict(crack_level_pct=0.0, s=v) for v in h]
+    rows += [dict(crack_level_pct=20.0, s=0.97)] * 6
+    t = pd.DataFrame(rows).assign(rpm=1000.0, torque_nm=10.0, snr_db=20.0)
+    bins = SeverityBins((0, 20))
+    plain = detectability(t, t.s.to_numpy(), bins=bins)
+    assert plain["thresholds"]["20.0"]["threshold"] > 1.0
+    assert plain["cells"][0]["smallest_detected_pct"] is None
+    det = detectability(t, t.s.to_numpy(), bins=bins, probability=True)
+    odds = np.log(h / (1 - h))
+    want = 1 / (1 + np.exp(-(odds.mean() + 2.3263479 * odds.std(ddof=1))))
+    thr = det["thresholds"]["20.0"]
+    assert thr["threshold"] == pytest.approx(max(np.quantile(h, 0.99), want))
+    assert thr["threshold"] < 0.97 and thr["false_alarms"] == 0
+    assert det["cells"][0]["smallest_detected_pct"] == 20.0
+
+
 def test_domain_shift_report_structure_and_contrast():
     df = feature_table(rpm=(700, 850, 1000, 1150, 1300), repeats=2, nuisance=3.0, offset=1.0,
                        sigma=0.01, n_noise=0).drop(columns=["speed_hz", "load"])

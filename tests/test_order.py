@@ -263,8 +263,7 @@ def test_line_leak_is_what_the_average_keeps_of_a_tone():
     the bands and draws is within 5 % of the closed form P_s²σ²/(P R) (measured +3 %), and
     in the tone's bands 1-2 it is below the estimate before, whose medians the tone's
     sidelobes raise (measured 4-12 % lower)."""
-    from features.order import (band_limit, band_noise_and_leak, common_band,
-                                extrapolated_band_noise)
+    from features.order import band_limit, band_noise_and_leak, common_band, extrapolated_band_noise
 
     z, h, r, p, sigma = 36, 5, 37, 512, 1.0
     band, points = common_band(z, h)

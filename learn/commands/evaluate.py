@@ -223,7 +223,7 @@ def detectability_files(model, table, out, *, baseline_select: str = "auto",
                     bins=model.bins, scope=baseline_scope, random_state=seed,
                     workers=workers, cache=cache)
     proba = next(iter(res["predictions"].values()))["proba"]
-    det = detectability(scored, 1.0 - proba[:, 0], bins=model.bins)
+    det = detectability(scored, 1.0 - proba[:, 0], bins=model.bins, probability=True)
     from learn.data import severity_target
 
     level = severity_target(scored)
