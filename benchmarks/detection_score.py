@@ -15,7 +15,7 @@ detectability map refits them) scores every held-out record by
   (``split_group``) or not (3-fold, as ``OrdinalClassifier`` does);
 
 and prints for each the AUC of healthy against each level, the detectability map's
-counts (logit-scale threshold, :func:`learn.shift.detectability`), its false alarms
+counts (threshold on the log-odds, :func:`learn.shift.detectability`), its false alarms
 (in sample and against the other speeds' threshold) and the CPU time of its fits.
 Every variant is fitted on the training side only; the held-out records only score.
 """
@@ -90,7 +90,7 @@ def main() -> None:
     print("score | AUC " + " / ".join(f"{q:g}" for q in levels)
           + " | threshold | false alarms (other speeds') | map: level x points | CPU s")
     for name, s in scores.items():
-        det = detectability(scored, s, bins=model.bins, scale="logit")
+        det = detectability(scored, s, bins=model.bins, probability=True)
         for key, th in det["thresholds"].items():
             cells = [c for c in det["cells"] if str(c["snr_db"]) == key]
             count = Counter("none" if c["smallest_detected_pct"] is None

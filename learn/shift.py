@@ -32,7 +32,7 @@ Detection: AUC of healthy against each crack level from the pipeline's
 probability of a crack, 1 − P(0 %), on held-out records; the detectability
 map (:func:`detectability`) is the smallest crack level detected with ≥ 90 %
 probability at a 1 % false-alarm rate, per operating point and SNR.  A
-probability's alarm threshold is fitted on the logit scale (a Gaussian tail on
+probability's alarm threshold is fitted on its log-odds (a Gaussian tail on
 [0, 1] can end above 1), and the map states what its records resolve: a few
 dozen healthy records cannot show 1 % false alarms empirically (that needs 299
 without an alarm at 95 %), so the threshold rests on the fitted tail, whose false
@@ -594,45 +594,37 @@ def _pooled(pooled, recipes, level, groups, at_goal, bins, seed) -> dict:
 # detectability
 
 
-#: Scales on which the Gaussian tail of the healthy scores is fitted (see detectability).
-TAIL_SCALES = ("linear", "logit")
-#: A probability of 0 or 1 is read as this distance from the bound on the logit scale: a
-#: forest's vote fraction has no finer step below 500 trees (the pipeline's has 0.01).
-PROBABILITY_CLIP = 1e-3
+#: Probabilities are clipped to [ε, 1 − ε] before their log-odds (:func:`alarm_threshold`).
+PROBABILITY_CLIP = 1e-6
 #: Confidence of the bounds the detectability table states (false alarms, detection).
 RESOLUTION_CONFIDENCE = 0.95
 
 
-def _to_tail_scale(s: np.ndarray, scale: str) -> np.ndarray:
-    if scale == "logit":
-        p = np.clip(s, PROBABILITY_CLIP, 1.0 - PROBABILITY_CLIP)
-        return np.log(p / (1.0 - p))
-    return s
+def _log_odds(p: np.ndarray) -> np.ndarray:
+    q = np.clip(np.asarray(p, dtype=float), PROBABILITY_CLIP, 1.0 - PROBABILITY_CLIP)
+    return np.log(q / (1.0 - q))
 
 
-def _from_tail_scale(t: float, scale: str) -> float:
-    return float(1.0 / (1.0 + np.exp(-t))) if scale == "logit" else float(t)
-
-
-def alarm_threshold(healthy: np.ndarray, far: float, scale: str = "linear") -> float:
+def alarm_threshold(healthy: np.ndarray, far: float, probability: bool = False) -> float:
     """The alarm threshold for false-alarm rate ``far`` from healthy scores.
 
     The larger of their empirical (1 − far) quantile and the Gaussian one,
-    mean + z_(1−far) · std, both taken on ``scale`` and mapped back: with a few
-    dozen healthy records the empirical 1 % quantile is about their maximum, and the
-    Gaussian one does not rest on one record.  A Gaussian tail cannot hold on a
-    score bounded above within it — a probability: mean + 2.33 std of 36 forest
-    votes of healthy records read 1.006, above any score — so a probability's
-    tail is fitted on the logit scale, which has no bound (``scale="logit"``).
+    mean + z_(1−far) · std: with a few dozen healthy records the empirical 1 %
+    quantile is about their maximum, and the Gaussian one does not rest on one
+    record.  A Gaussian tail cannot hold on a score bounded above within it — a
+    probability: mean + 2.33 std of 36 forest votes of healthy records read 1.006,
+    above any score — so a probability's tail is fitted on its log-odds
+    ln(s / (1 − s)), which has no bound (s clipped to [ε, 1 − ε],
+    ε = :data:`PROBABILITY_CLIP`; ``probability=True``).
     """
-    from statistics import NormalDist
-
-    if scale not in TAIL_SCALES:
-        raise ValueError(f"unknown tail scale {scale!r}; known: {list(TAIL_SCALES)}")
-    t = _to_tail_scale(np.asarray(healthy, dtype=float), scale)
-    z = NormalDist().inv_cdf(1 - far)
-    thr = max(float(np.quantile(t, 1 - far)), float(t.mean() + z * t.std(ddof=1)))
-    return _from_tail_scale(thr, scale)
+    h = np.asarray(healthy, dtype=float)
+    z = _z(far)
+    if probability:
+        t = _log_odds(h)
+        gauss = float(1.0 / (1.0 + np.exp(-(t.mean() + z * t.std(ddof=1)))))
+    else:
+        gauss = float(h.mean() + z * h.std(ddof=1))
+    return max(float(np.quantile(h, 1 - far)), gauss)
 
 
 def rate_bounds(k: int, n: int, confidence: float = RESOLUTION_CONFIDENCE
@@ -665,7 +657,7 @@ def false_alarm_resolution(n_healthy: int, false_alarms: int, far: float,
 
 
 def _crossfit_false_alarms(s: np.ndarray, healthy: np.ndarray, rpm: np.ndarray, far: float,
-                           scale: str) -> tuple[int, int] | None:
+                           probability: bool) -> tuple[int, int] | None:
     """False alarms of each speed's healthy records against a threshold set on the
     other speeds' healthy records alone: (alarms, records), or None with one speed."""
     speeds = np.unique(rpm[healthy])
@@ -676,7 +668,7 @@ def _crossfit_false_alarms(s: np.ndarray, healthy: np.ndarray, rpm: np.ndarray, 
         own, rest = healthy & np.isclose(rpm, v), healthy & ~np.isclose(rpm, v)
         if rest.sum() < 2:
             continue
-        thr = alarm_threshold(s[rest], far, scale)
+        thr = alarm_threshold(s[rest], far, probability)
         alarms += int((s[own] > thr).sum())
         n += int(own.sum())
     return (alarms, n) if n else None
@@ -684,12 +676,12 @@ def _crossfit_false_alarms(s: np.ndarray, healthy: np.ndarray, rpm: np.ndarray, 
 
 def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
                   pod: float = 0.9, bins: SeverityBins | None = None,
-                  scale: str = "linear", upper: float | None = None) -> dict:
+                  probability: bool = False, upper: float | None = None) -> dict:
     """Smallest crack level detected with probability ≥ ``pod`` at false-alarm rate ``far``.
 
     The alarm threshold is set per SNR on the healthy records pooled over
     operating points (a monitoring system has one threshold per sensor chain),
-    by :func:`alarm_threshold` on ``scale`` (``"logit"`` for a probability).
+    by :func:`alarm_threshold` (on the log-odds when ``probability``).
     Then for each operating point (rpm, torque) and SNR the probability of
     detection of each crack level is the fraction of its records above the
     threshold; the map holds the smallest level with POD ≥ ``pod`` (None: none).
@@ -700,26 +692,25 @@ def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
     tail; the false alarms of each speed's healthy records against a threshold set
     on the other speeds' (``crossfit``) say whether that tail holds on unseen
     speeds.  A threshold at or above ``upper``, the largest value the score can
-    take (1 for ``scale="logit"``), detects nothing by construction: its cells
+    take (1 for a probability), detects nothing by construction: its cells
     read "not resolvable" (``resolvable`` False), not "none".
 
     Parameters
     ----------
     table : held-out records (crack level, rpm, torque, SNR columns)
     score : crack score of each record (higher: more likely cracked), e.g. 1 − P(0 %)
-    scale : ``linear`` or ``logit`` (a score in [0, 1]), see :func:`alarm_threshold`
-    upper : the score's largest possible value (default 1 on the logit scale, else none)
+    probability : the score is a probability (in [0, 1]): its Gaussian tail is fitted on
+        the log-odds (:func:`alarm_threshold`)
+    upper : the score's largest possible value (default 1 for a probability, else none)
     """
-    if scale not in TAIL_SCALES:
-        raise ValueError(f"unknown tail scale {scale!r}; known: {list(TAIL_SCALES)}")
     bins = SeverityBins() if bins is None else bins
-    upper = (1.0 if scale == "logit" else np.inf) if upper is None else float(upper)
+    upper = (1.0 if probability else np.inf) if upper is None else float(upper)
     level = severity_target(table)
     s = np.asarray(score, dtype=float)
     if s.shape != (len(table),):
         raise ValueError(f"score has shape {s.shape}; the table has {len(table)} records")
-    if scale == "logit" and s.size and (np.nanmin(s) < 0 or np.nanmax(s) > 1):
-        raise ValueError("scale='logit' takes a score in [0, 1] (a probability); got "
+    if probability and s.size and (np.nanmin(s) < 0 or np.nanmax(s) > 1):
+        raise ValueError("probability=True takes a score in [0, 1]; got "
                          f"{np.nanmin(s):g} .. {np.nanmax(s):g}")
     snr = condition_values(table, "snr_db") if "snr_db" in table.columns else np.full(len(s),
                                                                                        np.inf)
@@ -731,12 +722,12 @@ def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
         h = s[m & (level == 0)]
         if h.size < 2:
             continue
-        thr = alarm_threshold(h, far, scale)
+        thr = alarm_threshold(h, far, probability)
         resolvable = thr < upper
         key = None if np.isinf(sv) else float(sv)
         entry = {"threshold": thr, "resolvable": bool(resolvable),
                  **false_alarm_resolution(h.size, int((h > thr).sum()), far)}
-        cf = _crossfit_false_alarms(s, m & (level == 0), rpm_all, far, scale)
+        cf = _crossfit_false_alarms(s, m & (level == 0), rpm_all, far, probability)
         if cf is not None:
             entry["crossfit"] = {"false_alarms": cf[0], "healthy_records": cf[1],
                                  "false_alarm_upper": rate_bounds(*cf)[1],
@@ -760,11 +751,12 @@ def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
                          "resolvable": bool(resolvable),
                          "records_per_level": int(min((cell & np.isclose(level, q)).sum()
                                                       for q in pods)) if pods else 0})
-    return {"far": far, "pod": pod, "scale": scale, "upper": upper,
+    return {"far": far, "pod": pod, "scale": "log-odds" if probability else "linear",
+            "upper": upper,
             "thresholds": thresholds, "cells": rows,
             "rule": "threshold per SNR on pooled healthy held-out records: max(empirical "
                     f"{1 - far:g} quantile, mean + {_z(far):.3f} std)"
-                    + (" on the logit scale" if scale == "logit" else "")}
+                    + (" of the log-odds" if probability else "")}
 
 
 def _z(far: float) -> float:

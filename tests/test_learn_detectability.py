@@ -43,7 +43,7 @@ def _forest_vote_table() -> tuple[pd.DataFrame, np.ndarray]:
 BINS = SeverityBins((0, 10, 20))
 
 
-def test_a_probability_is_thresholded_on_the_logit_scale(tmp_path):
+def test_a_probability_is_thresholded_on_its_log_odds(tmp_path):
     t, s = _forest_vote_table()
     h = s[t.crack_level_pct.to_numpy() == 0]
     # on the linear scale the Gaussian 1 % threshold of these votes lies above 1: no
@@ -57,25 +57,25 @@ def test_a_probability_is_thresholded_on_the_logit_scale(tmp_path):
     assert all(not c["resolvable"] for c in bounded["cells"])
     assert "not resolvable" in detectability_markdown(bounded)
     assert plot_detectability(bounded, tmp_path / "bounded.png").stat().st_size > 0
-    # on the logit scale (the scale a probability's tail can be Gaussian on) the same
+    # on the log-odds (the scale a probability's tail can be Gaussian on) the same
     # rule sets the threshold between the healthy votes and the 20 % ones
-    new = detectability(t, s, bins=BINS, scale="logit")
+    new = detectability(t, s, bins=BINS, probability=True)
     lh = logit(h)
-    want = max(expit(lh.mean() + Z99 * lh.std(ddof=1)), expit(np.quantile(lh, 0.99)))
+    want = max(expit(lh.mean() + Z99 * lh.std(ddof=1)), np.quantile(h, 0.99))
     thr = new["thresholds"]["20.0"]["threshold"]
     assert thr == pytest.approx(want, rel=1e-12)
     assert h.max() < thr < 0.95
     assert [c["smallest_detected_pct"] for c in new["cells"]] == [20.0] * 4
     assert all(c["pod"] == {10.0: 0.0, 20.0: 1.0} for c in new["cells"])
-    assert new["scale"] == "logit" and "logit" in new["rule"]
+    assert new["scale"] == "log-odds" and "log-odds" in new["rule"]
 
 
-def test_logit_threshold_of_votes_at_the_bounds_stays_finite():
-    # a healthy vote of 0 or 1 would be an infinite logit: it is read at the clip, so a
+def test_log_odds_threshold_of_votes_at_the_bounds_stays_finite():
+    # a healthy vote of 0 or 1 would be an infinite log-odds: it is read at the clip, so a
     # healthy record all trees call cracked pulls the threshold to the bound (and the map
     # then says the records cannot resolve the rate) rather than to NaN
     h = np.r_[np.zeros(10), np.ones(3), np.full(20, 0.5)]
-    thr = alarm_threshold(h, 0.01, "logit")
+    thr = alarm_threshold(h, 0.01, probability=True)
     assert np.isfinite(thr) and 0.99 < thr <= 1.0
 
 
@@ -128,17 +128,15 @@ def test_crossfit_counts_alarms_of_a_speed_against_the_other_speeds_threshold():
 
 def test_detectability_refuses_bad_input():
     t, s = _forest_vote_table()
-    with pytest.raises(ValueError, match="tail scale"):
-        detectability(t, s, scale="log")
     with pytest.raises(ValueError, match=r"\[0, 1\]"):
-        detectability(t, s * 2, scale="logit")
+        detectability(t, s * 2, probability=True)
     with pytest.raises(ValueError, match="shape"):
         detectability(t, s[:-1])
 
 
-def test_the_model_map_thresholds_its_crack_probability_on_the_logit_scale(tmp_path):
+def test_the_model_map_thresholds_its_crack_probability_on_its_log_odds(tmp_path):
     # the map `gearcm evaluate --detectability` writes for a model: its score is a
-    # probability, so the caller must ask for the logit scale
+    # probability, so the caller must ask for the log-odds
     from learn.commands.evaluate import detectability_files
     from learn.models import train
     from learn.synthetic import feature_table
@@ -146,6 +144,6 @@ def test_the_model_map_thresholds_its_crack_probability_on_the_logit_scale(tmp_p
     table = feature_table(rpm=(800, 1000, 1200), repeats=3, n_noise=0, sigma=0.05)
     model = train(table, kind="rf", search=False, fit_regressor=False)
     det = detectability_files(model, table, tmp_path, workers=1)
-    assert det["scale"] == "logit" and det["upper"] == 1.0
+    assert det["scale"] == "log-odds" and det["upper"] == 1.0
     assert (tmp_path / "detectability.png").exists()
     assert "fitted tail" in (tmp_path / "detectability.md").read_text()
