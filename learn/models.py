@@ -177,6 +177,16 @@ def param_grids(kind: str, n_features: int, *, regression: bool = False) -> dict
     return grid
 
 
+def probability_step(estimator) -> float | None:
+    """1 / (2T) for a forest of T trees (the last step of a pipeline), else None."""
+    from sklearn.ensemble._forest import ForestClassifier
+
+    est = estimator[-1] if isinstance(estimator, Pipeline) else estimator
+    if isinstance(est, ForestClassifier) and getattr(est, "n_estimators", 0) > 0:
+        return 0.5 / est.n_estimators
+    return None
+
+
 @dataclass
 class TrainedModel:
     """A fitted severity model: what ``gearcm train`` writes and ``gearcm evaluate`` reads.
@@ -234,6 +244,16 @@ class TrainedModel:
             C = context_matrix(table, self.context)
             X = np.column_stack([X, C])
         return X
+
+    @property
+    def probability_step(self) -> float | None:
+        """Half the step of the class probabilities, where they come in steps (else None).
+
+        A forest's probability is the mean of its T trees' leaf fractions: a crack
+        probability of 0 means that no tree voted for a crack, i.e. a probability
+        below about half a vote, 1 / (2T), not 0 — the resolution at which a
+        probability's log-odds is read (:func:`learn.shift.alarm_threshold`)."""
+        return probability_step(self.classifier)
 
     @property
     def reads_noise(self) -> bool:

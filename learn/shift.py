@@ -594,18 +594,21 @@ def _pooled(pooled, recipes, level, groups, at_goal, bins, seed) -> dict:
 # detectability
 
 
-#: Probabilities are clipped to [ε, 1 − ε] before their log-odds (:func:`alarm_threshold`).
+#: Probabilities are clipped to [ε, 1 − ε] before their log-odds (:func:`alarm_threshold`)
+#: unless the caller knows their resolution (a forest's: half a vote, 1 / (2T)).
 PROBABILITY_CLIP = 1e-6
 #: Confidence of the bounds the detectability table states (false alarms, detection).
 RESOLUTION_CONFIDENCE = 0.95
 
 
-def _log_odds(p: np.ndarray) -> np.ndarray:
-    q = np.clip(np.asarray(p, dtype=float), PROBABILITY_CLIP, 1.0 - PROBABILITY_CLIP)
+def _log_odds(p: np.ndarray, clip: float | None = None) -> np.ndarray:
+    eps = PROBABILITY_CLIP if clip is None else clip
+    q = np.clip(np.asarray(p, dtype=float), eps, 1.0 - eps)
     return np.log(q / (1.0 - q))
 
 
-def alarm_threshold(healthy: np.ndarray, far: float, probability: bool = False) -> float:
+def alarm_threshold(healthy: np.ndarray, far: float, probability: bool = False,
+                    clip: float | None = None) -> float:
     """The alarm threshold for false-alarm rate ``far`` from healthy scores.
 
     The larger of their empirical (1 − far) quantile and the Gaussian one,
@@ -614,13 +617,16 @@ def alarm_threshold(healthy: np.ndarray, far: float, probability: bool = False) 
     record.  A Gaussian tail cannot hold on a score bounded above within it — a
     probability: mean + 2.33 std of 36 forest votes of healthy records read 1.006,
     above any score — so a probability's tail is fitted on its log-odds
-    ln(s / (1 − s)), which has no bound (s clipped to [ε, 1 − ε],
-    ε = :data:`PROBABILITY_CLIP`; ``probability=True``).
+    ln(s / (1 − s)), which has no bound (s clipped to [ε, 1 − ε], ε = ``clip``,
+    default :data:`PROBABILITY_CLIP`; ``probability=True``).  ε is the score's
+    resolution: a forest of 100 trees that gives a healthy record 0 says "below half
+    a vote", 0.005; read at 1e-6 that one record (log-odds −13.8 against −4.6 for one
+    vote) set the threshold of `gearcm run --realism ideal` at 0.997 instead of 0.84.
     """
     h = np.asarray(healthy, dtype=float)
     z = _z(far)
     if probability:
-        t = _log_odds(h)
+        t = _log_odds(h, clip)
         gauss = float(1.0 / (1.0 + np.exp(-(t.mean() + z * t.std(ddof=1)))))
     else:
         gauss = float(h.mean() + z * h.std(ddof=1))
@@ -657,7 +663,8 @@ def false_alarm_resolution(n_healthy: int, false_alarms: int, far: float,
 
 
 def _crossfit_false_alarms(s: np.ndarray, healthy: np.ndarray, rpm: np.ndarray, far: float,
-                           probability: bool) -> tuple[int, int] | None:
+                           probability: bool, clip: float | None
+                           ) -> tuple[int, int] | None:
     """False alarms of each speed's healthy records against a threshold set on the
     other speeds' healthy records alone: (alarms, records), or None with one speed."""
     speeds = np.unique(rpm[healthy])
@@ -668,7 +675,7 @@ def _crossfit_false_alarms(s: np.ndarray, healthy: np.ndarray, rpm: np.ndarray, 
         own, rest = healthy & np.isclose(rpm, v), healthy & ~np.isclose(rpm, v)
         if rest.sum() < 2:
             continue
-        thr = alarm_threshold(s[rest], far, probability)
+        thr = alarm_threshold(s[rest], far, probability, clip)
         alarms += int((s[own] > thr).sum())
         n += int(own.sum())
     return (alarms, n) if n else None
@@ -676,7 +683,8 @@ def _crossfit_false_alarms(s: np.ndarray, healthy: np.ndarray, rpm: np.ndarray, 
 
 def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
                   pod: float = 0.9, bins: SeverityBins | None = None,
-                  probability: bool = False, upper: float | None = None) -> dict:
+                  probability: bool = False, upper: float | None = None,
+                  clip: float | None = None) -> dict:
     """Smallest crack level detected with probability ≥ ``pod`` at false-alarm rate ``far``.
 
     The alarm threshold is set per SNR on the healthy records pooled over
@@ -702,6 +710,8 @@ def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
     probability : the score is a probability (in [0, 1]): its Gaussian tail is fitted on
         the log-odds (:func:`alarm_threshold`)
     upper : the score's largest possible value (default 1 for a probability, else none)
+    clip : a probability's resolution, where its log-odds are clipped (default
+        :data:`PROBABILITY_CLIP`; a forest's: :attr:`learn.models.TrainedModel.probability_step`)
     """
     bins = SeverityBins() if bins is None else bins
     upper = (1.0 if probability else np.inf) if upper is None else float(upper)
@@ -722,12 +732,12 @@ def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
         h = s[m & (level == 0)]
         if h.size < 2:
             continue
-        thr = alarm_threshold(h, far, probability)
+        thr = alarm_threshold(h, far, probability, clip)
         resolvable = thr < upper
         key = None if np.isinf(sv) else float(sv)
         entry = {"threshold": thr, "resolvable": bool(resolvable),
                  **false_alarm_resolution(h.size, int((h > thr).sum()), far)}
-        cf = _crossfit_false_alarms(s, m & (level == 0), rpm_all, far, probability)
+        cf = _crossfit_false_alarms(s, m & (level == 0), rpm_all, far, probability, clip)
         if cf is not None:
             entry["crossfit"] = {"false_alarms": cf[0], "healthy_records": cf[1],
                                  "false_alarm_upper": rate_bounds(*cf)[1],
@@ -751,12 +761,14 @@ def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
                          "resolvable": bool(resolvable),
                          "records_per_level": int(min((cell & np.isclose(level, q)).sum()
                                                       for q in pods)) if pods else 0})
+    eps = PROBABILITY_CLIP if clip is None else float(clip)
     return {"far": far, "pod": pod, "scale": "log-odds" if probability else "linear",
-            "upper": upper,
+            "upper": upper, "clip": eps if probability else None,
             "thresholds": thresholds, "cells": rows,
             "rule": "threshold per SNR on pooled healthy held-out records: max(empirical "
                     f"{1 - far:g} quantile, mean + {_z(far):.3f} std)"
-                    + (" of the log-odds" if probability else "")}
+                    + (f" of the log-odds, probabilities read in [{eps:g}, 1 − {eps:g}]"
+                       if probability else "")}
 
 
 def _z(far: float) -> float:

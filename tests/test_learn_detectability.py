@@ -145,5 +145,44 @@ def test_the_model_map_thresholds_its_crack_probability_on_its_log_odds(tmp_path
     model = train(table, kind="rf", search=False, fit_regressor=False)
     det = detectability_files(model, table, tmp_path, workers=1)
     assert det["scale"] == "log-odds" and det["upper"] == 1.0
+    assert det["clip"] == 0.005     # half a vote of the 100-tree forest
     assert (tmp_path / "detectability.png").exists()
     assert "fitted tail" in (tmp_path / "detectability.md").read_text()
+
+
+def test_a_vote_of_no_tree_is_read_at_half_a_vote():
+    # 12 healthy votes of a 100-tree forest, one of them 0 (no tree voted crack), the
+    # others 0.01-0.58 (as `gearcm run --realism ideal`'s: median 0.14); 10 % cracks at
+    # 0.90.  Read at 1e-6, the zero's log-odds (-13.8) widens the Gaussian tail until its
+    # 1 % point is ~1 (0.995) and the cracks are missed; read at the votes' resolution,
+    # half a vote (0.005: log-odds -5.3), it is 0.80 and they are detected.
+    h = np.array([0.0, 0.01, 0.02, 0.04, 0.05, 0.1, 0.12, 0.15, 0.2, 0.25, 0.3, 0.58])
+    rows = [dict(crack_level_pct=0.0) for _ in h] + [dict(crack_level_pct=10.0)] * 6
+    t = pd.DataFrame(rows).assign(rpm=1000.0, torque_nm=10.0, snr_db=20.0)
+    s = np.r_[h, np.full(6, 0.90)]
+    bins = SeverityBins((0, 10))
+    fine = detectability(t, s, bins=bins, probability=True, clip=1e-6)
+    coarse = detectability(t, s, bins=bins, probability=True, clip=0.005)
+    for det, eps in ((fine, 1e-6), (coarse, 0.005)):
+        lh = logit(np.clip(h, eps, 1 - eps))
+        want = max(expit(lh.mean() + Z99 * lh.std(ddof=1)), np.quantile(h, 0.99))
+        assert det["thresholds"]["20.0"]["threshold"] == pytest.approx(want, rel=1e-12)
+    assert fine["thresholds"]["20.0"]["threshold"] > 0.95
+    assert fine["cells"][0]["smallest_detected_pct"] is None
+    assert coarse["thresholds"]["20.0"]["threshold"] < 0.85
+    assert coarse["cells"][0]["smallest_detected_pct"] == 10.0
+
+
+def test_probability_step_of_the_model_kinds():
+    from sklearn.ensemble import HistGradientBoostingClassifier, RandomForestClassifier
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    from learn.models import probability_step
+    from learn.ordinal import OrdinalClassifier
+
+    assert probability_step(RandomForestClassifier(n_estimators=100)) == 0.005
+    assert probability_step(make_pipeline(StandardScaler(),
+                                          RandomForestClassifier(n_estimators=250))) == 0.002
+    assert probability_step(HistGradientBoostingClassifier()) is None
+    assert probability_step(OrdinalClassifier()) is None   # calibrated: no vote steps

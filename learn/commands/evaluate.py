@@ -225,7 +225,9 @@ def detectability_files(model, table, out, *, baseline_select: str = "auto",
     proba = next(iter(res["predictions"].values()))["proba"]
     # a probability is bounded at 1 inside its healthy tail: the tail is fitted on the
     # log-odds (on the probability itself the 1 % threshold of `gearcm run` read 1.006)
-    det = detectability(scored, 1.0 - proba[:, 0], bins=model.bins, probability=True)
+    # log-odds read at the probability's resolution (a forest's: half a vote)
+    det = detectability(scored, 1.0 - proba[:, 0], bins=model.bins, probability=True,
+                        clip=model.probability_step)
     from learn.data import severity_target
 
     level = severity_target(scored)
