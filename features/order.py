@@ -551,6 +551,25 @@ def _band_layout(power_size: int, r: int, teeth: int, harmonics: int):
     return orders, lo, hi, np.flatnonzero(hi > lo)
 
 
+#: Relative rounding of a stored sample: waveforms are written as float32 (24-bit
+#: significand), a rounding error uniform within ±½ ulp, ulp ≤ 2^−23 |x|.
+_STORED_ROUNDING = 2.0 ** -23
+
+
+def rounding_noise(spectrum: np.ndarray, n: int) -> float:
+    """The least noise power per bin a record of float32 samples holds: their rounding,
+    at most uniform within ±½ ulp (variance ulp² / 12, ulp ≤ 2^−23 |x|), white, so
+    E|X_m|² = n σ² with σ² = 2^−46 ⟨x²⟩ / 12 and n⟨x²⟩ = Σ x² = (|X_0|² + 2 Σ |X_m|²) / n
+    (Parseval over the rfft ``spectrum`` of the n samples; the Nyquist bin of an even n
+    counted twice, a bound).  In a record without noise (``snr_db = "none"``) the
+    non-synchronous bins hold the round-off of the arithmetic, far below that, and bins of
+    it stand out as "lines" against each other: the search for lines measures against
+    this floor at least."""
+    power = np.abs(np.asarray(spectrum)) ** 2
+    total = (2.0 * power.sum() - power[0]) / n
+    return float(total * _STORED_ROUNDING ** 2 / 12.0)
+
+
 def _fit_basis(r: int) -> np.ndarray:
     shape = 1.0 - np.cos(2.0 * np.pi * np.arange(1, r) / r)
     # R = 3 gives one value of the shape for both j: no fit, their mean
@@ -567,11 +586,22 @@ def _fit_line(spec: np.ndarray, peak: int, r: int, n: int) -> tuple[float, compl
     w = np.arange(max(peak - _FIT_HALF_WIDTH, 0), min(peak + _FIT_HALF_WIDTH + 1, spec.size))
     w = w[w % r != 0]
     y = spec[w]
+    # With whole w, sin π(m0 − w) = (−1)^w sin π m0 and the phase of K_n(m0 − w) is
+    # e^{iπ(m0 − w)(n−1)/n}: the factors of m0 alone cancel in |Σ K̄ y|² / Σ |K|², which is
+    # |Σ a_w s_w|² / Σ s_w² with a_w = (−1)^w e^{iπw(n−1)/n} y_w, s_w = 1 / sin(π(m0 − w)/n)
+    # (one sine per grid point and bin instead of the whole kernel).
+    a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * y
     best, half = float(peak), 1.0
     for _ in range(4):
         grid = np.clip(best + half * _UNIT_GRID, peak - 1.0, peak + 1.0)
-        k = dirichlet_kernel(grid[:, None] - w[None, :], n)
-        captured = np.abs(k.conj() @ y) ** 2 / np.sum(np.abs(k) ** 2, axis=1)
+        den = np.sin(np.pi / n * (grid[:, None] - w[None, :]))
+        # scaled by each row's least |sine| (the ratio does not change; no overflow), and
+        # m0 on a bin w takes the limit |a_w|²
+        small = np.abs(den).min(axis=1, keepdims=True)
+        zero = den == 0.0
+        s = np.where(zero, 1.0, small / np.where(zero, 1.0, den))
+        t = s @ a
+        captured = (t.real ** 2 + t.imag ** 2) / np.einsum("ij,ij->i", s, s)
         captured[np.abs(grid - r * np.round(grid / r)) < 0.5] = -np.inf
         best, half = float(grid[int(np.argmax(captured))]), half / 20.0
     k = dirichlet_kernel(best - w, n)
@@ -617,11 +647,16 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines,
     if bands is None:
         return np.zeros(0), np.zeros(0, dtype=complex), bands
     y = np.array(spectrum, dtype=complex)
+    least = rounding_noise(spectrum, n)
     for _ in range(_ROUNDS):
         o0, mean, dof = bands.local_noise()
         if not mean.size:
             break
-        floor = float(mean.min())
+        # no record holds less noise than the rounding of its stored samples
+        mean = np.maximum(mean, least)
+        # the least noise mean of each tested order's band (a line's sidelobes are taken
+        # off where they exceed it)
+        floor = _band_floor(mean, bands)
         # the power each bin must exceed: its mean times the threshold of that mean's
         # degrees of freedom
         limit = mean * line_threshold(mean.size, false_alarm, dof)[:, None]
@@ -634,8 +669,7 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines,
                 break
             o, j = divmod(k, r - 1)
             m0, c = _fit_line(y, (o0 + o) * r + j + 1, r, n)
-            reach = int(np.ceil(abs(c) * n / (2.0 * np.sqrt(floor)))) + _FIT_HALF_WIDTH + 1
-            near = np.arange(max(int(m0) - reach, 0), min(int(m0) + reach + 1, y.size))
+            near = _sidelobe_bins(m0, c, n, floor[o], teeth * r, y.size)
             after = y[near] - c * dirichlet_kernel(m0 - near, n)
             if np.vdot(after, after).real >= np.vdot(y[near], y[near]).real:
                 ratio.flat[k] = 0.0        # no tone explains this bin: not a line
@@ -652,6 +686,32 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines,
             break
         bands = _BandMedians.of(np.abs(y) ** 2, r, teeth, harmonics)
     return (np.asarray(positions, dtype=float), np.asarray(amplitudes, dtype=complex), bands)
+
+
+def _band_floor(mean: np.ndarray, bands: _BandMedians) -> np.ndarray:
+    """The least noise mean of the band of each tested order (``mean``: (orders, R − 1) of
+    :meth:`_BandMedians.local_noise`, contiguous bands from the first one's lowest order)."""
+    counts = bands.hi[bands.inside] - bands.lo[bands.inside]
+    per_band = np.minimum.reduceat(mean.min(axis=1), np.r_[0, np.cumsum(counts)[:-1]])
+    return np.repeat(per_band, counts)
+
+
+def _sidelobe_bins(m0: float, c: complex, n: int, floor: float, band_bins: int,
+                   size: int) -> np.ndarray:
+    """The bins about a line C·K_n(m0 − m) whose sidelobes its subtraction takes off: where
+    they may exceed the least noise mean of the line's band, |C| |K_n(u)| ≤ |C| n / (2|u|)
+    (|u| ≤ n/2) above √floor, and at most one band (``band_bins`` = zR bins) each side.
+    Beyond one band a sidelobe is below 1 / (2zR) of the line's amplitude (−68 dB for
+    z = 36, R = 33): it matters only where the line stands more than that above the noise
+    of each bin, in records without noise, where the search is otherwise unbounded (a
+    sidelobe above a floor near 0 reaches across the whole spectrum) and its reads are
+    not a noise level anyway."""
+    if floor > 0.0:
+        reach = min(float(np.ceil(abs(c) * n / (2.0 * np.sqrt(floor)))), float(band_bins))
+    else:
+        reach = float(band_bins)
+    reach = int(reach) + _FIT_HALF_WIDTH + 1
+    return np.arange(max(int(m0) - reach, 0), min(int(m0) + reach + 1, size))
 
 
 def line_leak(positions: np.ndarray, amplitudes: np.ndarray, r: int, p: int, points: int

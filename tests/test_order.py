@@ -302,3 +302,31 @@ def test_white_noise_puts_a_line_in_at_most_the_false_alarm_share_of_records():
         found = sum(nonsync_lines(rfft(rng.standard_normal(r * p)), r * p, r, z, h)[0].size > 0
                     for _ in range(400))
         assert found < 10, (r, found)
+
+
+def test_a_record_without_noise_has_no_lines():
+    """A record without noise at 800 rpm and 25.6 kHz (1920 samples a revolution), stored as
+    float32 and resampled: its angle-domain record is periodic and its non-synchronous
+    bins hold the round-off of the arithmetic alone, 10^-25 of the gear's, whose bins
+    stand far apart against each other: without the floor of
+    :func:`features.order.rounding_noise` the search takes 32 "lines" (the most it takes)
+    from it, against the rounding of the stored samples none."""
+    from scipy.fft import rfft
+
+    import features.order as fo
+
+    fs, period = 25600.0, 60.0 / 800.0
+    t = np.arange(int(fs)) / fs
+    x = sum(np.cos(2 * np.pi * 36 * k * t / period + 0.4 * k) / k for k in range(1, 6))
+    x = (x + 0.01 * np.cos(2 * np.pi * 3 * t / period)).astype(np.float32).astype(float)
+    pulses = 0.0101 + period * np.arange(13)
+    samples = fo.angular_resample(x, fs, pulses).samples
+    r, p = samples.shape
+    spec = rfft(samples.ravel())
+    assert fo.nonsync_lines(spec, r * p, r, 36, 5)[0].size == 0
+    # the floor is the rounding's level: white noise of that variance reads at it
+    rng = np.random.default_rng(1)
+    sigma2 = np.mean(samples ** 2) * 2.0 ** -46 / 12
+    noise = rfft(np.sqrt(sigma2) * rng.standard_normal(r * p))
+    assert np.mean(np.abs(noise[1:]) ** 2) == pytest.approx(fo.rounding_noise(spec, r * p),
+                                                            rel=0.05)
