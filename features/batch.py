@@ -41,7 +41,7 @@ from .options import TACH_KINDS, FeatureOptions, default_teeth
 from .order import AngularPlan, angular_plan, band_limit, band_noise_and_leak, common_band
 from .resample import SplineSampler, spline_coefficients
 from .spectral import max_mesh_harmonic, peak_amplitudes
-from .tsa import TsaPlan, constant_speed_pulses, pulse_times, tsa_plan
+from .tsa import TsaPlan, constant_speed_pulses, pulse_times, steady_pulses, tsa_plan
 
 __all__ = ["PLAN_CACHE_SIZE", "RecordAnalysis", "analyse_records", "cached_plans",
            "clear_plan_cache", "revolution_pulses"]
@@ -57,13 +57,15 @@ PLAN_CACHE_SIZE = 32
 
 
 def revolution_pulses(tach, fs: float, n_samples: int, *, tach_kind: str = "auto",
-                      constant_speed: bool = False) -> np.ndarray:
+                      constant_speed: bool | str = "auto") -> np.ndarray:
     """Tachometer pulse times [s] from pulse times or a sampled tachometer signal.
 
     ``tach_kind="auto"`` reads an array as long as the record as a sampled
     tachometer signal and anything else as pulse times (a record would need a
     pulse per sample to be ambiguous). ``constant_speed`` replaces the pulses
-    by their least-squares constant-speed fit (:func:`features.tsa.constant_speed_pulses`).
+    by their least-squares constant-speed fit (:func:`features.tsa.constant_speed_pulses`);
+    ``"auto"`` does so where the pulses are consistent with it
+    (:func:`features.tsa.steady_pulses`).
     """
     if tach is None:
         raise InputError("no tachometer: time-synchronous averaging needs revolution pulse "
@@ -75,6 +77,8 @@ def revolution_pulses(tach, fs: float, n_samples: int, *, tach_kind: str = "auto
     if kind == "auto":
         kind = "signal" if arr.ndim == 1 and arr.size == n_samples else "times"
     times = pulse_times(arr, fs) if kind == "signal" else arr
+    if constant_speed == "auto":
+        return steady_pulses(times, fs)
     return constant_speed_pulses(times) if constant_speed else times
 
 

@@ -55,10 +55,14 @@ class FeatureOptions:
         ``signal`` (sampled with the record), ``times`` (pulse times [s]) or
         ``auto`` (an array as long as the record is a signal)
     pulses_per_rev : tachometer pulses per revolution [-]
-    constant_speed : replace the pulses by their constant-speed fit (suits the
-        simulator's constant-speed records: a tachometer with hard 0/1 edges times
-        its pulses to ±half a sample only, which costs 2-6 % of the 5th-7th mesh
-        harmonic amplitudes wherever a revolution is not a whole number of samples)
+    constant_speed : replace the pulses by their constant-speed fit: ``True``,
+        ``False`` (the measured pulses), or ``"auto"`` (default: the fit wherever the
+        measured pulses lie within :data:`features.tsa.CONSTANT_SPEED_TOLERANCE` sample
+        periods of it, :func:`features.tsa.steady_pulses`).  A tachometer with hard 0/1
+        edges times its pulses to ±half a sample only, which costs 2-6 % of the 5th-7th
+        mesh harmonic amplitudes wherever a revolution is not a whole number of samples,
+        and puts lines at ± the fractional part of the samples per revolution (in
+        orders) about every strong order
     points_per_rev : points per revolution of the (time-domain) TSA [-]; None:
         the samples per revolution, rounded up
     harmonics : mesh harmonics reported (amplitudes, sidebands, SER) [-]
@@ -91,7 +95,7 @@ class FeatureOptions:
     teeth: int | None = None
     tach_kind: str = "auto"
     pulses_per_rev: int = 1
-    constant_speed: bool = False
+    constant_speed: bool | str = "auto"
     points_per_rev: int | None = None
     harmonics: int = 5
     sidebands: int = 3
@@ -110,7 +114,11 @@ class FeatureOptions:
             value = getattr(self, name)
             if not isinstance(value, str) or not value:
                 raise InputError(f"FeatureOptions.{name} = {value!r} must be a channel name")
-        for name in ("tsa", "constant_speed", "methods", "order", "keep_average"):
+        if self.constant_speed != "auto" and not _is_bool(self.constant_speed):
+            raise InputError(f"FeatureOptions.constant_speed = {self.constant_speed!r} must "
+                             "be True, False or 'auto'")
+        for name in ("tsa", "methods", "order", "keep_average") + (
+                () if self.constant_speed == "auto" else ("constant_speed",)):
             if not _is_bool(getattr(self, name)):
                 raise InputError(f"FeatureOptions.{name} = {getattr(self, name)!r} must be "
                                  "True or False")

@@ -125,6 +125,36 @@ def constant_speed_pulses(times) -> np.ndarray:
     return intercept + slope * k
 
 
+#: How far [sample periods] measured pulses may lie from their constant-speed fit for
+#: :func:`steady_pulses` to take the fit: a sampled edge is timed within ±½ sample (a hard
+#: 0/1 edge interpolated linearly between the samples either side reads ½ sample after
+#: the last 0), and the least-squares line through errors bounded by ½ is itself off by
+#: less than ½ for the dozens of revolutions of a record.
+CONSTANT_SPEED_TOLERANCE = 1.0
+
+
+def steady_pulses(times, fs: float, tolerance: float = CONSTANT_SPEED_TOLERANCE
+                  ) -> np.ndarray:
+    """The constant-speed fit of revolution pulse times [s] where the pulses are
+    consistent with a constant speed, else the pulses as measured.
+
+    Consistent: every pulse within ``tolerance`` sample periods 1 / ``fs`` of the
+    least-squares line t_k = t_0 + kT (:func:`constant_speed_pulses`).  A sampled
+    tachometer times its edges to the sample grid only; where a revolution is not a
+    whole number of samples (T·fs = N + φ) the timing error e_k repeats the fractional
+    parts of kφ, a sawtooth whose phase advances by φ per revolution, and the
+    angle-domain record is phase-modulated at ± φ (mod 1) orders: the resampled 1150 rpm
+    records of 25.6 kHz (T·fs = 1335.65) carried lines at ±0.348 orders about every
+    strong mesh order, and their high mesh harmonics lost 5-10 % (README, Features).  A
+    speed that moves the pulses by more than a sample from the line (a run-up, a
+    fluctuation) keeps the measured pulses."""
+    t = _check_pulses(times)
+    fitted = constant_speed_pulses(t)
+    if np.max(np.abs(t - fitted)) * float(fs) <= float(tolerance):
+        return fitted
+    return t
+
+
 def _check_pulses(times) -> np.ndarray:
     if times is None:
         raise InputError("no tachometer: time-synchronous averaging needs revolution pulse "

@@ -207,10 +207,13 @@ def test_sampled_tach_jitter_and_the_constant_speed_fit():
     # tachometer are quantised to the sample grid (up to half a sample), which
     # smears the high orders of the average; the constant-speed fit removes it.
     x, tach = gear_record(rpm=1370.0, noise=0.0)
-    raw = record_features(x, FS, tach, Z, harmonics=7)
+    raw = record_features(x, FS, tach, Z, harmonics=7, constant_speed=False)
     fit = record_features(x, FS, tach, Z, harmonics=7, constant_speed=True)
     assert fit["mesh_h7"] == pytest.approx(1 / 7, rel=0.01)
-    assert abs(raw["mesh_h7"] - 1 / 7) > abs(fit["mesh_h7"] - 1 / 7)
+    assert abs(raw["mesh_h7"] - 1 / 7) > 2 * abs(fit["mesh_h7"] - 1 / 7)
+    # the default finds these pulses steady (within a sample of the line) and fits them
+    auto = record_features(x, FS, tach, Z, harmonics=7)
+    assert auto["mesh_h7"] == fit["mesh_h7"]
 
 
 def test_float32_records_as_the_dataset_stores_them():

@@ -142,6 +142,24 @@ def test_constant_speed_fit_removes_jitter():
     assert np.max(np.abs(fitted - true)) < 0.5 / FS
 
 
+def test_steady_pulses_fit_a_steady_tachometer_and_keep_a_varying_one():
+    from features.tsa import steady_pulses
+
+    # a sampled 0/1 tachometer at 1150 rpm: T·fs = 1335.65 samples, edges read on the grid
+    period = 60.0 / 1150.0
+    true = 0.003 + period * np.arange(40)
+    sampled = (np.ceil(true * FS) - 0.5) / FS
+    assert np.max(np.abs(sampled - true)) * FS > 0.3
+    np.testing.assert_allclose(steady_pulses(sampled, FS), constant_speed_pulses(sampled))
+    assert np.max(np.abs(steady_pulses(sampled, FS) - true)) * FS < 0.1
+    # a 2 % speed ramp over the record moves the pulses by far more than a sample from any
+    # line: they are kept as measured
+    k = np.arange(40)
+    ramp = 0.003 + period * (k - 0.01 * k ** 2 / 40)
+    measured = (np.ceil(ramp * FS) - 0.5) / FS
+    np.testing.assert_array_equal(steady_pulses(measured, FS), measured)
+
+
 def test_no_tachometer_is_a_clear_error():
     x, _ = record(1000.0)
     with pytest.raises(ValueError, match="no tachometer"):

@@ -50,9 +50,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "pinion_teeth column, else the paper's pinion)")
     parser.add_argument("--pulses-per-rev", type=int, default=d.pulses_per_rev,
                         help="tachometer pulses per revolution (default %(default)s)")
-    parser.add_argument("--constant-speed", action="store_true",
-                        help="fit constant-speed pulse times to the tachometer (constant-speed "
-                             "records, e.g. the simulator's)")
+    parser.add_argument("--constant-speed", nargs="?", choices=("auto", "on", "off"),
+                        const="on", default="auto",
+                        help="fit constant-speed pulse times to the tachometer: on, off (the "
+                             "measured pulses), or auto (default: the fit where the pulses "
+                             "lie within a sample of it)")
     parser.add_argument("--harmonics", type=int, default=d.harmonics,
                         help="mesh harmonics reported (default %(default)s)")
     parser.add_argument("--sidebands", type=int, default=d.sidebands,
@@ -74,7 +76,9 @@ def options_from_args(args: argparse.Namespace) -> FeatureOptions:
     return FeatureOptions(channel=args.channel, tach_channel=args.tach_channel,
                           tsa=not args.no_tsa, teeth=args.teeth,
                           pulses_per_rev=args.pulses_per_rev,
-                          constant_speed=args.constant_speed, harmonics=args.harmonics,
+                          constant_speed={"on": True, "off": False}.get(args.constant_speed,
+                                                                         "auto"),
+                          harmonics=args.harmonics,
                           sidebands=args.sidebands, ser_sidebands=args.ser_sidebands,
                           zone_mesh_periods=args.zone_mesh_periods,
                           methods=not args.no_methods, order=not args.no_order,
