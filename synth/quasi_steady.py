@@ -638,7 +638,8 @@ class _Record:
     torque_fs: np.ndarray
     accel_fs: np.ndarray
     theta_fs: np.ndarray
-    separate: bool = False     # model tooth separation (docs/realism.md §5.2)
+    separate: bool | str = False   # model tooth separation (docs/realism.md §5.2):
+    #                                True, or "if-lost": where the linear force goes negative
     order: int = 0             # the node solves' order (the slowest node's, with margin)
     tol: float = 1e-6          # the node solves' tolerance (hb_tol)
 
@@ -652,7 +653,11 @@ class QuasiSteadyResponse:
         (gear component, shaft-force component) at fs
     nodes : per record the speed-grid nodes used [rpm]
     separation : per record, with ``separation``: "" where tooth separation was modelled
-        or not asked for, else why it could not be (the record is then linear)
+        or not asked for, else why it could not be (the record is then linear); with
+        ``"if-lost"``, None where the linear record's teeth stay in contact (not tried)
+    linear_mesh_force : with ``separation="if-lost"``, per record the linear synthesis'
+        mesh force at fs (the contact-loss test's signal; the ``signals`` are those of
+        the record as made: separated where modelled)
     """
 
     signals: dict
@@ -660,6 +665,7 @@ class QuasiSteadyResponse:
     channel_signals: list | None = None
     nodes: tuple = ()
     separation: tuple = ()
+    linear_mesh_force: tuple = ()
 
 
 def _track(op: OperatingPoint, t: np.ndarray):
@@ -708,6 +714,10 @@ def simulate_quasi_steady(params: DynamicsParams, stiffness, operating, *,
     the separated steady orbits at the speed and torque nodes
     (:func:`separated_node_excitation`, docs/realism.md §5.2); a record whose contact sets
     do not all settle stays linear and says why (``QuasiSteadyResponse.separation``).
+    ``"if-lost"``: only where the linear record's mesh force goes negative — the linear
+    synthesis made once and tested, its slow forcing, structure responses and linear
+    excitation reused by the separated one (the same samples as a linear call and a
+    ``separation=True`` call on the records that lose contact; half the synthesis).
 
     Every record is computed from its own inputs only (the node solves of a batch are
     independent GMRES members), so its samples do not depend on the batch.
@@ -722,12 +732,16 @@ def simulate_quasi_steady(params: DynamicsParams, stiffness, operating, *,
     if extra_forces is not None and len(extra_forces) != B:
         raise ValueError(f"extra_forces: {len(extra_forces)} callables for {B} scenarios")
     band = fs / 2 if band is None else float(band)
-    if separation is None or isinstance(separation, bool):
-        separate = [bool(separation)] * B
+    if separation is None or isinstance(separation, (bool, str)):
+        separate = [separation] * B
     else:
-        separate = [bool(v) for v in separation]
+        separate = list(separation)
         if len(separate) != B:
             raise ValueError(f"separation: {len(separate)} entries for {B} scenarios")
+    for i, v in enumerate(separate):
+        if isinstance(v, str) and v != "if-lost":
+            raise ValueError(f"separation: {v!r}; allowed: True, False, 'if-lost'")
+        separate[i] = v if isinstance(v, str) else bool(v)
     z1 = params.pinion_teeth
     recs = []
     for b, (c, o) in enumerate(zip(curves, ops, strict=True)):
@@ -778,6 +792,7 @@ def simulate_quasi_steady(params: DynamicsParams, stiffness, operating, *,
     signals = {name: np.empty((B, recs[0].window.n_rec)) for name in want}
     per_record = [] if record_channels is not None else None
     status = []
+    linear_force = []
     for b, r in enumerate(recs):
         chans = () if record_channels is None else tuple(record_channels[b])
         res = _synthesise(params, r, node_w[b], want, chans,
@@ -787,20 +802,21 @@ def simulate_quasi_steady(params: DynamicsParams, stiffness, operating, *,
         if per_record is not None:
             per_record.append(res[1])
         status.append(res[2])
+        linear_force.append(res[3])
     return QuasiSteadyResponse(signals=signals, fs=float(fs), channel_signals=per_record,
                                nodes=tuple(tuple(node_rpm(r.nodes).tolist()) for r in recs),
-                               separation=tuple(status))
+                               separation=tuple(status),
+                               linear_mesh_force=tuple(linear_force)
+                               if any(v == "if-lost" for v in separate) else ())
 
 
-def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray,
-                corr=None) -> np.ndarray:
+def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
+                ) -> tuple[np.ndarray, tuple]:
     """w(t) on the fine grid (module docstring): node tables at θ(t), Lagrange in ln Ω;
-    ``tau`` the torque equivalent on the fine grid [N m].  ``corr``: (torque node
-    indices, per speed node the contact-loss parts (torque nodes, K_n + 1), τ held in the
-    range the nodes span) added with
-    4-point Lagrange weights in ln τ (docs/realism.md §5.2)."""
+    ``tau`` the torque equivalent on the fine grid [N m].  Returns (w, the angle stencil
+    (table length L, indices i, 4-point weights) that :func:`_contact_part` reads its
+    tables with)."""
     win = r.window
-    P = r.curve.revolutions
     K_max = int(r.orders.max())
     # at least TABLE_OVERSAMPLE× the Nyquist grid, 5-smooth (a fast FFT length)
     L = next_fast_len(2 * TABLE_OVERSAMPLE * (K_max + 1), real=True)
@@ -821,6 +837,7 @@ def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
         # the profile's angle in closed form, the fluctuation's (smooth) interpolated
         theta = r.op.profile.angle(tf) + np.interp(tf, r.t_fs,
                                                    theta - r.op.profile.angle(r.t_fs))
+    P = r.curve.revolutions
     pos = np.mod(theta, 2 * math.pi * P) * (L / (2 * math.pi * P))
     i = np.minimum(pos.astype(np.int64), L - 1)
     ta = lagrange_weights(pos - i)                              # (4, N) along the angle
@@ -834,10 +851,7 @@ def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
     tmp = np.empty(tf.size, dtype=complex)
     base = (n0 - 1) * (L + 3) + i
     _add_lagrange_gather(acc, flat, base, L + 3, ta, wts, part, tmp)
-    if corr is None:
-        return tau * acc.real + acc.imag
-    return tau * acc.real + acc.imag + _contact_part(corr, L, i, ta, speed,
-                                                     float(r.op.torque_nm))
+    return tau * acc.real + acc.imag, (L, i, ta)
 
 
 def _add_lagrange_gather(acc: np.ndarray, flat: np.ndarray, base: np.ndarray, stride: int,
@@ -968,8 +982,9 @@ def _fold(spec: np.ndarray, factor: int, n: int) -> np.ndarray:
 
 
 def _synthesise(params: DynamicsParams, r: _Record, coefs: list, outputs: tuple, channels,
-                extra) -> tuple[dict, dict, str]:
-    """Outputs and channels of one record from its excitation (module docstring).
+                extra) -> tuple[dict, dict, str | None, np.ndarray | None]:
+    """Outputs, channels, separation status and (with ``r.separate == "if-lost"``) the
+    linear mesh force of one record from its excitation (module docstring).
 
     Every input is faded in and out at the ends of the window (:meth:`Window.fade`), so
     that the FFT filters see a smooth periodic signal; the fade-in's transient has
@@ -994,19 +1009,30 @@ def _synthesise(params: DynamicsParams, r: _Record, coefs: list, outputs: tuple,
     tau = s_slow / np.real(G["s"][0, 1])
     if D > 1:
         tau = np.interp(win.times(fine=True), r.t_fs, tau)
-    corr, status = (None, "")
-    if r.separate:
-        speed = r.speed_fs if D == 1 else np.interp(win.times(fine=True), r.t_fs, r.speed_fs)
-        corr, status = _contact_tables(params, r, coefs, tau, speed)
-    w = _excitation(params, r, coefs, tau, corr) * win.fade(fine=True)
-    Wf = rfft(w)                                                     # (N/2+1,)
+    w, stencil = _excitation(params, r, coefs, tau)
+    fine_fade = win.fade(fine=True)
     rec = slice(win.n_pre, win.n_pre + win.n_rec)
     fir = output_filter(win.fs, m)
-    out = {}
-    for name in outputs:
+
+    def outputs_of(Wf: np.ndarray, names) -> dict:
         # band-limited as the time integrator's outputs (its decimation FIR): no aliasing
-        low = (G[name][:, 0] * Wf[:m] / D + G[name][:, 1] * Tn + G[name][:, 2] * An) * fir
-        out[name] = irfft(low, n=n)[rec]
+        return {name: irfft((G[name][:, 0] * Wf[:m] / D + G[name][:, 1] * Tn
+                             + G[name][:, 2] * An) * fir, n=n)[rec] for name in names}
+
+    status, linear_force = "", None
+    if r.separate == "if-lost":
+        Wf = rfft(w * fine_fade)                                     # (N/2+1,)
+        linear_force = outputs_of(Wf, ("mesh_force",))["mesh_force"]
+        status = None if float(linear_force.min()) >= 0 else ""
+    if r.separate is True or (r.separate == "if-lost" and status == ""):
+        speed = r.speed_fs if D == 1 else np.interp(win.times(fine=True), r.t_fs, r.speed_fs)
+        corr, status = _contact_tables(params, r, coefs, tau, speed)
+        if corr is not None:
+            w = w + _contact_part(corr, *stencil, speed, float(r.op.torque_nm))
+            Wf = None
+    if r.separate != "if-lost" or Wf is None:
+        Wf = rfft(w * fine_fade)
+    out = outputs_of(Wf, outputs)
     chans = {}
     if channels:
         slow = [G[nm][:, 1] * Tn + G[nm][:, 2] * An for nm in bearings]
@@ -1027,7 +1053,7 @@ def _synthesise(params: DynamicsParams, r: _Record, coefs: list, outputs: tuple,
             else:
                 sc = np.zeros(win.n_rec)
             chans[ch.name] = (y, sc)
-    return out, chans, status
+    return out, chans, status, linear_force
 
 
 def _contact_tables(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray,

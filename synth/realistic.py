@@ -580,8 +580,9 @@ def _transients(preps: list, solver: str = "integrator") -> list:
     ``solver``: ``quasi-steady`` (:func:`synth.quasi_steady.simulate_quasi_steady`, for
     records within its sweep limit) or ``integrator``
     (:func:`synth.transient.simulate_transient`).  Quasi-steady records whose linear mesh
-    force goes negative, with ``contact_loss = 'model'``, are synthesised again with tooth
-    separation (status "" if that held, else why not; None where not tried)."""
+    force goes negative, with ``contact_loss = 'model'``, get the contact-loss part added to
+    their linear excitation in the same synthesis (``separation="if-lost"``; status "" if
+    that held, else why not; None where not tried)."""
     from synth.quasi_steady import simulate_quasi_steady
     from synth.transient import simulate_transient
 
@@ -592,27 +593,25 @@ def _transients(preps: list, solver: str = "integrator") -> list:
         mean_force = p.request.torque_nm / dyn.pinion_base_radius
         extra.append(lambda th, sp, s=p.real.shaft, f=mean_force:
                      s.time_forces(th, sp, dyn.ratio, f))
-    solve = simulate_quasi_steady if solver == "quasi-steady" else simulate_transient
-    tr = solve(dyn, [p.stiff for p in preps], [p.real.operating for p in preps],
-               fs=float(r0.fs_hz), duration=r0.duration_s, outputs=("mesh_force",),
-               extra_forces=extra, record_channels=[p.real.channels for p in preps])
-    out = [(tr.channel_signals[b], tr.signals["mesh_force"][b], None)
-           for b in range(len(preps))]
+    kw = dict(fs=float(r0.fs_hz), duration=r0.duration_s, outputs=("mesh_force",),
+              extra_forces=extra, record_channels=[p.real.channels for p in preps])
     if solver != "quasi-steady":
-        return out
-    # records are independent in the synthesis: those that lose contact are made again
-    again = [b for b, p in enumerate(preps)
-             if p.real.contact_loss == "model" and float(out[b][1].min()) < 0]
-    if again:
-        sep = simulate_quasi_steady(
-            dyn, [preps[b].stiff for b in again], [preps[b].real.operating for b in again],
-            fs=float(r0.fs_hz), duration=r0.duration_s, outputs=("mesh_force",),
-            extra_forces=[extra[b] for b in again],
-            record_channels=[preps[b].real.channels for b in again], separation=True)
-        for j, b in enumerate(again):
-            why = sep.separation[j]
-            comps = sep.channel_signals[j] if why == "" else out[b][0]
-            out[b] = (comps, out[b][1], why)
+        tr = simulate_transient(dyn, [p.stiff for p in preps],
+                                [p.real.operating for p in preps], **kw)
+        return [(tr.channel_signals[b], tr.signals["mesh_force"][b], None)
+                for b in range(len(preps))]
+    # one synthesis per record: the records that lose contact (linear mesh force below
+    # zero) get the contact-loss part added to their linear excitation
+    sep = simulate_quasi_steady(dyn, [p.stiff for p in preps],
+                                [p.real.operating for p in preps],
+                                separation=["if-lost" if p.real.contact_loss == "model"
+                                            else False for p in preps], **kw)
+    out = []
+    for b, p in enumerate(preps):
+        if p.real.contact_loss == "model":
+            out.append((sep.channel_signals[b], sep.linear_mesh_force[b], sep.separation[b]))
+        else:
+            out.append((sep.channel_signals[b], sep.signals["mesh_force"][b], None))
     return out
 
 

@@ -160,6 +160,43 @@ def test_moving_records_that_separate_are_modelled_and_batch_independent():
         assert together[1].record.waveforms[name].tobytes() == wave.tobytes()
 
 
+def test_if_lost_is_the_linear_synthesis_and_the_separated_one_in_one_pass():
+    """separation="if-lost": a record whose linear force goes negative gets the samples of
+    separation=True and the linear call's mesh force as its test signal; one that keeps
+    contact (the error-free pair) the linear call's samples, not tried (None)."""
+    from synth.dynamics import DynamicsParams
+    from synth.mesh_input import PeriodicStiffness
+    from synth.operating import RealisedFluctuation
+    from synth.params import paper_pair
+    from synth.tvms import mesh_stiffness
+
+    req, real, curve = _field(3, 1000.0, 0.08)
+    pair = paper_pair()
+    smooth = PeriodicStiffness.from_curve(mesh_stiffness(pair, None, positions_per_period=20))
+    assert DynamicsParams.from_pair(pair) == req.dynamics
+    fl = RealisedFluctuation(freq=np.array([3.0]), amp=np.array([0.01]), phase=np.array([0.3]))
+    ops = [real.operating,
+           OperatingPoint(SpeedProfile.constant(900.0), 10.0, speed_fluctuation=fl)]
+    curves = [curve, smooth]
+    chans = [real.channels, real.channels]
+    kw = dict(fs=FS, duration=0.08, outputs=("mesh_force", "pinion_accel"),
+              record_channels=chans)
+    lin = simulate_quasi_steady(req.dynamics, curves, ops, **kw)
+    sep = simulate_quasi_steady(req.dynamics, curves, ops, separation=True, **kw)
+    one = simulate_quasi_steady(req.dynamics, curves, ops, separation="if-lost", **kw)
+    assert lin.signals["mesh_force"][0].min() < 0 < lin.signals["mesh_force"][1].min()
+    assert one.separation == ("", None)
+    for b, ref in ((0, sep), (1, lin)):
+        assert one.linear_mesh_force[b].tobytes() == lin.signals["mesh_force"][b].tobytes()
+        for name in kw["outputs"]:
+            assert one.signals[name][b].tobytes() == ref.signals[name][b].tobytes()
+        for ch, (gear, shaft) in ref.channel_signals[b].items():
+            assert one.channel_signals[b][ch][0].tobytes() == gear.tobytes()
+            assert one.channel_signals[b][ch][1].tobytes() == shaft.tobytes()
+    with pytest.raises(ValueError, match="if-lost"):
+        simulate_quasi_steady(req.dynamics, curves, ops, separation="always", **kw)
+
+
 @pytest.mark.parametrize("policy", ["warn"])
 def test_warn_policy_keeps_moving_records_linear(policy):
     """contact_loss = 'warn': the non-stationary record stays linear, warned."""
