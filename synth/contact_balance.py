@@ -280,6 +280,51 @@ def speed_grid(params: DynamicsParams, stiffness: PeriodicStiffness, rpm: float,
                      k0=float(stiffness(0.0)), rpm=rpm, stiffness_id=id(stiffness))
 
 
+def _rigid_level(params: DynamicsParams, grid: SpeedGrid, torque: float) -> float:
+    """rᵀM x of the static state at ``torque`` (the rigid rotation's level the static
+    solves keep)."""
+    return float(static_state(params, torque, grid.k0, grid.e0)
+                 @ (np.diag(mass_matrix(params)) * rigid_mode(params)))
+
+
+def _receptance(params: DynamicsParams, grid: SpeedGrid, kb: float, torque: float,
+                level: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(h_q = gᵀH(ω_q)g of the structure with mesh stiffness ``kb`` (Sherman–Morrison on
+    the grid's gᵀH₀g; q = 0 the bordered static solve), the static response u₀ to a unit
+    force along g, the static state x₀ under ``torque`` at the rigid ``level``)."""
+    K, g, damp, s_struct = grid.K, grid.g, grid.damp, grid.s_struct
+    one = np.ones(1)
+    hq = np.empty(K + 1, dtype=complex)
+    hq[1:] = s_struct / (1.0 + kb * damp[1:] * s_struct)
+    u0 = static_bordered(params, kb * one, g[None], 0 * one)[0]
+    x0 = static_bordered(params, kb * one, external_force(params, torque)[None],
+                         level * one)[0]
+    hq[0] = u0 @ g
+    return hq, u0, x0
+
+
+def linear_deflection(params: DynamicsParams, grid: SpeedGrid, torque: float,
+                      excitation: np.ndarray) -> np.ndarray:
+    """δ_q, q = 0 … K, of the linear steady orbit from its mesh excitation w_q (``excitation``,
+    (K+1,) complex: T w^T + w^e of :func:`synth.harmonic_balance.excitation_harmonics`).
+
+    In the LTI form of docs/realism.md §4.1 the structure with the mean mesh stiffness k̄
+    is driven by g w and the static torque, so δ_q = gᵀH̄(ω_q)g w_q for q ≥ 1 and
+    δ₀ = gᵀK̄⁺(g w₀ + f_T T) (the bordered static solve): the linear solution to the
+    excitation's own tolerance, without a balance solve — a start for
+    :func:`separated_balance` (tested against :func:`synth.harmonic_balance.simulate_harmonic`)."""
+    w = np.asarray(excitation, dtype=complex)
+    if w.shape != (grid.K + 1,):
+        raise InputError(f"linear_deflection: excitation of shape {w.shape}, need "
+                         f"({grid.K + 1},)")
+    torque = float(torque)
+    hq, _, x0 = _receptance(params, grid, grid.k_bar, torque,
+                            _rigid_level(params, grid, torque))
+    delta = hq * w
+    delta[0] = (hq[0] * w[0]).real + x0 @ grid.g
+    return delta
+
+
 def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm: float,
                       torque: float, *, order: int, start: np.ndarray | None = None,
                       samples: int | None = None, tol: float = 1e-9,
@@ -323,18 +368,10 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
     K, N, w, beta, g = grid.K, grid.N, grid.w, grid.beta, grid.g
     k, e, e_rate, k_bar, dk_t = grid.k, grid.e, grid.e_rate, grid.k_bar, grid.dk_t
     u_structure, s_struct, damp, eps = grid.u_structure, grid.s_struct, grid.damp, grid.eps
-    level = float(static_state(params, torque, grid.k0, grid.e0)
-                  @ (np.diag(mass_matrix(params)) * rigid_mode(params)))
-    one = np.ones(1)
+    level = _rigid_level(params, grid, torque)
 
     def receptance(kb: float):
-        hq = np.empty(K + 1, dtype=complex)
-        hq[1:] = s_struct / (1.0 + kb * damp[1:] * s_struct)
-        u0 = static_bordered(params, kb * one, g[None], 0 * one)[0]
-        x0 = static_bordered(params, kb * one, external_force(params, torque)[None],
-                             level * one)[0]
-        hq[0] = u0 @ g
-        return hq, u0, x0
+        return _receptance(params, grid, kb, torque, level)
 
     def on_grid(dh):
         spec = np.zeros((2, N // 2 + 1), dtype=complex)

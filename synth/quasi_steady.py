@@ -109,6 +109,9 @@ CONTACT_SUBDIVISION = 4
 #: the linear solves converge slowly (400, the first attempt's budget, ended at residuals of
 #: 1e-5 on the field benchmark's 1500 rpm records), but they do converge
 RETRY_MATVECS = 1500
+#: every ANCHOR_SPACING-th contact-grid speed node starts its reference-torque orbit from the
+#: linear solution, the others continue from their neighbours towards it (:class:`_NodeSolver`)
+ANCHOR_SPACING = CONTACT_SUBDIVISION
 
 
 def node_rpm(index) -> np.ndarray:
@@ -245,8 +248,12 @@ def quasi_steady_check(params: DynamicsParams, k_bar: float, op: OperatingPoint,
     return True, "", eta
 
 
-NODE_CACHE = 64           # node solves kept (records of one machine share them)
+NODE_CACHE = 512          # linear node solves kept (records of one machine share them)
 _node_cache: OrderedDict = OrderedDict()
+#: separated node orbits kept (:class:`_NodeSolver`; a 1-s field record needs ~35, each
+#: ~40 kB)
+ORBIT_CACHE = 2048
+_orbit_cache: OrderedDict = OrderedDict()
 
 
 def curve_digest(curve: PeriodicStiffness) -> bytes:
@@ -265,44 +272,61 @@ def curve_digest(curve: PeriodicStiffness) -> bytes:
 
 
 def clear_node_cache() -> None:
-    """Forget the kept node solves (:func:`node_excitation`) and sweep checks."""
+    """Forget the kept node solves (:func:`node_excitation`, :func:`separated_node_excitation`)
+    and sweep checks."""
     with _cache_lock:
         _node_cache.clear()
+        _orbit_cache.clear()
         _checked.clear()
 
 
 def node_cache_size() -> int:
-    """How many node solves are kept (:func:`node_excitation`)."""
+    """How many linear node solves are kept (:func:`node_excitation`, one per node)."""
     return len(_node_cache)
 
 
-def node_excitation(params: DynamicsParams, curve: PeriodicStiffness, nodes, order: int,
-                    tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """The node solves of one record: :func:`synth.harmonic_balance.excitation_harmonics` of
-    ``curve`` at the grid nodes ``nodes`` (indices) to harmonic ``order`` — (torque part,
-    error part), each (nodes, order + 1), read-only.
+def node_order(params: DynamicsParams, curve: PeriodicStiffness, index: int,
+               band: float) -> int:
+    """Span harmonics K of linear grid node ``index``'s solve: the harmonic balance's
+    :func:`synth.harmonic_balance.default_order` at the node's own speed (band ``band``
+    [Hz] with its margin) — a function of the node alone, so that records share it."""
+    P = curve.revolutions
+    return default_order(float(node_rpm(index)) / P, params.pinion_teeth * P, band)
 
-    Kept for the next :data:`NODE_CACHE` distinct calls, keyed by the call's exact
-    arguments (the curve by :func:`curve_digest`): records of one machine (the same gears,
-    crack and load) at the same speeds share their node solves, and a record's bits are
-    the same whether its solves were made for it or for another record (the solve is a
-    deterministic function of those arguments, one batch of that record's nodes)."""
-    idx = tuple(int(v) for v in np.asarray(nodes).ravel())
-    key = (params, curve_digest(curve), idx, int(order), float(tol))
-    with _cache_lock:
-        hit = _node_cache.get(key)
-        if hit is not None:
-            _node_cache.move_to_end(key)
-            return hit
-    ex = excitation_harmonics(params, [curve] * len(idx), node_rpm(np.array(idx)),
-                              order=int(order), tol=tol)
-    out = (ex.torque, ex.error)
-    for a in out:
-        a.setflags(write=False)
-    with _cache_lock:
-        _node_cache[key] = out
-        while len(_node_cache) > NODE_CACHE:
-            _node_cache.popitem(last=False)
+
+def node_excitation(params: DynamicsParams, curve: PeriodicStiffness, nodes, order,
+                    tol: float) -> list:
+    """The linear node solves of one record: per grid node in ``nodes`` (indices)
+    :func:`synth.harmonic_balance.excitation_harmonics` of ``curve`` at the node's speed
+    — (torque part, error part), each (K + 1,), read-only — with ``order`` K one for all
+    nodes or a callable of the node index (:func:`node_order`).
+
+    Each node is solved alone (a batch of one: pocketfft's results depend on a row's
+    position in a batch) and kept for the next :data:`NODE_CACHE` node solves, keyed by
+    the rig, a digest of the curve (:func:`curve_digest`), the node, its order and
+    ``tol``: a function of that key alone, so records of one machine share their nodes
+    with the same bits whatever their order."""
+    order_of = order if callable(order) else (lambda m, K=int(order): K)
+    digest = curve_digest(curve)
+    out = []
+    for m in (int(v) for v in np.asarray(nodes).ravel()):
+        K = int(order_of(m))
+        key = (params, digest, m, K, float(tol))
+        with _cache_lock:
+            hit = _node_cache.get(key)
+            if hit is not None:
+                _node_cache.move_to_end(key)
+        if hit is None:
+            ex = excitation_harmonics(params, [curve], node_rpm(np.array([m])), order=K,
+                                      tol=tol)
+            hit = (ex.torque[0], ex.error[0])
+            for a in hit:
+                a.setflags(write=False)
+            with _cache_lock:
+                _node_cache[key] = hit
+                while len(_node_cache) > NODE_CACHE:
+                    _node_cache.popitem(last=False)
+        out.append(hit)
     return out
 
 
@@ -318,87 +342,193 @@ def contact_node_rpm(index) -> np.ndarray:
     return RPM_REF * NODE_RATIO ** (np.asarray(index, dtype=float) / CONTACT_SUBDIVISION)
 
 
+def contact_node_order(params: DynamicsParams, curve: PeriodicStiffness, index: int,
+                       band: float) -> int:
+    """Span harmonics K of contact-grid node ``index``'s separated solves: the harmonic
+    balance's :func:`synth.harmonic_balance.default_order` at the node's own speed (band
+    ``band`` [Hz] with its margin).  A function of the node alone, so that records share
+    the node's solves; it is at least the order the synthesis reads from the node (its
+    record's fastest linear node's, faster than every contact node of the record)."""
+    P = curve.revolutions
+    return default_order(float(contact_node_rpm(index)) / P, params.pinion_teeth * P, band)
+
+
+@dataclass(frozen=True)
+class _NodeOrbit:
+    """One separated node solve: W_q, the mesh deflection δ_q its neighbours start from,
+    whether it was solved again from the linear solution (a branch switch: its
+    neighbours do not extrapolate through it), whether its contact set settled."""
+
+    excitation: np.ndarray | None
+    delta: np.ndarray | None
+    retried: bool
+    converged: bool
+
+
+class _NodeSolver:
+    """The separated node orbits of one physics (rig, mesh curve, nominal torque T,
+    tolerance), each a function of its key (m, j) alone (docs/realism.md §5.2):
+
+    - the reference-torque node (m, 0) of an anchor speed (m a multiple of
+      :data:`ANCHOR_SPACING`) starts from the linear solution at that node
+      (:func:`synth.contact_balance.linear_deflection` of the node's own linear
+      excitation);
+    - another (m, 0) from its neighbour towards the nearest anchor (below on a tie), on
+      the straight line through that neighbour and the next one where both lie on that
+      side of the anchor;
+    - (m, j ≠ 0) from (m, j ∓ 1), on the straight line through (m, j ∓ 1) and (m, j ∓ 2)
+      where |j| ≥ 2 and (m, j ∓ 1) was not solved again.
+
+    So a node's start, and with it its bits, do not depend on which record asked for it
+    first or which other nodes it asked for: records of one machine share the solves
+    whatever their order and the worker they run in.  A solve that does not settle from
+    its start is solved again from the linear solution with :data:`RETRY_MATVECS`."""
+
+    def __init__(self, params: DynamicsParams, curve: PeriodicStiffness, torque_nm: float,
+                 tol: float, order) -> None:
+        self.params, self.curve = params, curve
+        self.torque_nm, self.tol, self.order = float(torque_nm), float(tol), order
+        self.physics = ("separated", params, curve_digest(curve), self.torque_nm, self.tol)
+        self.grids: dict = {}
+        self.g = mesh_vector(params)
+
+    def grid(self, m: int):
+        from synth.contact_balance import speed_grid
+
+        if m not in self.grids:
+            self.grids[m] = speed_grid(self.params, self.curve, float(contact_node_rpm(m)),
+                                       order=self.order(m))
+        return self.grids[m]
+
+    def linear_start(self, m: int, j: int) -> np.ndarray:
+        from synth.contact_balance import linear_deflection
+
+        grid = self.grid(m)
+        if m % CONTACT_SUBDIVISION == 0:
+            # a node of the linear grid: its (kept) linear solve, the same speed and order
+            wT, we = node_excitation(self.params, self.curve, [m // CONTACT_SUBDIVISION],
+                                     grid.K, self.tol)[0]
+        else:
+            ex = excitation_harmonics(self.params, [self.curve], [grid.rpm], order=grid.K,
+                                      tol=self.tol)
+            wT, we = ex.torque[0], ex.error[0]
+        T = float(torque_nodes(self.torque_nm, j))
+        return linear_deflection(self.params, grid, T, T * wT + we)
+
+    def start(self, m: int, j: int) -> tuple[np.ndarray | None, bool]:
+        """(start δ, whether it is the linear solution); None: a predecessor failed."""
+        if j == 0 and m % ANCHOR_SPACING == 0:
+            return self.linear_start(m, 0), True
+        if j == 0:
+            r = m % ANCHOR_SPACING
+            s = -1 if r <= ANCHOR_SPACING // 2 else 1       # towards the nearest anchor
+            anchor = m - r if s < 0 else m - r + ANCHOR_SPACING
+            prev = self.orbit(m + s, 0)
+            prev2 = (self.orbit(m + 2 * s, 0) if m + s != anchor and not prev.retried
+                     else None)
+        else:
+            s = -1 if j > 0 else 1
+            prev = self.orbit(m, j + s)
+            prev2 = (self.orbit(m, j + 2 * s) if abs(j) >= 2 and not prev.retried
+                     else None)
+        if not prev.converged or (prev2 is not None and not prev2.converged):
+            return None, False
+        K = self.order(m)
+        start = _fit(prev.delta, K)
+        if prev2 is not None:
+            start = 2 * start - _fit(prev2.delta, K)
+        return start, False
+
+    def orbit(self, m: int, j: int) -> _NodeOrbit:
+        from synth.contact_balance import separated_balance
+
+        key = self.physics + (int(self.order(m)), int(m), int(j))
+        with _cache_lock:
+            hit = _orbit_cache.get(key)
+            if hit is not None:
+                _orbit_cache.move_to_end(key)
+                return hit
+        start, linear = self.start(m, j)
+        if start is None:
+            out = _NodeOrbit(None, None, False, False)
+        else:
+            grid = self.grid(m)
+            T = float(torque_nodes(self.torque_nm, j))
+            kw = dict(order=grid.K, grid=grid, tol=self.tol, band_products=True)
+            # from the linear solution a slow (not a wandering) solve gets the retry's budget
+            sol = separated_balance(self.params, self.curve, grid.rpm, T, start=start,
+                                    **kw, **({"max_matvecs": RETRY_MATVECS} if linear
+                                             else {}))
+            retried = False
+            if not sol.converged and not linear:
+                # near a resonance two orbits may coexist, and from its neighbours' orbit the
+                # contact set can wander into a branch whose linear solves stall (1459 rpm
+                # in the field benchmark: 35 % of the span out of contact, residual 4e-2);
+                # from the linear solution it settles on the other (15 %)
+                sol = separated_balance(self.params, self.curve, grid.rpm, T,
+                                        start=self.linear_start(m, j),
+                                        max_matvecs=RETRY_MATVECS, **kw)
+                retried = True
+            if sol.converged:
+                # einsum, not BLAS: under load a threaded zgemv costs milliseconds here
+                delta = np.einsum("qi,i->q", sol.coefficients, self.g)
+                for a in (sol.excitation, delta):
+                    a.setflags(write=False)
+                out = _NodeOrbit(sol.excitation, delta, retried, True)
+            else:
+                out = _NodeOrbit(None, None, retried, False)
+        with _cache_lock:
+            _orbit_cache[key] = out
+            while len(_orbit_cache) > ORBIT_CACHE:
+                _orbit_cache.popitem(last=False)
+        return out
+
+
+def _fit(delta: np.ndarray, K: int) -> np.ndarray:
+    """δ_q truncated or padded with zeros to q = 0 … K."""
+    out = np.zeros(K + 1, dtype=complex)
+    n = min(K + 1, delta.size)
+    out[:n] = delta[:n]
+    return out
+
+
 def separated_node_excitation(params: DynamicsParams, curve: PeriodicStiffness, nodes,
-                              torque_nm: float, tnodes, order: int, tol: float = 1e-6
+                              torque_nm: float, tnodes, order, tol: float = 1e-6
                               ) -> tuple[np.ndarray, bool]:
     """The node solves of a record whose teeth separate: the equivalent mesh-force input
     W_q = k̄(1 + iβω_q)δ_q − F_q of the steady orbit with tooth separation
     (:func:`synth.contact_balance.separated_balance`, docs/realism.md §5.2) at every speed
     node ``nodes`` (indices m of the contact grid, :func:`contact_node_rpm`) and torque
-    node ``tnodes`` (indices of
-    :func:`torque_nodes` about ``torque_nm``), harmonics 0 … ``order`` — (nodes, tnodes,
-    order + 1), read-only — and whether every contact set settled.  ``tol``: the final
+    node ``tnodes`` (indices j of :func:`torque_nodes` about ``torque_nm``) —
+    (nodes, tnodes, K + 1), K the smallest of the nodes' orders — and whether every
+    contact set settled.  ``order``: the span harmonics of the solves, one for all nodes
+    or a callable of the node index m (:func:`contact_node_order`); ``tol``: the final
     relative residual of each solve (the linear node solves' ``hb_tol``).
 
-    Kept with the linear node solves (:data:`NODE_CACHE`, keyed by the call's exact
-    arguments): records of one machine at the same speeds and nominal torque share them."""
-    from synth.contact_balance import separated_balance, speed_grid
+    Each node's solve is a function of its key — the rig, a digest of the mesh curve, the
+    nominal torque, the tolerance, its order and (m, j) — alone (:class:`_NodeSolver`),
+    and is kept for the next :data:`ORBIT_CACHE` node solves: records of one machine
+    share them, with the same bits whatever the order of the records."""
+    idx = [int(v) for v in np.asarray(nodes).ravel()]
+    tidx = [int(v) for v in np.asarray(tnodes).ravel()]
+    if callable(order):
+        order_of = order
+    else:
+        K0 = int(order)
 
-    idx = tuple(int(v) for v in np.asarray(nodes).ravel())
-    tidx = tuple(int(v) for v in np.asarray(tnodes).ravel())
-    key = ("separated", params, curve_digest(curve), idx, float(torque_nm), tidx, int(order),
-           float(tol))
-    with _cache_lock:
-        hit = _node_cache.get(key)
-        if hit is not None:
-            _node_cache.move_to_end(key)
-            return hit
-    W = np.empty((len(idx), len(tidx), int(order) + 1), dtype=complex)
-    ok = True
-    g = mesh_vector(params)
-    below = None
-    for a, rpm in enumerate(contact_node_rpm(np.array(idx))):
-        # each solve starts from its neighbours' mesh deflections: the first torque node
-        # from the previous speed's first, the second from the first, the others from the
-        # straight line through the two below (the nodes are equally spaced in ln τ):
-        # 0.6 of the operator applications of starting from the neighbour alone, a third
-        # of those from the linear solution; the same orbit to the solves' tolerance
-        # (a grid point next to a contact switch may settle on the other side: ~1e-6 of W)
-        start = below
-        # the torque-independent part of the solves (grid, stiffness, errors, receptances)
-        # once per speed node
-        grid = speed_grid(params, curve, float(rpm), order=int(order))
-        done: list = []
-        for b, T in enumerate(torque_nodes(torque_nm, np.array(tidx))):
-            if len(done) >= 2:
-                start = 2 * done[-1] - done[-2]
-            sol = separated_balance(params, curve, float(rpm), float(T), order=int(order),
-                                    start=start, grid=grid, tol=float(tol),
-                                    band_products=True)
-            if not sol.converged and start is not None:
-                # near a resonance two orbits may coexist, and from its neighbours' orbit the
-                # contact set can wander into a branch whose linear solves stall (1459 rpm
-                # in the field benchmark: 35 % of the span out of contact, residual 4e-2);
-                # from the linear solution it settles on the other (15 %): retry from
-                # there, and extrapolate only within one branch afterwards
-                sol = separated_balance(params, curve, float(rpm), float(T),
-                                        order=int(order), grid=grid, tol=float(tol),
-                                        max_matvecs=RETRY_MATVECS, band_products=True)
-                done = []
-            elif not sol.converged:
-                # the first node of a record, from the linear solution: a slow (not a
-                # wandering) solve gets the retry's budget
-                sol = separated_balance(params, curve, float(rpm), float(T),
-                                        order=int(order), grid=grid, tol=float(tol),
-                                        max_matvecs=RETRY_MATVECS, band_products=True)
-            if not sol.converged:
-                ok = False
-                break
-            W[a, b] = sol.excitation
-            # einsum, not BLAS: under load a threaded zgemv costs milliseconds here
-            done.append(np.einsum("qi,i->q", sol.coefficients, g))
-            start = done[-1]
-            if b == 0:
-                below = start
-        if not ok:
-            break
+        def order_of(m):
+            return K0
+    solver = _NodeSolver(params, curve, torque_nm, tol, order_of)
+    K = min(int(order_of(m)) for m in idx)
+    W = np.empty((len(idx), len(tidx), K + 1), dtype=complex)
+    for a, m in enumerate(idx):
+        for b, j in enumerate(tidx):
+            o = solver.orbit(m, j)
+            if not o.converged:
+                return W, False
+            W[a, b] = o.excitation[: K + 1]
     W.setflags(write=False)
-    out = (W, ok)
-    with _cache_lock:
-        _node_cache[key] = out
-        while len(_node_cache) > NODE_CACHE:
-            _node_cache.popitem(last=False)
-    return out
+    return W, True
 
 
 def lagrange_weights(u: np.ndarray) -> np.ndarray:
@@ -640,8 +770,8 @@ class _Record:
     theta_fs: np.ndarray
     separate: bool | str = False   # model tooth separation (docs/realism.md §5.2):
     #                                True, or "if-lost": where the linear force goes negative
-    order: int = 0             # the node solves' order (the slowest node's, with margin)
     tol: float = 1e-6          # the node solves' tolerance (hb_tol)
+    band: float = 0.0          # the band of the node solves' orders [Hz]
 
 
 @dataclass(frozen=True)
@@ -774,20 +904,18 @@ def simulate_quasi_steady(params: DynamicsParams, stiffness, operating, *,
         t = win.times()
         sp, tq, ac = _track(o, t)
         recs.append(_Record(c, o, win, nodes, orders, t, sp, tq, ac, o.angle(t),
-                            separate=separate[b], tol=float(hb_tol)))
-    # --- node solves: the nodes of one record at the order of its slowest node, solved as
-    # one batch of their own.  Not batched across records: pocketfft transforms several
-    # rows at a time with SIMD and the rest one by one, so a row's last bits depend on its
-    # position in the batch — a record's bits must not depend on its neighbours.
+                            separate=separate[b], tol=float(hb_tol), band=band))
+    # --- node solves: each node alone at its own order (:func:`node_order`), never batched
+    # with other nodes or records: pocketfft transforms several rows at a time with SIMD
+    # and the rest one by one, so a row's last bits depend on its position in a batch — a
+    # node's bits must depend on its key alone, so that records can share it.
     node_w: list = [None] * B
     for b, r in enumerate(recs):
-        K = max(default_order(float(v) / r.curve.revolutions, z1 * r.curve.revolutions, band)
-                for v in node_rpm(r.nodes))
-        r.order = K
-        ex = node_excitation(params, r.curve, r.nodes, K, hb_tol)
+        ex = node_excitation(params, r.curve, r.nodes,
+                             lambda m, c=r.curve: node_order(params, c, m, band), hb_tol)
         # each node keeps its own band and margin
-        node_w[b] = [(ex[0][i, : Kn + 1], ex[1][i, : Kn + 1])
-                     for i, Kn in enumerate(r.orders)]
+        node_w[b] = [(wT[: Kn + 1], we[: Kn + 1]) for (wT, we), Kn in zip(ex, r.orders,
+                                                                           strict=True)]
     want = tuple(outputs)
     signals = {name: np.empty((B, recs[0].window.n_rec)) for name in want}
     per_record = [] if record_channels is not None else None
@@ -1074,7 +1202,9 @@ def _contact_tables(params: DynamicsParams, r: _Record, coefs: list, tau: np.nda
     sub = CONTACT_SUBDIVISION
     xs = node_position(speed * 60 / (2 * math.pi)) * sub
     fine = np.arange(int(math.floor(float(xs.min()))) - 1, int(math.floor(float(xs.max()))) + 3)
-    W, ok = separated_node_excitation(params, r.curve, fine, T, tidx, r.order, r.tol)
+    W, ok = separated_node_excitation(
+        params, r.curve, fine, T, tidx,
+        lambda m: contact_node_order(params, r.curve, m, r.band), r.tol)
     if not ok:
         return None, "the contact set of a node's separated steady orbit did not settle"
     # the linear part at the contact nodes from the coarse nodes' tables (4-point Lagrange

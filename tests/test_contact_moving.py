@@ -211,8 +211,9 @@ def test_warn_policy_keeps_moving_records_linear(policy):
 
 @pytest.mark.slow
 def test_one_and_two_workers_give_the_same_separated_records(tmp_path):
-    """A field dataset whose non-stationary records lose contact: the same bytes whatever
-    the number of workers (the separated node solves are each record's own)."""
+    """A field dataset whose non-stationary records lose contact, on one machine with two
+    repeats per point (records that share node solves): the same bytes whatever the
+    number of workers (a node's solve is a function of its key, whichever record made it)."""
     import json
 
     import pyarrow.parquet as pq
@@ -223,6 +224,7 @@ def test_one_and_two_workers_give_the_same_separated_records(tmp_path):
 [dataset]
 seed = 5
 records_per_shard = 1
+repeats = 2
 [parameters]
 crack_level_pct = [0, 50]
 rpm = [1000]
@@ -232,6 +234,7 @@ fs_hz = [25600]
 channels = ["accel_y", "accel_2", "tach"]
 [realism]
 preset = "field"
+machines = 1
 """)
     with warnings.catch_warnings():
         warnings.simplefilter("error", ContactLossWarning)
@@ -248,19 +251,27 @@ preset = "field"
 
 
 def test_a_node_whose_neighbours_orbit_stalls_is_solved_again_from_the_linear_one():
-    """Near 1459 rpm a field machine's separated orbit has two branches: continued from the
-    8.64 N m node, the 9.07 N m solve wanders into one whose linear solves stall (the
-    record used to stay linear, warned); retried from the linear solution it settles, and
-    the node table holds exactly that solve."""
+    """Near 1530 rpm a field machine's separated orbit has two branches: continued from the
+    1551 rpm anchor's orbit, the 1532 rpm solve at 10 N m wanders into one whose linear
+    solves stall (35 % of the span out of contact); retried from the linear solution it
+    settles (21 %), and the node table holds exactly that solve."""
     import synth.contact_balance as cb
+    from synth.contact_balance import linear_deflection, speed_grid
     from synth.crack import Crack
-    from synth.quasi_steady import clear_node_cache, contact_node_rpm, separated_node_excitation
+    from synth.harmonic_balance import excitation_harmonics
+    from synth.quasi_steady import (
+        clear_node_cache,
+        contact_node_order,
+        contact_node_rpm,
+        separated_node_excitation,
+    )
     from synth.realistic import _prepare
 
     req = RecordRequest(crack=Crack(25.0, 20.0, "straight"), rpm=1500.0, seed=10,
                         snr_db=30.0, duration_s=1.0, realism=FIELD)
     curve = _prepare(req, FIELD).stiff
-    dyn, K, m = req.dynamics, 951, 31
+    dyn, m = req.dynamics, 35
+    K = contact_node_order(dyn, curve, m, FS / 2)
     rpm = float(contact_node_rpm(m))
     clear_node_cache()
     tries = []
@@ -268,18 +279,90 @@ def test_a_node_whose_neighbours_orbit_stalls_is_solved_again_from_the_linear_on
 
     def logged(*args, **kw):
         sol = solve(*args, **kw)
-        tries.append((round(args[3], 2), kw.get("start") is None, sol.converged))
+        tries.append((round(args[2], 1), kw.get("max_matvecs", 400), sol.converged))
         return sol
 
     cb.separated_balance = logged
     try:
-        W, ok = separated_node_excitation(dyn, curve, [m], 10.0, [-3, -2, -1], K)
+        W, ok = separated_node_excitation(dyn, curve, [m], 10.0, [0], K)
     finally:
         cb.separated_balance = solve
         clear_node_cache()
-    assert (9.07, False, False) in tries                # continued: it did not settle
     assert ok
-    direct = solve(dyn, curve, rpm, 10.0 * 1.05**-2, order=K, tol=1e-6,
+    assert (round(rpm, 1), 400, False) in tries        # continued: it did not settle
+    assert tries[-1] == (round(rpm, 1), 1500, True)    # from the linear solution it did
+    grid = speed_grid(dyn, curve, rpm, order=K)
+    ex = excitation_harmonics(dyn, [curve], [rpm], order=K, tol=1e-6)
+    start = linear_deflection(dyn, grid, 10.0, 10.0 * ex.torque[0] + ex.error[0])
+    direct = solve(dyn, curve, rpm, 10.0, order=K, start=start, tol=1e-6,
                    max_matvecs=1500, band_products=True)
     assert direct.converged
-    np.testing.assert_array_equal(W[0, 1], direct.excitation)
+    np.testing.assert_array_equal(W[0, 0], direct.excitation)
+
+
+def test_shared_separated_nodes_give_the_same_bytes_in_any_record_order():
+    """Records of one machine (same gears, crack, load) at one speed share their separated
+    node solves: fewer solves for the batch than for the records one by one from an empty
+    cache, and every record's bytes the same alone, first, last, or after the others."""
+    import synth.contact_balance as cb
+    from synth.quasi_steady import clear_node_cache
+    from synth.realism import machine_seed
+
+    ms = machine_seed(0, 0)
+    reqs = [RecordRequest(rpm=1000.0, seed=s, duration_s=0.08, realism=FIELD, machine_seed=ms)
+            for s in (1, 2, 3)]
+    solve = cb.separated_balance
+    count = [0]
+
+    def counted(*args, **kw):
+        count[0] += 1
+        return solve(*args, **kw)
+
+    def waves(out):
+        return [{k: v.tobytes() for k, v in o.record.waveforms.items()} for o in out]
+
+    cb.separated_balance = counted
+    try:
+        alone, solves_alone = [], 0
+        for r in reqs:
+            clear_node_cache()
+            count[0] = 0
+            alone += waves(run_chain([r]))
+            solves_alone += count[0]
+        clear_node_cache()
+        count[0] = 0
+        forward = waves(run_chain(reqs))
+        solves_shared = count[0]
+        backward = waves(run_chain(reqs[::-1]))[::-1]          # from the warm cache
+        clear_node_cache()
+        one_by_one = [waves(run_chain([r]))[0] for r in (reqs[2], reqs[0], reqs[1])]
+    finally:
+        cb.separated_balance = solve
+        clear_node_cache()
+    assert solves_shared < solves_alone
+    assert forward == alone == backward
+    assert one_by_one == [alone[2], alone[0], alone[1]]
+
+
+def test_linear_deflection_is_the_harmonic_balance():
+    """δ from the linear mesh excitation through the mean-stiffness structure (the separated
+    solves' linear start) against simulate_harmonic's own δ = gᵀX (another solver: the
+    δ system's GMRES with the full structure)."""
+    from synth.contact_balance import linear_deflection, speed_grid
+    from synth.dynamics import mesh_vector
+    from synth.harmonic_balance import excitation_harmonics, simulate_harmonic
+
+    _, _, curve = _field(0, 1000.0, 0.1)
+    req = RecordRequest(rpm=1000.0, seed=0, duration_s=0.1, realism=FIELD)
+    dyn = req.dynamics
+    for rpm, T in ((1000.0, 10.0), (1234.0, 13.0)):
+        K = default_order(rpm / curve.revolutions, dyn.pinion_teeth * curve.revolutions,
+                          FS / 2)
+        ref = np.einsum("qi,i->q", simulate_harmonic(dyn, curve, rpm, T, order=K,
+                                                     tol=1e-11).coefficients[0],
+                        mesh_vector(dyn))
+        ex = excitation_harmonics(dyn, [curve], [rpm], order=K, tol=1e-11)
+        d = linear_deflection(dyn, speed_grid(dyn, curve, rpm, order=K), T,
+                              T * ex.torque[0] + ex.error[0])
+        assert np.linalg.norm(d - ref) <= 1e-9 * np.linalg.norm(ref)
+        assert abs(d[0] - ref[0]) <= 1e-9 * abs(ref[0])

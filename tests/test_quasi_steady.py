@@ -187,11 +187,12 @@ def test_shared_node_solves_leave_the_bits_alone(stiff):
     clear_node_cache()
     first = simulate_quasi_steady(P, [stiff], [ops[0]], duration=0.05)
     shared = simulate_quasi_steady(P, [stiff], [ops[1]], duration=0.05)
-    assert first.nodes == shared.nodes and node_cache_size() == 1
+    nodes = len(first.nodes[0])                     # one kept solve per node
+    assert first.nodes == shared.nodes and node_cache_size() == nodes
     clear_node_cache()
     fresh = simulate_quasi_steady(P, [stiff], [ops[1]], duration=0.05)
     assert fresh.signals["pinion_accel"].tobytes() == shared.signals["pinion_accel"].tobytes()
     # a different curve (another machine) is not served another's solves
     other = PeriodicStiffness(stiff.pinion_angle, stiff.stiffness * 1.01)
     simulate_quasi_steady(P, [other], [ops[1]], duration=0.05)
-    assert node_cache_size() == 2
+    assert node_cache_size() == 2 * nodes
