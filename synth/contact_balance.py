@@ -329,8 +329,8 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
                       torque: float, *, order: int, start: np.ndarray | None = None,
                       samples: int | None = None, tol: float = 1e-9,
                       max_sets: int = MAX_SETS, grid: SpeedGrid | None = None,
-                      max_matvecs: int = MAX_MATVECS, band_products: bool = False
-                      ) -> SeparatedBalance:
+                      max_matvecs: int = MAX_MATVECS, band_products: bool = False,
+                      loose_first: bool = True) -> SeparatedBalance:
     """Steady orbit with tooth separation by the active-set harmonic balance (module docstring).
 
     Parameters
@@ -353,6 +353,11 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
     band_products : the linear solves' products on :func:`product_grid` from the
         fluctuation's harmonics |p| ≤ 2K (:func:`band_limited`) instead of on the balance
         grid: the same operator (rounding apart), a third of its FFT length
+    loose_first : solve to :data:`LOOSE_TOL` while the contact set still changes, then
+        polish to ``tol``; False: to ``tol`` from the first solve — for a ``start`` whose
+        contact set is nearly the answer (a neighbouring orbit's), where the polish would
+        restart GMRES for the last decade (one active-set iteration and ~5 operator
+        applications fewer)
     """
     rpm = float(rpm)
     torque = float(torque)
@@ -399,7 +404,8 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
     converged = False
     residual = 0.0
     kb = k_bar
-    loose = not a.all()                 # all in contact: the linear problem, solved once
+    # all in contact: the linear problem, solved once
+    loose = bool(loose_first) and not a.all()
     while True:
         off = np.where(a, 0.0, k)                                       # (1 − a) k
         kb = k_bar - float(off.mean())

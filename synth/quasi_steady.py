@@ -455,10 +455,12 @@ class _NodeSolver:
             grid = self.grid(m)
             T = float(torque_nodes(self.torque_nm, j))
             kw = dict(order=grid.K, grid=grid, tol=self.tol, band_products=True)
-            # from the linear solution a slow (not a wandering) solve gets the retry's budget
+            # from the linear solution a slow (not a wandering) solve gets the retry's
+            # budget; from a neighbour's orbit the contact set is nearly right: straight to
+            # the tolerance
             sol = separated_balance(self.params, self.curve, grid.rpm, T, start=start,
                                     **kw, **({"max_matvecs": RETRY_MATVECS} if linear
-                                             else {}))
+                                             else {"loose_first": False}))
             retried = False
             if not sol.converged and not linear:
                 # near a resonance two orbits may coexist, and from its neighbours' orbit the

@@ -158,6 +158,24 @@ def test_band_products_give_the_same_orbit():
     assert np.abs(a.excitation - b.excitation).max() < 1e-7 * scale
 
 
+def test_straight_to_the_tolerance_from_a_neighbour_gives_the_same_orbit():
+    """loose_first=False from a neighbouring torque's orbit (the separated node solves'
+    start): the same contact set and orbit as the loose-then-polish iteration, to the
+    solves' tolerance, in fewer active-set iterations."""
+    req, stiff, lin = _separating()
+    kw = dict(order=lin.order, tol=1e-6, band_products=True)
+    near = separated_balance(req.dynamics, stiff, req.rpm, req.torque_nm * 1.05, **kw)
+    start = np.einsum("qi,i->q", near.coefficients, mesh_vector(req.dynamics))
+    a = separated_balance(req.dynamics, stiff, req.rpm, req.torque_nm, start=start, **kw)
+    b = separated_balance(req.dynamics, stiff, req.rpm, req.torque_nm, start=start,
+                          loose_first=False, **kw)
+    assert a.converged and b.converged and (~a.contact).mean() > 0.01
+    assert np.array_equal(a.contact, b.contact)
+    assert b.sets < a.sets
+    scale = np.abs(a.excitation).max()
+    assert np.abs(a.excitation - b.excitation).max() < 1e-5 * scale
+
+
 def test_a_shared_speed_grid_gives_the_same_bits_and_a_foreign_one_is_refused():
     """speed_grid made once for several torques: each solve's bits are those of the solve
     that makes its own; a grid of another speed is an InputError, not a wrong orbit."""
