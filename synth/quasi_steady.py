@@ -76,6 +76,9 @@ RPM_REF = 1000.0          # [rpm] a node of the global speed grid
 NODE_RATIO = 1.05         # speed ratio of neighbouring nodes (cubic in ln Ω: ~5e-4, see §7.3)
 TABLE_OVERSAMPLE = 16     # angle tables 16× finer than their Nyquist grid (4-point Lagrange)
 PRE_TOL = 1e-6            # pre-roll: the slowest decaying mode falls to this fraction
+#: the node tables' gathers in single precision: w's rounding ~1e-7 of w (the records are
+#: float32, their ADC 24 bit); the tables are made, and w summed, in double
+GATHER_DTYPE = np.dtype(np.complex64)
 #: Largest relative change of speed or load per mesh period (:func:`sweep_per_mesh_period`)
 #: the synthesis accepts away from a structural resonance of the mesh fundamental.
 #: Measured against the time integrator on smooth speed-and-load fluctuations of the
@@ -975,12 +978,15 @@ def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
     x = node_position(speed * 60 / (2 * math.pi)) - r.nodes[0]
     n0 = np.floor(x).astype(np.int64)
     wts = lagrange_weights(x - n0)                              # (4, N) across the nodes
-    flat = tables.ravel()
-    acc = np.zeros(tf.size, dtype=complex)
-    part = np.empty(tf.size, dtype=complex)
-    tmp = np.empty(tf.size, dtype=complex)
+    # the gathers in single precision (GATHER_DTYPE): w's rounding then ~1e-7 of itself,
+    # 140 dB below it, where the records are float32 and their ADC 24 bit
+    flat = tables.astype(GATHER_DTYPE).ravel()
+    ta = ta.astype(np.finfo(GATHER_DTYPE).dtype)
+    acc = np.zeros(tf.size, dtype=GATHER_DTYPE)
+    part = np.empty(tf.size, dtype=GATHER_DTYPE)
+    tmp = np.empty(tf.size, dtype=GATHER_DTYPE)
     base = (n0 - 1) * (L + 3) + i
-    _add_lagrange_gather(acc, flat, base, L + 3, ta, wts, part, tmp)
+    _add_lagrange_gather(acc, flat, base, L + 3, ta, wts.astype(ta.dtype), part, tmp)
     return tau * acc.real + acc.imag, (L, i, ta)
 
 
@@ -1004,46 +1010,46 @@ def _add_lagrange_gather(acc: np.ndarray, flat: np.ndarray, base: np.ndarray, st
 
 def _contact_part(corr, L: int, i: np.ndarray, ta: np.ndarray, speed: np.ndarray,
                   torque_nm: float) -> np.ndarray:
-    """Σ_j ℓ_j(ln τ) c_j(θ, Ω): the contact-loss part of w at the torque nodes j, each
-    from angle tables (the linear tables' length L and angle weights ``ta`` at the
-    indices ``i``) interpolated across the contact grid's speed nodes by 4-point
-    Lagrange in ln Ω, then 4-point Lagrange in ln τ across the torque nodes
-    (docs/realism.md §5.2); ``speed`` [rad/s] on the fine grid."""
+    """Σ_l ℓ_l(ln τ) Σ_k L_k(ln Ω) c_{k,l}(θ): the contact-loss part of w from angle tables
+    of the contact parts c at the contact grid's speed nodes k and torque nodes l (the
+    linear tables' length L and angle weights ``ta`` at the indices ``i``), 4-point
+    Lagrange in the angle, in ln Ω and in ln τ (docs/realism.md §5.2): each sample reads
+    only the 4 × 4 nodes of its stencil; ``speed`` [rad/s] on the fine grid."""
     tidx, fine, parts, tau = corr
-    J = len(tidx)
-    nodes = len(fine)
-    pairs = (J + 1) // 2
-    spec = np.zeros((nodes, 2 * pairs, L // 2 + 1), dtype=complex)
-    spec[:, :J, : parts.shape[2]] = parts * L
-    val = irfft(spec, n=L, axis=-1)                             # (nodes, 2 pairs, L)
+    J, nodes = len(tidx), len(fine)
+    spec = np.zeros((J, nodes, L // 2 + 1), dtype=complex)
+    spec[:, :, : parts.shape[2]] = np.swapaxes(parts, 0, 1) * L
+    real = ta.dtype
+    tables = np.empty((J, nodes, L + 3), dtype=real)
+    tables[:, :, 1:L + 1] = irfft(spec, n=L, axis=-1)          # (torque, speed, angle)
+    # one wrapped sample before and two after each period for the 4-point stencil
+    tables[:, :, 0] = tables[:, :, L]
+    tables[:, :, L + 1:] = tables[:, :, 1:3]
+    flat = tables.ravel()
     x = node_position(speed * 60 / (2 * math.pi)) * CONTACT_SUBDIVISION - fine[0]
     n0 = np.clip(np.floor(x).astype(np.int64), 1, nodes - 3)
-    wts = lagrange_weights(x - n0)
-    base = (n0 - 1) * (L + 3) + i
-    size = tau.size
-    comp = np.empty((J, size))
-    tables = np.empty((nodes, L + 3), dtype=complex)
-    acc = np.empty(size, dtype=complex)
-    part = np.empty(size, dtype=complex)
-    tmp = np.empty(size, dtype=complex)
-    for p in range(pairs):
-        tables[:, 1:L + 1] = val[:, 2 * p] + 1j * val[:, 2 * p + 1]
-        tables[:, 0] = tables[:, L]
-        tables[:, L + 1:] = tables[:, 1:3]
-        flat = tables.ravel()
-        acc[:] = 0
-        _add_lagrange_gather(acc, flat, base, L + 3, ta, wts, part, tmp)
-        comp[2 * p] = acc.real
-        if 2 * p + 1 < J:
-            comp[2 * p + 1] = acc.imag
+    wts = lagrange_weights(x - n0).astype(real)                  # (4, N) across speeds
     xt = np.log(tau / torque_nm) / math.log(TORQUE_RATIO) - tidx[0]
     m0 = np.clip(np.floor(xt).astype(np.int64), 1, J - 3)
-    lw = lagrange_weights(xt - m0)
-    cols = np.arange(size)
-    out = np.zeros(size)
-    for k in range(4):
-        out += lw[k] * comp[m0 - 1 + k, cols]
-    return out
+    lw = lagrange_weights(xt - m0).astype(real)                  # (4, N) across torques
+    stride = L + 3
+    base = ((m0 - 1) * nodes + (n0 - 1)) * stride + i
+    acc = np.zeros(tau.size, dtype=real)
+    part = np.empty(tau.size, dtype=real)
+    tmp = np.empty(tau.size, dtype=real)
+    weight = np.empty(tau.size, dtype=real)
+    for l in range(4):
+        for k in range(4):
+            row = base + (l * nodes + k) * stride
+            np.multiply(np.take(flat, row), ta[0], out=part)
+            for j in (1, 2, 3):
+                row += 1
+                np.multiply(np.take(flat, row), ta[j], out=tmp)
+                part += tmp
+            np.multiply(wts[k], lw[l], out=weight)
+            part *= weight
+            acc += part
+    return acc.astype(float)
 
 
 def corner_jumps(op: OperatingPoint, start: float, end: float) -> tuple[np.ndarray, np.ndarray]:
