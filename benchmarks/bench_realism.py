@@ -10,14 +10,17 @@ Two workloads, each run in two worker processes (2 cores) and in one:
 - **non-stationary**: ``--moving`` records × 1 s with the ``field`` preset
   (speed and load fluctuation: the quasi-steady synthesis, docs/realism.md
   §4.2, within its limits; the time integrator beyond).  Goal: ≥ 50
-  signal-seconds per wall-second per core.
+  signal-seconds per second of one core (printed beside the figure, from the
+  workers' CPU time).  With ``--machines N`` record i runs on machine i mod N and
+  records of one machine share their node solves (docs/realism.md §5.2).
 
 Steady records whose linear mesh force goes negative are solved again with
 tooth separation (``contact_loss = "model"``, docs/realism.md §5): at the
 default 10 N m most of the mix does; the active-set harmonic balance
 (docs/realism.md §5.1) takes about half of the steady time.  Non-stationary
-records that lose contact (every ``field`` record at 10 N m) are synthesised again
-with the separated node orbits (docs/realism.md §5.2), which dominates their time.
+records that lose contact (every ``field`` record at 10 N m) get the contact-loss part
+of the separated node orbits added to their excitation (docs/realism.md §5.2): those
+node solves dominate their time.
 
 Prints medians over ``--runs``, the ideal chain on the same steady workload
 for the ratio, the peak resident memory of the workers (goal ≤ 2 GB), the
@@ -68,8 +71,12 @@ def work(args: tuple) -> tuple[float, float, float]:
     first, n, realism, machines = args
     from synth.chain import run_chain
 
+    from synth.quasi_steady import clear_node_cache
+
     reqs = _requests(first, n, realism, machines=machines)
     run_chain(reqs[:1])                                   # imports and TVMS caches warm
+    # but not the warm-up record's node solves: it is timed again below
+    clear_node_cache()
     t = time.perf_counter()
     cpu = time.process_time()
     for k in range(0, n, CHUNK):
@@ -123,7 +130,29 @@ def main() -> None:
               f"({n / wall:.1f} records/s, {n / wall / 2:.1f} signal-s per wall-s per core); "
               f"worker CPU {cpu:.1f} s ({1e3 * cpu / n:.0f} ms per record, {n / cpu:.1f} "
               f"signal-s per CPU-s, {cpu / 2:.1f} s on 2 free cores); "
-              f"peak worker RSS {max(mems):.0f} MB")
+              f"peak worker RSS {max(mems):.0f} MB (goal <= {MEMORY_GOAL_MB} MB)")
+        print("  " + goal_line(label, n, cpu))
+
+
+#: issue 17's goals: 1000 steady records x 1 s in <= 60 s on 2 cores; non-stationary
+#: records >= 50 signal-seconds per second of one core; <= 2 GB
+STEADY_GOAL_S = 60.0
+MOVING_GOAL = 50.0
+MEMORY_GOAL_MB = 2048
+
+
+def goal_line(label: str, n: int, cpu: float) -> str:
+    """The workload's figure beside its goal, from the workers' CPU time (what free cores
+    would take: on a shared machine the wall time is not the code's)."""
+    if label.startswith("steady, default"):
+        t = 1000 * cpu / n / 2
+        return (f"goal: 1000 records <= {STEADY_GOAL_S:.0f} s on 2 cores; now {t:.1f} s on 2 "
+                f"free cores ({'met' if t <= STEADY_GOAL_S else 'not met'})")
+    if label.startswith("non-stationary"):
+        r = n / cpu
+        status = "met" if r >= MOVING_GOAL else f"not met: x{MOVING_GOAL / r:.1f} to go"
+        return f"goal: >= {MOVING_GOAL:.0f} signal-s per CPU-s per core; now {r:.1f} ({status})"
+    return "(the ideal chain: the steady workload's floor)"
 
 
 if __name__ == "__main__":
