@@ -30,6 +30,7 @@ time two free cores would take.
 
     python benchmarks/bench_realism.py [--records 1000] [--moving 64] [--runs 1]
                                        [--moving-preset field|run-up] [--machines N]
+                                       [--repeats R]
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ CHUNK = 50
 
 
 def _requests(first: int, n: int, realism: str | None, duration: float = 1.0,
-              machines: int = 0):
+              machines: int = 0, repeats: int = 1):
     from synth.chain import RecordRequest
     from synth.crack import Crack
     from synth.realism import machine_seed, parse_realism, read_realism
@@ -57,9 +58,11 @@ def _requests(first: int, n: int, realism: str | None, duration: float = 1.0,
     cracks = (None, Crack(25.0, 20.0, "straight"), Crack(50.0, 20.0, "straight"))
     out = []
     for i in range(first, first + n):
-        # with machines, record i runs on machine i mod N (its gears, path and sensor)
-        ms = machine_seed(0, i % machines) if machines and spec is not None else None
-        out.append(RecordRequest(crack=cracks[i % 3], rpm=rpms[(i // 3) % 4], seed=i,
+        # ``repeats`` consecutive records repeat one design point with their own seeds;
+        # with machines, point p runs on machine p mod N (its gears, path and sensor)
+        p = i // repeats
+        ms = machine_seed(0, p % machines) if machines and spec is not None else None
+        out.append(RecordRequest(crack=cracks[p % 3], rpm=rpms[(p // 3) % 4], seed=i,
                                  snr_db=30.0, duration_s=duration, realism=spec,
                                  machine_seed=ms))
     return out
@@ -68,12 +71,11 @@ def _requests(first: int, n: int, realism: str | None, duration: float = 1.0,
 def work(args: tuple) -> tuple[float, float, float]:
     """Simulate requests [first, first + n) (``machines``: see ``--machines``); return
     (wall time [s], peak RSS [MB], CPU time [s] of the loop)."""
-    first, n, realism, machines = args
+    first, n, realism, machines, repeats = args
     from synth.chain import run_chain
-
     from synth.quasi_steady import clear_node_cache
 
-    reqs = _requests(first, n, realism, machines=machines)
+    reqs = _requests(first, n, realism, machines=machines, repeats=repeats)
     run_chain(reqs[:1])                                   # imports and TVMS caches warm
     # but not the warm-up record's node solves: it is timed again below
     clear_node_cache()
@@ -86,9 +88,10 @@ def work(args: tuple) -> tuple[float, float, float]:
             time.process_time() - cpu)
 
 
-def timed(n: int, realism: str | None, workers: int, machines: int = 0) -> tuple:
-    parts = [(i * n // workers, (i + 1) * n // workers - i * n // workers, realism, machines)
-             for i in range(workers)]
+def timed(n: int, realism: str | None, workers: int, machines: int = 0,
+          repeats: int = 1) -> tuple:
+    parts = [(i * n // workers, (i + 1) * n // workers - i * n // workers, realism, machines,
+              repeats) for i in range(workers)]
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
         t = time.perf_counter()
         res = list(pool.map(work, parts))
@@ -107,19 +110,23 @@ def main() -> None:
     ap.add_argument("--machines", type=int, default=0,
                     help="non-stationary records on this many machines (record i on machine "
                          "i mod N: their node solves are shared); 0: each its own machine")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="non-stationary records per design point (consecutive records, "
+                         "their own seeds: with --machines, records that share node solves)")
     a = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    on = f", {a.machines} machines" if a.machines else ""
-    for label, realism, n, machines in (
-            ("steady, default realism", "default", a.records, 0),
-            ("steady, ideal chain", None, a.records, 0),
+    on = (f", {a.machines} machines" if a.machines else "") + (
+        f", {a.repeats} repeats per point" if a.repeats > 1 else "")
+    for label, realism, n, machines, repeats in (
+            ("steady, default realism", "default", a.records, 0, 1),
+            ("steady, ideal chain", None, a.records, 0, 1),
             (f"non-stationary, {a.moving_preset} preset{on}", a.moving_preset, a.moving,
-             a.machines)):
+             a.machines, a.repeats)):
         if n <= 0:
             continue
         loops, mems, cpus = [], [], []
         for _ in range(a.runs):
-            loop, mem, _, cpu = timed(n, realism, 2, machines)
+            loop, mem, _, cpu = timed(n, realism, 2, machines, repeats)
             loops.append(loop)
             mems.append(mem)
             cpus.append(cpu)
