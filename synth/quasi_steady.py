@@ -854,8 +854,9 @@ def simulate_quasi_steady(params: DynamicsParams, stiffness, operating, *,
     excitation reused by the separated one (the same samples as a linear call and a
     ``separation=True`` call on the records that lose contact; half the synthesis).
 
-    Every record is computed from its own inputs only (the node solves of a batch are
-    independent GMRES members), so its samples do not depend on the batch.
+    Every record is computed from its own inputs only — each node solve is a function of
+    its key (:func:`node_excitation`, :func:`separated_node_excitation`), whichever record
+    made it — so its samples depend neither on the batch nor on the records before it.
     """
     curves, ops = batch_operating_inputs("simulate_quasi_steady", params, stiffness,
                                          operating, outputs)
