@@ -12,7 +12,9 @@ Two workloads, each run in two worker processes (2 cores) and in one:
   §4.2, within its limits; the time integrator beyond).  Goal: ≥ 50
   signal-seconds per second of one core (printed beside the figure, from the
   workers' CPU time).  With ``--machines N`` record i runs on machine i mod N and
-  records of one machine share their node solves (docs/realism.md §5.2).
+  records of one machine share their node solves (docs/realism.md §5.2);
+  ``--repeats R`` repeats each design point R times (own seeds); ``--kept``
+  times the records with their node solves kept: the synthesis' own cost.
 
 Steady records whose linear mesh force goes negative are solved again with
 tooth separation (``contact_loss = "model"``, docs/realism.md §5): at the
@@ -30,7 +32,7 @@ time two free cores would take.
 
     python benchmarks/bench_realism.py [--records 1000] [--moving 64] [--runs 1]
                                        [--moving-preset field|run-up] [--machines N]
-                                       [--repeats R]
+                                       [--repeats R] [--kept]
 """
 
 from __future__ import annotations
@@ -71,7 +73,7 @@ def _requests(first: int, n: int, realism: str | None, duration: float = 1.0,
 def work(args: tuple) -> tuple[float, float, float]:
     """Simulate requests [first, first + n) (``machines``: see ``--machines``); return
     (wall time [s], peak RSS [MB], CPU time [s] of the loop)."""
-    first, n, realism, machines, repeats = args
+    first, n, realism, machines, repeats, kept = args
     from synth.chain import run_chain
     from synth.quasi_steady import clear_node_cache
 
@@ -79,6 +81,10 @@ def work(args: tuple) -> tuple[float, float, float]:
     run_chain(reqs[:1])                                   # imports and TVMS caches warm
     # but not the warm-up record's node solves: it is timed again below
     clear_node_cache()
+    if kept:
+        # every record's node solves made before the timed loop: it times the rest
+        for k in range(0, n, CHUNK):
+            run_chain(reqs[k:k + CHUNK])
     t = time.perf_counter()
     cpu = time.process_time()
     for k in range(0, n, CHUNK):
@@ -89,9 +95,9 @@ def work(args: tuple) -> tuple[float, float, float]:
 
 
 def timed(n: int, realism: str | None, workers: int, machines: int = 0,
-          repeats: int = 1) -> tuple:
+          repeats: int = 1, kept: bool = False) -> tuple:
     parts = [(i * n // workers, (i + 1) * n // workers - i * n // workers, realism, machines,
-              repeats) for i in range(workers)]
+              repeats, kept) for i in range(workers)]
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
         t = time.perf_counter()
         res = list(pool.map(work, parts))
@@ -113,20 +119,24 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=1,
                     help="non-stationary records per design point (consecutive records, "
                          "their own seeds: with --machines, records that share node solves)")
+    ap.add_argument("--kept", action="store_true",
+                    help="time the non-stationary records with their node solves kept (made "
+                         "by an untimed first pass): the synthesis' own cost")
     a = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     on = (f", {a.machines} machines" if a.machines else "") + (
-        f", {a.repeats} repeats per point" if a.repeats > 1 else "")
-    for label, realism, n, machines, repeats in (
-            ("steady, default realism", "default", a.records, 0, 1),
-            ("steady, ideal chain", None, a.records, 0, 1),
+        f", {a.repeats} repeats per point" if a.repeats > 1 else "") + (
+        ", node solves kept" if a.kept else "")
+    for label, realism, n, machines, repeats, kept in (
+            ("steady, default realism", "default", a.records, 0, 1, False),
+            ("steady, ideal chain", None, a.records, 0, 1, False),
             (f"non-stationary, {a.moving_preset} preset{on}", a.moving_preset, a.moving,
-             a.machines, a.repeats)):
+             a.machines, a.repeats, a.kept)):
         if n <= 0:
             continue
         loops, mems, cpus = [], [], []
         for _ in range(a.runs):
-            loop, mem, _, cpu = timed(n, realism, 2, machines, repeats)
+            loop, mem, _, cpu = timed(n, realism, 2, machines, repeats, kept)
             loops.append(loop)
             mems.append(mem)
             cpus.append(cpu)
