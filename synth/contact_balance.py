@@ -407,6 +407,7 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
     # all in contact: the linear problem, solved once
     loose = bool(loose_first) and not a.all()
     while True:
+        a_solved = a
         off = np.where(a, 0.0, k)                                       # (1 − a) k
         kb = k_bar - float(off.mean())
         hq, u0, x0 = receptance(kb)
@@ -450,9 +451,12 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
     # r = F − k̄_a(δ + βδ̇) = Δk∗s − ε + (k̄ − k̄_a)(δ + βδ̇) − (1 − a)k s: the exact
     # band-limited parts of the linear balance (k e ~ 10³ N cancels to ~0.1 N lines at
     # low orders, which a grid DFT of F would lose) plus the sampled contact-loss term
-    off = np.where(a, 0.0, k)
-    kb = k_bar - float(off.mean())
-    hq, u0, x0 = receptance(kb)
+    if not np.array_equal(a, a_solved):
+        # the iteration stopped with a set it did not solve for (out of budget): its terms
+        # (a settled set is the last solve's: the same values)
+        off = np.where(a, 0.0, k)
+        kb = k_bar - float(off.mean())
+        hq, u0, x0 = receptance(kb)
     base = BalanceOperator(dk_t, damp[None], hq[None], K, N)
     r = base.convolve(delta[None])[0] + (k_bar - kb) * damp * delta - eps \
         - rfft(off * s)[: K + 1] / N
