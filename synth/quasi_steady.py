@@ -76,6 +76,9 @@ RPM_REF = 1000.0          # [rpm] a node of the global speed grid
 NODE_RATIO = 1.05         # speed ratio of neighbouring nodes (cubic in ln Ω: ~5e-4, see §7.3)
 TABLE_OVERSAMPLE = 16     # angle tables 16× finer than their Nyquist grid (4-point Lagrange)
 PRE_TOL = 1e-6            # pre-roll: the slowest decaying mode falls to this fraction
+#: the node tables' gathers in single precision: w's rounding ~1e-7 of w (the records are
+#: float32, their ADC 24 bit); the tables are made, and w summed, in double
+GATHER_DTYPE = np.dtype(np.complex64)
 #: Largest relative change of speed or load per mesh period (:func:`sweep_per_mesh_period`)
 #: the synthesis accepts away from a structural resonance of the mesh fundamental.
 #: Measured against the time integrator on smooth speed-and-load fluctuations of the
@@ -109,6 +112,9 @@ CONTACT_SUBDIVISION = 4
 #: the linear solves converge slowly (400, the first attempt's budget, ended at residuals of
 #: 1e-5 on the field benchmark's 1500 rpm records), but they do converge
 RETRY_MATVECS = 1500
+#: every ANCHOR_SPACING-th contact-grid speed node starts its reference-torque orbit from the
+#: linear solution, the others continue from their neighbours towards it (:class:`_NodeSolver`)
+ANCHOR_SPACING = CONTACT_SUBDIVISION
 
 
 def node_rpm(index) -> np.ndarray:
@@ -245,8 +251,12 @@ def quasi_steady_check(params: DynamicsParams, k_bar: float, op: OperatingPoint,
     return True, "", eta
 
 
-NODE_CACHE = 64           # node solves kept (records of one machine share them)
+NODE_CACHE = 512          # linear node solves kept (records of one machine share them)
 _node_cache: OrderedDict = OrderedDict()
+#: separated node orbits kept (:class:`_NodeSolver`; a 1-s field record needs ~35, each
+#: ~40 kB)
+ORBIT_CACHE = 2048
+_orbit_cache: OrderedDict = OrderedDict()
 
 
 def curve_digest(curve: PeriodicStiffness) -> bytes:
@@ -265,44 +275,61 @@ def curve_digest(curve: PeriodicStiffness) -> bytes:
 
 
 def clear_node_cache() -> None:
-    """Forget the kept node solves (:func:`node_excitation`) and sweep checks."""
+    """Forget the kept node solves (:func:`node_excitation`, :func:`separated_node_excitation`)
+    and sweep checks."""
     with _cache_lock:
         _node_cache.clear()
+        _orbit_cache.clear()
         _checked.clear()
 
 
 def node_cache_size() -> int:
-    """How many node solves are kept (:func:`node_excitation`)."""
+    """How many linear node solves are kept (:func:`node_excitation`, one per node)."""
     return len(_node_cache)
 
 
-def node_excitation(params: DynamicsParams, curve: PeriodicStiffness, nodes, order: int,
-                    tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """The node solves of one record: :func:`synth.harmonic_balance.excitation_harmonics` of
-    ``curve`` at the grid nodes ``nodes`` (indices) to harmonic ``order`` — (torque part,
-    error part), each (nodes, order + 1), read-only.
+def node_order(params: DynamicsParams, curve: PeriodicStiffness, index: int,
+               band: float) -> int:
+    """Span harmonics K of linear grid node ``index``'s solve: the harmonic balance's
+    :func:`synth.harmonic_balance.default_order` at the node's own speed (band ``band``
+    [Hz] with its margin) — a function of the node alone, so that records share it."""
+    P = curve.revolutions
+    return default_order(float(node_rpm(index)) / P, params.pinion_teeth * P, band)
 
-    Kept for the next :data:`NODE_CACHE` distinct calls, keyed by the call's exact
-    arguments (the curve by :func:`curve_digest`): records of one machine (the same gears,
-    crack and load) at the same speeds share their node solves, and a record's bits are
-    the same whether its solves were made for it or for another record (the solve is a
-    deterministic function of those arguments, one batch of that record's nodes)."""
-    idx = tuple(int(v) for v in np.asarray(nodes).ravel())
-    key = (params, curve_digest(curve), idx, int(order), float(tol))
-    with _cache_lock:
-        hit = _node_cache.get(key)
-        if hit is not None:
-            _node_cache.move_to_end(key)
-            return hit
-    ex = excitation_harmonics(params, [curve] * len(idx), node_rpm(np.array(idx)),
-                              order=int(order), tol=tol)
-    out = (ex.torque, ex.error)
-    for a in out:
-        a.setflags(write=False)
-    with _cache_lock:
-        _node_cache[key] = out
-        while len(_node_cache) > NODE_CACHE:
-            _node_cache.popitem(last=False)
+
+def node_excitation(params: DynamicsParams, curve: PeriodicStiffness, nodes, order,
+                    tol: float) -> list:
+    """The linear node solves of one record: per grid node in ``nodes`` (indices)
+    :func:`synth.harmonic_balance.excitation_harmonics` of ``curve`` at the node's speed
+    — (torque part, error part), each (K + 1,), read-only — with ``order`` K one for all
+    nodes or a callable of the node index (:func:`node_order`).
+
+    Each node is solved alone (a batch of one: pocketfft's results depend on a row's
+    position in a batch) and kept for the next :data:`NODE_CACHE` node solves, keyed by
+    the rig, a digest of the curve (:func:`curve_digest`), the node, its order and
+    ``tol``: a function of that key alone, so records of one machine share their nodes
+    with the same bits whatever their order."""
+    order_of = order if callable(order) else (lambda m, K=int(order): K)
+    digest = curve_digest(curve)
+    out = []
+    for m in (int(v) for v in np.asarray(nodes).ravel()):
+        K = int(order_of(m))
+        key = (params, digest, m, K, float(tol))
+        with _cache_lock:
+            hit = _node_cache.get(key)
+            if hit is not None:
+                _node_cache.move_to_end(key)
+        if hit is None:
+            ex = excitation_harmonics(params, [curve], node_rpm(np.array([m])), order=K,
+                                      tol=tol)
+            hit = (ex.torque[0], ex.error[0])
+            for a in hit:
+                a.setflags(write=False)
+            with _cache_lock:
+                _node_cache[key] = hit
+                while len(_node_cache) > NODE_CACHE:
+                    _node_cache.popitem(last=False)
+        out.append(hit)
     return out
 
 
@@ -318,87 +345,195 @@ def contact_node_rpm(index) -> np.ndarray:
     return RPM_REF * NODE_RATIO ** (np.asarray(index, dtype=float) / CONTACT_SUBDIVISION)
 
 
+def contact_node_order(params: DynamicsParams, curve: PeriodicStiffness, index: int,
+                       band: float) -> int:
+    """Span harmonics K of contact-grid node ``index``'s separated solves: the harmonic
+    balance's :func:`synth.harmonic_balance.default_order` at the node's own speed (band
+    ``band`` [Hz] with its margin).  A function of the node alone, so that records share
+    the node's solves; it is at least the order the synthesis reads from the node (its
+    record's fastest linear node's, faster than every contact node of the record)."""
+    P = curve.revolutions
+    return default_order(float(contact_node_rpm(index)) / P, params.pinion_teeth * P, band)
+
+
+@dataclass(frozen=True)
+class _NodeOrbit:
+    """One separated node solve: W_q, the mesh deflection δ_q its neighbours start from,
+    whether it was solved again from the linear solution (a branch switch: its
+    neighbours do not extrapolate through it), whether its contact set settled."""
+
+    excitation: np.ndarray | None
+    delta: np.ndarray | None
+    retried: bool
+    converged: bool
+
+
+class _NodeSolver:
+    """The separated node orbits of one physics (rig, mesh curve, nominal torque T,
+    tolerance), each a function of its key (m, j) alone (docs/realism.md §5.2):
+
+    - the reference-torque node (m, 0) of an anchor speed (m a multiple of
+      :data:`ANCHOR_SPACING`) starts from the linear solution at that node
+      (:func:`synth.contact_balance.linear_deflection` of the node's own linear
+      excitation);
+    - another (m, 0) from its neighbour towards the nearest anchor (below on a tie), on
+      the straight line through that neighbour and the next one where both lie on that
+      side of the anchor;
+    - (m, j ≠ 0) from (m, j ∓ 1), on the straight line through (m, j ∓ 1) and (m, j ∓ 2)
+      where |j| ≥ 2 and (m, j ∓ 1) was not solved again.
+
+    So a node's start, and with it its bits, do not depend on which record asked for it
+    first or which other nodes it asked for: records of one machine share the solves
+    whatever their order and the worker they run in.  A solve that does not settle from
+    its start is solved again from the linear solution with :data:`RETRY_MATVECS`."""
+
+    def __init__(self, params: DynamicsParams, curve: PeriodicStiffness, torque_nm: float,
+                 tol: float, order) -> None:
+        self.params, self.curve = params, curve
+        self.torque_nm, self.tol, self.order = float(torque_nm), float(tol), order
+        self.physics = ("separated", params, curve_digest(curve), self.torque_nm, self.tol)
+        self.grids: dict = {}
+        self.g = mesh_vector(params)
+
+    def grid(self, m: int):
+        from synth.contact_balance import speed_grid
+
+        if m not in self.grids:
+            self.grids[m] = speed_grid(self.params, self.curve, float(contact_node_rpm(m)),
+                                       order=self.order(m))
+        return self.grids[m]
+
+    def linear_start(self, m: int, j: int) -> np.ndarray:
+        from synth.contact_balance import linear_deflection
+
+        grid = self.grid(m)
+        if m % CONTACT_SUBDIVISION == 0:
+            # a node of the linear grid: its (kept) linear solve, the same speed and order
+            wT, we = node_excitation(self.params, self.curve, [m // CONTACT_SUBDIVISION],
+                                     grid.K, self.tol)[0]
+        else:
+            ex = excitation_harmonics(self.params, [self.curve], [grid.rpm], order=grid.K,
+                                      tol=self.tol)
+            wT, we = ex.torque[0], ex.error[0]
+        T = float(torque_nodes(self.torque_nm, j))
+        return linear_deflection(self.params, grid, T, T * wT + we)
+
+    def start(self, m: int, j: int) -> tuple[np.ndarray | None, bool]:
+        """(start δ, whether it is the linear solution); None: a predecessor failed."""
+        if j == 0 and m % ANCHOR_SPACING == 0:
+            return self.linear_start(m, 0), True
+        if j == 0:
+            r = m % ANCHOR_SPACING
+            s = -1 if r <= ANCHOR_SPACING // 2 else 1       # towards the nearest anchor
+            anchor = m - r if s < 0 else m - r + ANCHOR_SPACING
+            prev = self.orbit(m + s, 0)
+            prev2 = (self.orbit(m + 2 * s, 0) if m + s != anchor and not prev.retried
+                     else None)
+        else:
+            s = -1 if j > 0 else 1
+            prev = self.orbit(m, j + s)
+            prev2 = (self.orbit(m, j + 2 * s) if abs(j) >= 2 and not prev.retried
+                     else None)
+        if not prev.converged or (prev2 is not None and not prev2.converged):
+            return None, False
+        K = self.order(m)
+        start = _fit(prev.delta, K)
+        if prev2 is not None:
+            start = 2 * start - _fit(prev2.delta, K)
+        return start, False
+
+    def orbit(self, m: int, j: int) -> _NodeOrbit:
+        from synth.contact_balance import separated_balance
+
+        key = self.physics + (int(self.order(m)), int(m), int(j))
+        with _cache_lock:
+            hit = _orbit_cache.get(key)
+            if hit is not None:
+                _orbit_cache.move_to_end(key)
+                return hit
+        start, linear = self.start(m, j)
+        if start is None:
+            out = _NodeOrbit(None, None, False, False)
+        else:
+            grid = self.grid(m)
+            T = float(torque_nodes(self.torque_nm, j))
+            kw = dict(order=grid.K, grid=grid, tol=self.tol, band_products=True)
+            # from the linear solution a slow (not a wandering) solve gets the retry's
+            # budget; from a neighbour's orbit the contact set is nearly right: straight to
+            # the tolerance
+            sol = separated_balance(self.params, self.curve, grid.rpm, T, start=start,
+                                    **kw, **({"max_matvecs": RETRY_MATVECS} if linear
+                                             else {"loose_first": False}))
+            retried = False
+            if not sol.converged and not linear:
+                # near a resonance two orbits may coexist, and from its neighbours' orbit the
+                # contact set can wander into a branch whose linear solves stall (1459 rpm
+                # in the field benchmark: 35 % of the span out of contact, residual 4e-2);
+                # from the linear solution it settles on the other (15 %)
+                sol = separated_balance(self.params, self.curve, grid.rpm, T,
+                                        start=self.linear_start(m, j),
+                                        max_matvecs=RETRY_MATVECS, **kw)
+                retried = True
+            if sol.converged:
+                # einsum, not BLAS: under load a threaded zgemv costs milliseconds here
+                delta = np.einsum("qi,i->q", sol.coefficients, self.g)
+                for a in (sol.excitation, delta):
+                    a.setflags(write=False)
+                out = _NodeOrbit(sol.excitation, delta, retried, True)
+            else:
+                out = _NodeOrbit(None, None, retried, False)
+        with _cache_lock:
+            _orbit_cache[key] = out
+            while len(_orbit_cache) > ORBIT_CACHE:
+                _orbit_cache.popitem(last=False)
+        return out
+
+
+def _fit(delta: np.ndarray, K: int) -> np.ndarray:
+    """δ_q truncated or padded with zeros to q = 0 … K."""
+    out = np.zeros(K + 1, dtype=complex)
+    n = min(K + 1, delta.size)
+    out[:n] = delta[:n]
+    return out
+
+
 def separated_node_excitation(params: DynamicsParams, curve: PeriodicStiffness, nodes,
-                              torque_nm: float, tnodes, order: int, tol: float = 1e-6
+                              torque_nm: float, tnodes, order, tol: float = 1e-6
                               ) -> tuple[np.ndarray, bool]:
     """The node solves of a record whose teeth separate: the equivalent mesh-force input
     W_q = k̄(1 + iβω_q)δ_q − F_q of the steady orbit with tooth separation
     (:func:`synth.contact_balance.separated_balance`, docs/realism.md §5.2) at every speed
     node ``nodes`` (indices m of the contact grid, :func:`contact_node_rpm`) and torque
-    node ``tnodes`` (indices of
-    :func:`torque_nodes` about ``torque_nm``), harmonics 0 … ``order`` — (nodes, tnodes,
-    order + 1), read-only — and whether every contact set settled.  ``tol``: the final
+    node ``tnodes`` (indices j of :func:`torque_nodes` about ``torque_nm``) —
+    (nodes, tnodes, K + 1), K the smallest of the nodes' orders — and whether every
+    contact set settled.  ``order``: the span harmonics of the solves, one for all nodes
+    or a callable of the node index m (:func:`contact_node_order`); ``tol``: the final
     relative residual of each solve (the linear node solves' ``hb_tol``).
 
-    Kept with the linear node solves (:data:`NODE_CACHE`, keyed by the call's exact
-    arguments): records of one machine at the same speeds and nominal torque share them."""
-    from synth.contact_balance import separated_balance, speed_grid
+    Each node's solve is a function of its key — the rig, a digest of the mesh curve, the
+    nominal torque, the tolerance, its order and (m, j) — alone (:class:`_NodeSolver`),
+    and is kept for the next :data:`ORBIT_CACHE` node solves: records of one machine
+    share them, with the same bits whatever the order of the records."""
+    idx = [int(v) for v in np.asarray(nodes).ravel()]
+    tidx = [int(v) for v in np.asarray(tnodes).ravel()]
+    if callable(order):
+        order_of = order
+    else:
+        K0 = int(order)
 
-    idx = tuple(int(v) for v in np.asarray(nodes).ravel())
-    tidx = tuple(int(v) for v in np.asarray(tnodes).ravel())
-    key = ("separated", params, curve_digest(curve), idx, float(torque_nm), tidx, int(order),
-           float(tol))
-    with _cache_lock:
-        hit = _node_cache.get(key)
-        if hit is not None:
-            _node_cache.move_to_end(key)
-            return hit
-    W = np.empty((len(idx), len(tidx), int(order) + 1), dtype=complex)
-    ok = True
-    g = mesh_vector(params)
-    below = None
-    for a, rpm in enumerate(contact_node_rpm(np.array(idx))):
-        # each solve starts from its neighbours' mesh deflections: the first torque node
-        # from the previous speed's first, the second from the first, the others from the
-        # straight line through the two below (the nodes are equally spaced in ln τ):
-        # 0.6 of the operator applications of starting from the neighbour alone, a third
-        # of those from the linear solution; the same orbit to the solves' tolerance
-        # (a grid point next to a contact switch may settle on the other side: ~1e-6 of W)
-        start = below
-        # the torque-independent part of the solves (grid, stiffness, errors, receptances)
-        # once per speed node
-        grid = speed_grid(params, curve, float(rpm), order=int(order))
-        done: list = []
-        for b, T in enumerate(torque_nodes(torque_nm, np.array(tidx))):
-            if len(done) >= 2:
-                start = 2 * done[-1] - done[-2]
-            sol = separated_balance(params, curve, float(rpm), float(T), order=int(order),
-                                    start=start, grid=grid, tol=float(tol),
-                                    band_products=True)
-            if not sol.converged and start is not None:
-                # near a resonance two orbits may coexist, and from its neighbours' orbit the
-                # contact set can wander into a branch whose linear solves stall (1459 rpm
-                # in the field benchmark: 35 % of the span out of contact, residual 4e-2);
-                # from the linear solution it settles on the other (15 %): retry from
-                # there, and extrapolate only within one branch afterwards
-                sol = separated_balance(params, curve, float(rpm), float(T),
-                                        order=int(order), grid=grid, tol=float(tol),
-                                        max_matvecs=RETRY_MATVECS, band_products=True)
-                done = []
-            elif not sol.converged:
-                # the first node of a record, from the linear solution: a slow (not a
-                # wandering) solve gets the retry's budget
-                sol = separated_balance(params, curve, float(rpm), float(T),
-                                        order=int(order), grid=grid, tol=float(tol),
-                                        max_matvecs=RETRY_MATVECS, band_products=True)
-            if not sol.converged:
-                ok = False
-                break
-            W[a, b] = sol.excitation
-            # einsum, not BLAS: under load a threaded zgemv costs milliseconds here
-            done.append(np.einsum("qi,i->q", sol.coefficients, g))
-            start = done[-1]
-            if b == 0:
-                below = start
-        if not ok:
-            break
+        def order_of(m):
+            return K0
+    solver = _NodeSolver(params, curve, torque_nm, tol, order_of)
+    K = min(int(order_of(m)) for m in idx)
+    W = np.empty((len(idx), len(tidx), K + 1), dtype=complex)
+    for a, m in enumerate(idx):
+        for b, j in enumerate(tidx):
+            o = solver.orbit(m, j)
+            if not o.converged:
+                return W, False
+            W[a, b] = o.excitation[: K + 1]
     W.setflags(write=False)
-    out = (W, ok)
-    with _cache_lock:
-        _node_cache[key] = out
-        while len(_node_cache) > NODE_CACHE:
-            _node_cache.popitem(last=False)
-    return out
+    return W, True
 
 
 def lagrange_weights(u: np.ndarray) -> np.ndarray:
@@ -638,9 +773,10 @@ class _Record:
     torque_fs: np.ndarray
     accel_fs: np.ndarray
     theta_fs: np.ndarray
-    separate: bool = False     # model tooth separation (docs/realism.md §5.2)
-    order: int = 0             # the node solves' order (the slowest node's, with margin)
+    separate: bool | str = False   # model tooth separation (docs/realism.md §5.2):
+    #                                True, or "if-lost": where the linear force goes negative
     tol: float = 1e-6          # the node solves' tolerance (hb_tol)
+    band: float = 0.0          # the band of the node solves' orders [Hz]
 
 
 @dataclass(frozen=True)
@@ -652,7 +788,11 @@ class QuasiSteadyResponse:
         (gear component, shaft-force component) at fs
     nodes : per record the speed-grid nodes used [rpm]
     separation : per record, with ``separation``: "" where tooth separation was modelled
-        or not asked for, else why it could not be (the record is then linear)
+        or not asked for, else why it could not be (the record is then linear); with
+        ``"if-lost"``, None where the linear record's teeth stay in contact (not tried)
+    linear_mesh_force : with ``separation="if-lost"``, per record the linear synthesis'
+        mesh force at fs (the contact-loss test's signal; the ``signals`` are those of
+        the record as made: separated where modelled)
     """
 
     signals: dict
@@ -660,6 +800,7 @@ class QuasiSteadyResponse:
     channel_signals: list | None = None
     nodes: tuple = ()
     separation: tuple = ()
+    linear_mesh_force: tuple = ()
 
 
 def _track(op: OperatingPoint, t: np.ndarray):
@@ -708,9 +849,14 @@ def simulate_quasi_steady(params: DynamicsParams, stiffness, operating, *,
     the separated steady orbits at the speed and torque nodes
     (:func:`separated_node_excitation`, docs/realism.md §5.2); a record whose contact sets
     do not all settle stays linear and says why (``QuasiSteadyResponse.separation``).
+    ``"if-lost"``: only where the linear record's mesh force goes negative — the linear
+    synthesis made once and tested, its slow forcing, structure responses and linear
+    excitation reused by the separated one (the same samples as a linear call and a
+    ``separation=True`` call on the records that lose contact; half the synthesis).
 
-    Every record is computed from its own inputs only (the node solves of a batch are
-    independent GMRES members), so its samples do not depend on the batch.
+    Every record is computed from its own inputs only — each node solve is a function of
+    its key (:func:`node_excitation`, :func:`separated_node_excitation`), whichever record
+    made it — so its samples depend neither on the batch nor on the records before it.
     """
     curves, ops = batch_operating_inputs("simulate_quasi_steady", params, stiffness,
                                          operating, outputs)
@@ -722,12 +868,16 @@ def simulate_quasi_steady(params: DynamicsParams, stiffness, operating, *,
     if extra_forces is not None and len(extra_forces) != B:
         raise ValueError(f"extra_forces: {len(extra_forces)} callables for {B} scenarios")
     band = fs / 2 if band is None else float(band)
-    if separation is None or isinstance(separation, bool):
-        separate = [bool(separation)] * B
+    if separation is None or isinstance(separation, (bool, str)):
+        separate = [separation] * B
     else:
-        separate = [bool(v) for v in separation]
+        separate = list(separation)
         if len(separate) != B:
             raise ValueError(f"separation: {len(separate)} entries for {B} scenarios")
+    for i, v in enumerate(separate):
+        if isinstance(v, str) and v != "if-lost":
+            raise ValueError(f"separation: {v!r}; allowed: True, False, 'if-lost'")
+        separate[i] = v if isinstance(v, str) else bool(v)
     z1 = params.pinion_teeth
     recs = []
     for b, (c, o) in enumerate(zip(curves, ops, strict=True)):
@@ -760,24 +910,23 @@ def simulate_quasi_steady(params: DynamicsParams, stiffness, operating, *,
         t = win.times()
         sp, tq, ac = _track(o, t)
         recs.append(_Record(c, o, win, nodes, orders, t, sp, tq, ac, o.angle(t),
-                            separate=separate[b], tol=float(hb_tol)))
-    # --- node solves: the nodes of one record at the order of its slowest node, solved as
-    # one batch of their own.  Not batched across records: pocketfft transforms several
-    # rows at a time with SIMD and the rest one by one, so a row's last bits depend on its
-    # position in the batch — a record's bits must not depend on its neighbours.
+                            separate=separate[b], tol=float(hb_tol), band=band))
+    # --- node solves: each node alone at its own order (:func:`node_order`), never batched
+    # with other nodes or records: pocketfft transforms several rows at a time with SIMD
+    # and the rest one by one, so a row's last bits depend on its position in a batch — a
+    # node's bits must depend on its key alone, so that records can share it.
     node_w: list = [None] * B
     for b, r in enumerate(recs):
-        K = max(default_order(float(v) / r.curve.revolutions, z1 * r.curve.revolutions, band)
-                for v in node_rpm(r.nodes))
-        r.order = K
-        ex = node_excitation(params, r.curve, r.nodes, K, hb_tol)
+        ex = node_excitation(params, r.curve, r.nodes,
+                             lambda m, c=r.curve: node_order(params, c, m, band), hb_tol)
         # each node keeps its own band and margin
-        node_w[b] = [(ex[0][i, : Kn + 1], ex[1][i, : Kn + 1])
-                     for i, Kn in enumerate(r.orders)]
+        node_w[b] = [(wT[: Kn + 1], we[: Kn + 1]) for (wT, we), Kn in zip(ex, r.orders,
+                                                                           strict=True)]
     want = tuple(outputs)
     signals = {name: np.empty((B, recs[0].window.n_rec)) for name in want}
     per_record = [] if record_channels is not None else None
     status = []
+    linear_force = []
     for b, r in enumerate(recs):
         chans = () if record_channels is None else tuple(record_channels[b])
         res = _synthesise(params, r, node_w[b], want, chans,
@@ -787,20 +936,21 @@ def simulate_quasi_steady(params: DynamicsParams, stiffness, operating, *,
         if per_record is not None:
             per_record.append(res[1])
         status.append(res[2])
+        linear_force.append(res[3])
     return QuasiSteadyResponse(signals=signals, fs=float(fs), channel_signals=per_record,
                                nodes=tuple(tuple(node_rpm(r.nodes).tolist()) for r in recs),
-                               separation=tuple(status))
+                               separation=tuple(status),
+                               linear_mesh_force=tuple(linear_force)
+                               if any(v == "if-lost" for v in separate) else ())
 
 
-def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray,
-                corr=None) -> np.ndarray:
+def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
+                ) -> tuple[np.ndarray, tuple]:
     """w(t) on the fine grid (module docstring): node tables at θ(t), Lagrange in ln Ω;
-    ``tau`` the torque equivalent on the fine grid [N m].  ``corr``: (torque node
-    indices, per speed node the contact-loss parts (torque nodes, K_n + 1), τ held in the
-    range the nodes span) added with
-    4-point Lagrange weights in ln τ (docs/realism.md §5.2)."""
+    ``tau`` the torque equivalent on the fine grid [N m].  Returns (w, the angle stencil
+    (table length L, indices i, 4-point weights) that :func:`_contact_part` reads its
+    tables with)."""
     win = r.window
-    P = r.curve.revolutions
     K_max = int(r.orders.max())
     # at least TABLE_OVERSAMPLE× the Nyquist grid, 5-smooth (a fast FFT length)
     L = next_fast_len(2 * TABLE_OVERSAMPLE * (K_max + 1), real=True)
@@ -821,6 +971,7 @@ def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
         # the profile's angle in closed form, the fluctuation's (smooth) interpolated
         theta = r.op.profile.angle(tf) + np.interp(tf, r.t_fs,
                                                    theta - r.op.profile.angle(r.t_fs))
+    P = r.curve.revolutions
     pos = np.mod(theta, 2 * math.pi * P) * (L / (2 * math.pi * P))
     i = np.minimum(pos.astype(np.int64), L - 1)
     ta = lagrange_weights(pos - i)                              # (4, N) along the angle
@@ -828,16 +979,16 @@ def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
     x = node_position(speed * 60 / (2 * math.pi)) - r.nodes[0]
     n0 = np.floor(x).astype(np.int64)
     wts = lagrange_weights(x - n0)                              # (4, N) across the nodes
-    flat = tables.ravel()
-    acc = np.zeros(tf.size, dtype=complex)
-    part = np.empty(tf.size, dtype=complex)
-    tmp = np.empty(tf.size, dtype=complex)
+    # the gathers in single precision (GATHER_DTYPE): w's rounding then ~1e-7 of itself,
+    # 140 dB below it, where the records are float32 and their ADC 24 bit
+    flat = tables.astype(GATHER_DTYPE).ravel()
+    ta = ta.astype(np.finfo(GATHER_DTYPE).dtype)
+    acc = np.zeros(tf.size, dtype=GATHER_DTYPE)
+    part = np.empty(tf.size, dtype=GATHER_DTYPE)
+    tmp = np.empty(tf.size, dtype=GATHER_DTYPE)
     base = (n0 - 1) * (L + 3) + i
-    _add_lagrange_gather(acc, flat, base, L + 3, ta, wts, part, tmp)
-    if corr is None:
-        return tau * acc.real + acc.imag
-    return tau * acc.real + acc.imag + _contact_part(corr, L, i, ta, speed,
-                                                     float(r.op.torque_nm))
+    _add_lagrange_gather(acc, flat, base, L + 3, ta, wts.astype(ta.dtype), part, tmp)
+    return tau * acc.real + acc.imag, (L, i, ta)
 
 
 def _add_lagrange_gather(acc: np.ndarray, flat: np.ndarray, base: np.ndarray, stride: int,
@@ -860,46 +1011,46 @@ def _add_lagrange_gather(acc: np.ndarray, flat: np.ndarray, base: np.ndarray, st
 
 def _contact_part(corr, L: int, i: np.ndarray, ta: np.ndarray, speed: np.ndarray,
                   torque_nm: float) -> np.ndarray:
-    """Σ_j ℓ_j(ln τ) c_j(θ, Ω): the contact-loss part of w at the torque nodes j, each
-    from angle tables (the linear tables' length L and angle weights ``ta`` at the
-    indices ``i``) interpolated across the contact grid's speed nodes by 4-point
-    Lagrange in ln Ω, then 4-point Lagrange in ln τ across the torque nodes
-    (docs/realism.md §5.2); ``speed`` [rad/s] on the fine grid."""
+    """Σ_l ℓ_l(ln τ) Σ_k L_k(ln Ω) c_{k,l}(θ): the contact-loss part of w from angle tables
+    of the contact parts c at the contact grid's speed nodes k and torque nodes l (the
+    linear tables' length L and angle weights ``ta`` at the indices ``i``), 4-point
+    Lagrange in the angle, in ln Ω and in ln τ (docs/realism.md §5.2): each sample reads
+    only the 4 × 4 nodes of its stencil; ``speed`` [rad/s] on the fine grid."""
     tidx, fine, parts, tau = corr
-    J = len(tidx)
-    nodes = len(fine)
-    pairs = (J + 1) // 2
-    spec = np.zeros((nodes, 2 * pairs, L // 2 + 1), dtype=complex)
-    spec[:, :J, : parts.shape[2]] = parts * L
-    val = irfft(spec, n=L, axis=-1)                             # (nodes, 2 pairs, L)
+    J, nodes = len(tidx), len(fine)
+    spec = np.zeros((J, nodes, L // 2 + 1), dtype=complex)
+    spec[:, :, : parts.shape[2]] = np.swapaxes(parts, 0, 1) * L
+    real = ta.dtype
+    tables = np.empty((J, nodes, L + 3), dtype=real)
+    tables[:, :, 1:L + 1] = irfft(spec, n=L, axis=-1)          # (torque, speed, angle)
+    # one wrapped sample before and two after each period for the 4-point stencil
+    tables[:, :, 0] = tables[:, :, L]
+    tables[:, :, L + 1:] = tables[:, :, 1:3]
+    flat = tables.ravel()
     x = node_position(speed * 60 / (2 * math.pi)) * CONTACT_SUBDIVISION - fine[0]
     n0 = np.clip(np.floor(x).astype(np.int64), 1, nodes - 3)
-    wts = lagrange_weights(x - n0)
-    base = (n0 - 1) * (L + 3) + i
-    size = tau.size
-    comp = np.empty((J, size))
-    tables = np.empty((nodes, L + 3), dtype=complex)
-    acc = np.empty(size, dtype=complex)
-    part = np.empty(size, dtype=complex)
-    tmp = np.empty(size, dtype=complex)
-    for p in range(pairs):
-        tables[:, 1:L + 1] = val[:, 2 * p] + 1j * val[:, 2 * p + 1]
-        tables[:, 0] = tables[:, L]
-        tables[:, L + 1:] = tables[:, 1:3]
-        flat = tables.ravel()
-        acc[:] = 0
-        _add_lagrange_gather(acc, flat, base, L + 3, ta, wts, part, tmp)
-        comp[2 * p] = acc.real
-        if 2 * p + 1 < J:
-            comp[2 * p + 1] = acc.imag
+    wts = lagrange_weights(x - n0).astype(real)                  # (4, N) across speeds
     xt = np.log(tau / torque_nm) / math.log(TORQUE_RATIO) - tidx[0]
     m0 = np.clip(np.floor(xt).astype(np.int64), 1, J - 3)
-    lw = lagrange_weights(xt - m0)
-    cols = np.arange(size)
-    out = np.zeros(size)
-    for k in range(4):
-        out += lw[k] * comp[m0 - 1 + k, cols]
-    return out
+    lw = lagrange_weights(xt - m0).astype(real)                  # (4, N) across torques
+    stride = L + 3
+    base = ((m0 - 1) * nodes + (n0 - 1)) * stride + i
+    acc = np.zeros(tau.size, dtype=real)
+    part = np.empty(tau.size, dtype=real)
+    tmp = np.empty(tau.size, dtype=real)
+    weight = np.empty(tau.size, dtype=real)
+    for l in range(4):
+        for k in range(4):
+            row = base + (l * nodes + k) * stride
+            np.multiply(np.take(flat, row), ta[0], out=part)
+            for j in (1, 2, 3):
+                row += 1
+                np.multiply(np.take(flat, row), ta[j], out=tmp)
+                part += tmp
+            np.multiply(wts[k], lw[l], out=weight)
+            part *= weight
+            acc += part
+    return acc.astype(float)
 
 
 def corner_jumps(op: OperatingPoint, start: float, end: float) -> tuple[np.ndarray, np.ndarray]:
@@ -968,8 +1119,9 @@ def _fold(spec: np.ndarray, factor: int, n: int) -> np.ndarray:
 
 
 def _synthesise(params: DynamicsParams, r: _Record, coefs: list, outputs: tuple, channels,
-                extra) -> tuple[dict, dict, str]:
-    """Outputs and channels of one record from its excitation (module docstring).
+                extra) -> tuple[dict, dict, str | None, np.ndarray | None]:
+    """Outputs, channels, separation status and (with ``r.separate == "if-lost"``) the
+    linear mesh force of one record from its excitation (module docstring).
 
     Every input is faded in and out at the ends of the window (:meth:`Window.fade`), so
     that the FFT filters see a smooth periodic signal; the fade-in's transient has
@@ -994,19 +1146,30 @@ def _synthesise(params: DynamicsParams, r: _Record, coefs: list, outputs: tuple,
     tau = s_slow / np.real(G["s"][0, 1])
     if D > 1:
         tau = np.interp(win.times(fine=True), r.t_fs, tau)
-    corr, status = (None, "")
-    if r.separate:
-        speed = r.speed_fs if D == 1 else np.interp(win.times(fine=True), r.t_fs, r.speed_fs)
-        corr, status = _contact_tables(params, r, coefs, tau, speed)
-    w = _excitation(params, r, coefs, tau, corr) * win.fade(fine=True)
-    Wf = rfft(w)                                                     # (N/2+1,)
+    w, stencil = _excitation(params, r, coefs, tau)
+    fine_fade = win.fade(fine=True)
     rec = slice(win.n_pre, win.n_pre + win.n_rec)
     fir = output_filter(win.fs, m)
-    out = {}
-    for name in outputs:
+
+    def outputs_of(Wf: np.ndarray, names) -> dict:
         # band-limited as the time integrator's outputs (its decimation FIR): no aliasing
-        low = (G[name][:, 0] * Wf[:m] / D + G[name][:, 1] * Tn + G[name][:, 2] * An) * fir
-        out[name] = irfft(low, n=n)[rec]
+        return {name: irfft((G[name][:, 0] * Wf[:m] / D + G[name][:, 1] * Tn
+                             + G[name][:, 2] * An) * fir, n=n)[rec] for name in names}
+
+    status, linear_force = "", None
+    if r.separate == "if-lost":
+        Wf = rfft(w * fine_fade)                                     # (N/2+1,)
+        linear_force = outputs_of(Wf, ("mesh_force",))["mesh_force"]
+        status = None if float(linear_force.min()) >= 0 else ""
+    if r.separate is True or (r.separate == "if-lost" and status == ""):
+        speed = r.speed_fs if D == 1 else np.interp(win.times(fine=True), r.t_fs, r.speed_fs)
+        corr, status = _contact_tables(params, r, coefs, tau, speed)
+        if corr is not None:
+            w = w + _contact_part(corr, *stencil, speed, float(r.op.torque_nm))
+            Wf = None
+    if r.separate != "if-lost" or Wf is None:
+        Wf = rfft(w * fine_fade)
+    out = outputs_of(Wf, outputs)
     chans = {}
     if channels:
         slow = [G[nm][:, 1] * Tn + G[nm][:, 2] * An for nm in bearings]
@@ -1027,7 +1190,7 @@ def _synthesise(params: DynamicsParams, r: _Record, coefs: list, outputs: tuple,
             else:
                 sc = np.zeros(win.n_rec)
             chans[ch.name] = (y, sc)
-    return out, chans, status
+    return out, chans, status, linear_force
 
 
 def _contact_tables(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray,
@@ -1048,7 +1211,9 @@ def _contact_tables(params: DynamicsParams, r: _Record, coefs: list, tau: np.nda
     sub = CONTACT_SUBDIVISION
     xs = node_position(speed * 60 / (2 * math.pi)) * sub
     fine = np.arange(int(math.floor(float(xs.min()))) - 1, int(math.floor(float(xs.max()))) + 3)
-    W, ok = separated_node_excitation(params, r.curve, fine, T, tidx, r.order, r.tol)
+    W, ok = separated_node_excitation(
+        params, r.curve, fine, T, tidx,
+        lambda m: contact_node_order(params, r.curve, m, r.band), r.tol)
     if not ok:
         return None, "the contact set of a node's separated steady orbit did not settle"
     # the linear part at the contact nodes from the coarse nodes' tables (4-point Lagrange
