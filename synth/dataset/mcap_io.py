@@ -46,6 +46,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -54,7 +55,7 @@ from synth import __version__
 from synth.crack import BODY_MODELS, CRACK_MODELS, DEFAULT_BODY
 from synth.dataset.mcap_writer import CHUNK_BYTES as CHUNK_BYTES  # re-exported
 from synth.dataset.mcap_writer import INDEX_TYPES as INDEX_TYPES  # re-exported
-from synth.dataset.mcap_writer import add_messages, new_writer
+from synth.dataset.mcap_writer import add_message_batches, new_writer
 from synth.dataset.protowire import ProtoField, ProtoMessage, file_descriptor_set, proto_source
 from synth.dataset.spec import Scenario
 from synth.dataset.views import STATISTICS, amplitude_spectrum, block_statistics
@@ -211,46 +212,96 @@ def _dumps(obj: object) -> bytes:
 #: record's ~80 messages are encoded without a dict or a type dispatch per field.
 _BLOCK_TAIL = WAVEFORM_BLOCK.encoder("first_sample", "t0_s", "samples")
 _STATS_TAIL = BLOCK_STATISTICS.encoder("first_sample", "n_samples", "t0_s", *STATISTICS)
+#: float32 values above this round to inf, which the field encoder refuses (OverflowError)
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+@lru_cache(maxsize=16)
+def _block_layout(fs: float, n: int, block: int) -> tuple:
+    """What the block messages of a record of ``n`` samples at ``fs`` share whatever its
+    values: per block its first sample, its time offset [ns] and the encoded fields
+    between the common prefix and the values (first_sample, t0_s and the samples'
+    key and length of a WaveformBlock; first_sample, n_samples and t0_s of its
+    BlockStatistics).  Made by the field encoders themselves (a None field is left
+    out), so the bytes are theirs."""
+    firsts = tuple(range(0, n, block))
+    t0s = [first / fs for first in firsts]
+    offsets = tuple(int(round(t0 * 1e9)) for t0 in t0s)
+    wave_heads, stats_heads = [], []
+    for first, t0 in zip(firsts, t0s, strict=True):
+        count = min(block, n - first)
+        probe = np.zeros(count, "<f4")              # the samples field without its values
+        wave_heads.append(_BLOCK_TAIL(first, t0, probe)[:-probe.nbytes])
+        stats_heads.append(_STATS_TAIL(first, count, t0, None, None, None, None, None))
+    return firsts, offsets, tuple(wave_heads), tuple(stats_heads)
+
+
+#: The key of each statistic's float field (fields 7-11), as the field encoder writes it.
+_STATS_KEYS = tuple(BLOCK_STATISTICS.encoder(name)(1.0)[:-4] for name in STATISTICS)
+_STATS_ROW = np.dtype([(f"{part}{k}", "u1" if part == "key" else "<f4")
+                       for k in range(len(STATISTICS)) for part in ("key", "value")])
+
+
+def _stats_values(stats: dict[str, np.ndarray], heads: tuple) -> list[bytes]:
+    """The encoded statistic fields of each block, after its head: key and float32 of each
+    value.  Built for all blocks at once when no value is left out or refused by the
+    field encoder (0.0 is proto3's default, non-finite or out of float32 range values
+    go through it), else block by block with the encoder: the same bytes either way."""
+    columns = np.stack([stats[name] for name in STATISTICS])
+    if np.all((columns != 0.0) & (np.abs(columns) < _FLOAT32_MAX)):
+        rows = np.empty(columns.shape[1], _STATS_ROW)
+        for k, key in enumerate(_STATS_KEYS):
+            rows[f"key{k}"] = key[0]
+            rows[f"value{k}"] = columns[k]
+        raw = rows.tobytes()
+        size = _STATS_ROW.itemsize
+        return [raw[i * size:(i + 1) * size] for i in range(len(heads))]
+    return [_STATS_TAIL(None, None, None, *values)
+            for values in zip(*(c.tolist() for c in columns), strict=True)]
 
 
 def _record_messages(scenario_id: str, record: Record, channels: Sequence[str], block: int,
-                     start: int, cutoff_ratio: float):
-    """(log_time, topic, data) of one record's binary messages, in time order.
+                     start: int, cutoff_ratio: float) -> tuple[list[str], list[int], list[bytes]]:
+    """(topics, log times, data) of one record's binary messages, in time order: each
+    channel's spectrum at the start, then block by block each channel's samples and
+    statistics.
 
-    A message's fields are encoded in number order, so the fields every block of
-    a channel shares are encoded once and the rest appended (protobuf parses a
-    concatenation as one message; the bytes equal the whole message's).
+    A message's fields are encoded in number order, so the fields every block of a
+    channel shares are encoded once (``prefix``), those every record of the same length
+    shares once per shard (:func:`_block_layout`), and the values appended (protobuf
+    parses a concatenation as one message; the bytes equal the whole message's).
     """
     fs = record.fs_hz
     n = record.n_samples
-    firsts = range(0, n, block)
-    t0s = [first / fs for first in firsts]
-    times = [start + int(round(t0 * 1e9)) for t0 in t0s]
+    firsts, offsets, wave_heads, stats_heads = _block_layout(fs, n, block)
     per_block: list[list] = [[] for _ in firsts]
-    head = []
+    topics, times, datas = [], [], []
     for ch in channels:
         wave, unit = record.waveforms[ch], record.units.get(ch, "")
         ident = {"scenario_id": scenario_id, "channel": ch, "unit": unit}
-        wave_prefix = WAVEFORM_BLOCK.encode(dict(ident, fs_hz=fs))
+        prefix = WAVEFORM_BLOCK.encode(dict(ident, fs_hz=fs))
+        raw = np.ascontiguousarray(wave, dtype="<f4").tobytes()
         topic = f"/{ch}"
-        for msgs, first, t0 in zip(per_block, firsts, t0s, strict=True):
-            msgs.append((topic, wave_prefix + _BLOCK_TAIL(first, t0, wave[first:first + block])))
+        for msgs, first, head in zip(per_block, firsts, wave_heads, strict=True):
+            msgs.append((topic, b"".join((prefix, head, raw[4 * first:4 * (first + block)]))))
         if ch not in NO_DERIVED:
-            stats_prefix = BLOCK_STATISTICS.encode(ident)
-            stats = block_statistics(wave, block)
-            columns = [stats[name].tolist() for name in STATISTICS]
+            prefix = BLOCK_STATISTICS.encode(ident)
+            values = _stats_values(block_statistics(wave, block), stats_heads)
             topic = f"/{ch}/stats"
-            for msgs, first, t0, *values in zip(per_block, firsts, t0s, *columns, strict=True):
-                msgs.append((topic, stats_prefix + _STATS_TAIL(first, min(block, n - first), t0,
-                                                               *values)))
+            for msgs, head, tail in zip(per_block, stats_heads, values, strict=True):
+                msgs.append((topic, b"".join((prefix, head, tail))))
             freq, amp = amplitude_spectrum(wave, fs, SPECTRUM_SEGMENT, cutoff=fs / cutoff_ratio)
-            head.append((f"/{ch}/spectrum", SPECTRUM.encode(dict(
+            topics.append(f"/{ch}/spectrum")
+            times.append(start)
+            datas.append(SPECTRUM.encode(dict(
                 ident, fs_hz=fs, segment=SPECTRUM_SEGMENT, df_hz=fs / SPECTRUM_SEGMENT,
-                frequency_hz=freq,
-                amplitude=amp))))
-    yield from ((start, topic, data) for topic, data in head)
-    for t, msgs in zip(times, per_block, strict=True):
-        yield from ((t, topic, data) for topic, data in msgs)
+                frequency_hz=freq, amplitude=amp)))
+    for offset, msgs in zip(offsets, per_block, strict=True):
+        for topic, data in msgs:
+            topics.append(topic)
+            times.append(start + offset)
+            datas.append(data)
+    return topics, times, datas
 
 
 def _scenario_fields(scenario: Scenario, record: Record) -> dict:
@@ -286,20 +337,22 @@ def write_mcap_shard(path: str | Path, scenarios: Sequence[Scenario], records: S
         fields_of = [_scenario_fields(s, r) for s, r in zip(scenarios, records, strict=True)]
         writer.add_metadata("gearcm.scenarios", {
             s.scenario_id: _dumps(f).decode() for s, f in zip(scenarios, fields_of, strict=True)})
-        seq = dict.fromkeys(topics.values(), 0)
+        seq = dict.fromkeys([scen_channel, *topics.values()], 0)
 
-        def messages():
-            """(channel id, sequence, time, data) of every record's messages, in order."""
+        def batches():
+            """(channel ids, sequences, times, data) of each record's messages, in order."""
             for n, (scenario, record) in enumerate(zip(scenarios, records, strict=True)):
                 start = EPOCH_NS + scenario.index * slot_ns
-                yield scen_channel, n, start, _dumps(fields_of[n])
-                for t, topic, data in _record_messages(scenario.scenario_id, record, channels,
-                                                       block, start, ANALYSER_RATIO):
-                    channel = topics[topic]
-                    yield channel, seq[channel], t, data
+                names, times, datas = _record_messages(scenario.scenario_id, record, channels,
+                                                       block, start, ANALYSER_RATIO)
+                chans = [scen_channel, *(topics[name] for name in names)]
+                seqs = []
+                for channel in chans:
+                    seqs.append(seq[channel])
                     seq[channel] += 1
+                yield chans, seqs, [start, *times], [_dumps(fields_of[n]), *datas]
 
-        add_messages(writer, messages())
+        add_message_batches(writer, batches())
         writer.finish()
 
 

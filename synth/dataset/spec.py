@@ -85,7 +85,7 @@ import itertools
 import json
 import math
 import tomllib
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -208,10 +208,10 @@ class Scenario:
 
     def to_dict(self) -> dict[str, Any]:
         gearbox, realism = self.gearbox, self.realism
-        out = asdict(replace(self, gearbox=None, realism=None))
-        del out["gearbox"]
-        del out["realism"]
-        del out["machine"]
+        # the scalar fields, in field order (asdict's deep copy is the same for scalars, and
+        # slower: this runs for every record the MCAP and feature writers write)
+        out = {f.name: getattr(self, f.name) for f in fields(self)
+               if f.name not in ("gearbox", "realism", "machine")}
         if self.machine is None:
             del out["machine_seed"]
         else:
