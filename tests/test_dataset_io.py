@@ -411,3 +411,29 @@ def test_bulk_message_path_writes_the_librarys_bytes(dataset, tmp_path, monkeypa
     with open(tmp_path / "lib.mcap", "rb") as f:
         assert make_reader(f).get_summary().statistics.chunk_count > 3
     assert bulk == lib
+
+
+@pytest.mark.parametrize("special", [None, 0.0, -0.0, 1e39, float("nan"), 1e-300])
+def test_block_statistics_fields_packed_at_once_are_the_encoders_bytes(special):
+    """The statistic fields of all blocks packed at once (mcap_io._stats_values) against
+    the field encoder block by block: the same bytes, also when a value is proto3's default
+    (0.0, left out), -0.0 (written), out of float32 range, NaN or below float32's range
+    (those take the encoder's path)."""
+    from synth.dataset import mcap_io
+
+    rng = np.random.default_rng(3)
+    stats = {name: rng.normal(size=7) for name in mcap_io.STATISTICS}
+    if special is not None:
+        stats["mean"][2] = special
+    heads = (b"",) * 7
+    want = []
+    for values in zip(*(stats[name].tolist() for name in mcap_io.STATISTICS), strict=True):
+        try:
+            want.append(mcap_io._STATS_TAIL(None, None, None, *values))
+        except OverflowError:
+            want.append(OverflowError)
+    if OverflowError in want:
+        with pytest.raises(OverflowError):
+            mcap_io._stats_values(stats, heads)
+    else:
+        assert mcap_io._stats_values(stats, heads) == want
