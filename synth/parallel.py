@@ -157,6 +157,28 @@ def prestart(workers: int, modules: Sequence[str] = ()) -> None:
     threading.Thread(target=start, name="gearcm-prestart", daemon=True).start()
 
 
+def start_server(modules: Sequence[str] = ()) -> bool:
+    """Start the fork server now, importing ``modules``, without starting any worker.
+
+    For a command that knows it will fan out before it has read its inputs: the
+    server's imports (~1 s) then run on another core while the command reads and
+    checks them, and the pool started later (:func:`prestart`, :func:`shared_pool`)
+    forks its workers from a server that is ready sooner.  Does not wait.  Returns
+    whether a server was started (False where workers are spawned, or when one runs).
+    A server that no stage uses is stopped at exit, as any (:func:`shutdown_pools`).
+    """
+    if START_METHOD != "forkserver":
+        return False
+    from multiprocessing import forkserver
+
+    server = getattr(forkserver, "_forkserver", None)
+    if getattr(server, "_forkserver_pid", None) is not None:
+        return False
+    _context(modules)
+    forkserver.ensure_running()
+    return True
+
+
 def _discard(workers: int) -> None:
     with _POOL_LOCK:
         pool = _POOLS.pop(workers, None)
@@ -214,6 +236,39 @@ def _results(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int,
             fut.cancel()
         _discard(workers)
         raise
+
+
+class Submitted:
+    """Jobs already handed to the pool (:func:`submit_ordered`): their results in order,
+    or cancelled unseen."""
+
+    def __init__(self, futures: list, workers: int) -> None:
+        self._futures, self._workers = futures, workers
+
+    def results(self) -> Iterable[Any]:
+        """Yield each job's result in order; on an error the rest are cancelled, the pool is
+        discarded and the error is raised (as :func:`run_ordered`)."""
+        try:
+            for fut in self._futures:
+                yield fut.result()
+        except BaseException:
+            self.cancel()
+            _discard(self._workers)
+            raise
+
+    def cancel(self) -> None:
+        """Cancel the jobs not started yet (those running finish; their results are dropped)."""
+        for fut in self._futures:
+            fut.cancel()
+
+
+def submit_ordered(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> Submitted:
+    """Hand ``fn(job)`` for every job to the shared pool of ``workers`` (>= 2) now, and
+    return at once: the caller goes on with its own work while they run and collects
+    the results later (:meth:`Submitted.results`)."""
+    if workers < 2:
+        raise ValueError("submit_ordered needs a pool of at least two workers")
+    return Submitted(_submit_all(fn, jobs, workers), workers)
 
 
 def run_unordered(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> Iterable[Any]:

@@ -199,6 +199,32 @@ def period_compliances(pair: GearPair, phase, model: MeshModel,
     return _PairCompliances(c1, cc, c2, engaged, roll)
 
 
+#: tooth states whose compliances are kept (:func:`_state_compliances`)
+STATE_COMPLIANCES_CACHE = 64
+_COMPLIANCES: dict = {}
+
+
+def _state_compliances(pair: GearPair, n: int, model: MeshModel, crack: Crack | None,
+                       geom: CrackGeometry | None) -> _PairCompliances:
+    """:func:`period_compliances` at the ``n`` positions of a mesh period, kept per tooth
+    state: they do not depend on the torque (about 70 % of a TVMS), and a dataset asks
+    for every crack at each of its torques.  The key names everything they depend on
+    (the crack's placement is fixed by the pair, the profile model, the crack and θ);
+    the kept arrays are read-only."""
+    key = (pair, model, n, crack, None if geom is None else geom.theta)
+    hit = _COMPLIANCES.pop(key, None)
+    if hit is None:
+        phase = np.arange(n) * mesh_period(pair) / n
+        hit = period_compliances(pair, phase, model, geom)
+        for a in (hit.pinion, hit.cracked, hit.gear, hit.engaged, hit.roll):
+            if a is not None:
+                a.flags.writeable = False
+    _COMPLIANCES[key] = hit                  # most recently used last
+    while len(_COMPLIANCES) > STATE_COMPLIANCES_CACHE:
+        _COMPLIANCES.pop(next(iter(_COMPLIANCES)))
+    return hit
+
+
 def share_load(compliance, force, engaged, pair: GearPair, model: MeshModel, gap=None):
     """Load sharing of ``model`` with its contact law: (k, forces, δ) per position.
 
@@ -333,9 +359,8 @@ def mesh_stiffness(pair: GearPair, crack: Crack | None = None, *, torque: float 
     force = pair.contact_force(torque)
     z1 = pair.pinion.teeth
     delta_phi = mesh_period(pair)
-    phase = np.arange(n) * delta_phi / n
     geom = crack_geometry(pair, crack, model) if crack is not None else None
-    pc = period_compliances(pair, phase, model, geom)
+    pc = _state_compliances(pair, n, model, crack, geom)
     healthy = np.where(pc.engaged, pc.pinion + pc.gear, np.nan)
     k_h, f_h, d_h = share_load(healthy, force, pc.engaged, pair, model)
     slots = pc.engaged.shape[1]

@@ -58,9 +58,10 @@ from synth.dataset.manifest import (
 )
 from synth.dataset.record import check_record
 from synth.dataset.spec import DatasetSpec, Scenario
+from synth.dataset.worker_modules import WORKER_MODULES
 from synth.exceptions import InputError
 from synth.folders import prepare_folder, remove_folder, replace_folder
-from synth.parallel import prestart, run_ordered, run_unordered, worker_count
+from synth.parallel import Submitted, prestart, run_unordered, submit_ordered, worker_count
 from synth.record import Record
 
 Simulator = Callable[[Scenario], Record]
@@ -85,7 +86,7 @@ class ShardJob:
     compression: str
     simulate: Simulator
     #: (tvms key, curve) of the tooth states this shard shares with others, computed once
-    #: for the whole run (:func:`_shared_stiffness`); the physics chain only
+    #: for the whole run (:func:`shared_stiffness`); the physics chain only
     stiffness: tuple = ()
 
 
@@ -288,18 +289,33 @@ def calibration_representatives(scenarios: Iterable[Scenario]) -> list[Scenario]
     return list(seen.values())
 
 
-def _check_calibration_on(scenarios: list[Scenario], workers: int) -> None:
+def _check_calibration_on(scenarios: list[Scenario], workers: int) -> Submitted | None:
     """:func:`check_calibration` of the scenarios' representatives, in a worker when there
-    are several: the check imports scipy.interpolate and builds the tables' surfaces
-    (~1 s), which the workers need anyway and the command's process otherwise not."""
+    are several (handed to the pool now; the caller waits on it with
+    :func:`_wait_calibration`): the check imports scipy.interpolate and builds the
+    tables' surfaces (~1 s), which the workers need anyway and the command's process
+    otherwise not."""
     reps = calibration_representatives(scenarios)
     if not reps:
-        return
+        return None
     if workers > 1:
-        for _ in run_ordered(check_calibration, [reps], workers):
+        return submit_ordered(check_calibration, [reps], workers)
+    check_calibration(reps)
+    return None
+
+
+def _wait_calibration(check: Submitted | None, then: SharedStiffness | None) -> None:
+    """Wait for the calibration check; if it fails, cancel ``then`` (work handed to the
+    pool after it) and raise its error."""
+    if check is None:
+        return
+    try:
+        for _ in check.results():
             pass
-    else:
-        check_calibration(reps)
+    except BaseException:
+        if then is not None:
+            then.cancel()
+        raise
 
 
 def _physical_checks(simulate: Simulator) -> bool:
@@ -327,16 +343,6 @@ def check_scenarios(scenarios: list[Scenario], *, force: bool = False) -> None:
                               force=force)
 
 
-#: What a shard worker imports (:func:`synth.parallel.prestart`): the writers, the chain's
-#: modules, steady and realistic, and the scipy parts they load lazily (the crack tables'
-#: interpolation)
-WORKER_MODULES = ("synth.dataset.execute", "synth.dataset.parquet_io", "synth.dataset.mcap_io",
-                  "synth.dataset.simulate", "synth.chain",
-                  "synth.tvms", "synth.harmonic_balance", "synth.sensor", "synth.realistic",
-                  "synth.contact_balance", "synth.static_te", "synth.transfer",
-                  "synth.crack_tables", "scipy.interpolate")
-
-
 def _worker_count(workers: int | None, n_jobs: int) -> int:
     return worker_count(workers, n_jobs)
 
@@ -359,36 +365,63 @@ def stiffness_curves(keys: list[tuple]) -> list[tuple[tuple, object]]:
     return out
 
 
-def _shared_stiffness(jobs: list[ShardJob], workers: int) -> list[ShardJob]:
-    """The jobs with the TVMS of the tooth states that several shards share, computed
-    once, split over the workers, instead of once by every worker that meets them.
+@dataclass
+class SharedStiffness:
+    """The TVMS of the tooth states several shards share: the keys of each shard (by its
+    first scenario's index) and the curves, handed to the pool (:meth:`start`)."""
 
-    Only for the physics chain's ideal records on local workers; a shard's records do
-    not change (a curve is a pure function of its key, whichever process computes it).
+    keys: dict[int, list[tuple]]
+    shared: list[tuple]
+    pending: Submitted | None = None
+
+    def start(self, workers: int) -> None:
+        """Hand the curves to the pool, split over its workers (:func:`stiffness_curves`)."""
+        self.pending = submit_ordered(
+            stiffness_curves, [self.shared[k::workers] for k in range(workers)], workers)
+
+    def cancel(self) -> None:
+        if self.pending is not None:
+            self.pending.cancel()
+
+    def attach(self, jobs: list[ShardJob]) -> list[ShardJob]:
+        """The jobs, each with the computed curves of its own tooth states."""
+        curves: dict[tuple, object] = {}
+        for part in self.pending.results():
+            curves.update(part)
+        return [replace(job, stiffness=tuple(
+            (k, curves[k]) for k in self.keys.get(job.scenarios[0].index, ()) if k in curves))
+            for job in jobs]
+
+
+def shared_stiffness(scenarios: list[Scenario], per: int, simulate: Simulator,
+                     workers: int) -> SharedStiffness | None:
+    """The tooth states that several shards share, whose TVMS the pool computes once
+    instead of once by every worker that meets them; None when nothing is shared.
+
+    Only for the physics chain on local workers.  Found before the pool is ready (this
+    process is otherwise waiting for the workers' imports) and handed to it with the
+    calibration check, so that the curves are computed while this process prepares the
+    output folder and plans the shards; the keys are those of every shard of the spec
+    (a resumed run may compute a few it does not need).  A shard's records do not
+    change (a curve is a pure function of its key, whichever process computes it).
     """
     from synth.dataset.simulate import request_for, simulate_scenario
 
-    if workers < 2 or len(jobs) < 2 or any(j.simulate is not simulate_scenario for j in jobs):
-        return jobs
-    per_job, count = [], {}
-    for job in jobs:
+    if workers < 2 or simulate is not simulate_scenario or len(scenarios) <= per:
+        return None
+    keys: dict[int, list[tuple]] = {}
+    count: dict[tuple, int] = {}
+    for k in range(0, len(scenarios), per):
         try:
-            reqs = [request_for(sc) for sc in job.scenarios]
+            reqs = [request_for(sc) for sc in scenarios[k:k + per]]
         except ValueError:
-            return jobs                     # the shard reports it, with the scenario
-        keys = list(dict.fromkeys(r.tvms_key() for r in reqs if not r.is_realistic))
-        per_job.append(keys)
-        for key in keys:
+            return None                     # the shard reports it, with the scenario
+        own = list(dict.fromkeys(r.tvms_key() for r in reqs if not r.is_realistic))
+        keys[scenarios[k].index] = own
+        for key in own:
             count[key] = count.get(key, 0) + 1
     shared = [key for key, n in count.items() if n > 1]
-    if not shared:
-        return jobs
-    curves = {}
-    for part in run_ordered(stiffness_curves, [shared[k::workers] for k in range(workers)],
-                            workers):
-        curves.update(part)
-    return [replace(job, stiffness=tuple((k, curves[k]) for k in keys if k in curves))
-            for job, keys in zip(jobs, per_job, strict=True)]
+    return SharedStiffness(keys, shared) if shared else None
 
 
 def _check_scheduler(address: str) -> None:
@@ -542,9 +575,17 @@ def generate(spec: DatasetSpec, out_dir: str | Path, *, simulate: Simulator | No
     check_spec_size(spec, force=force)
     scenarios = spec.scenarios()
     n_shards = math.ceil(len(scenarios) / per)
-    if _physical_checks(simulate):
+    n_pool = 1 if scheduler else _worker_count(workers, n_shards)
+    checked = _physical_checks(simulate)
+    if checked:
         check_scenarios(scenarios, force=force)
-        _check_calibration_on(scenarios, 1 if scheduler else _worker_count(workers, n_shards))
+    stiffness = shared_stiffness(scenarios, per, simulate, n_pool)
+    calibration = _check_calibration_on(scenarios, n_pool) if checked else None
+    # the shared TVMS are computed while this process prepares the folder, once the
+    # calibration check (handed to the pool first) lets the run go on
+    if stiffness is not None:
+        stiffness.start(n_pool)
+    _wait_calibration(calibration, stiffness)
     width = max(5, len(str(n_shards - 1)))
     names = [f"part-{k:0{width}d}" for k in range(n_shards)]
     longest = max(s.duration_s for s in scenarios)
@@ -564,8 +605,11 @@ def generate(spec: DatasetSpec, out_dir: str | Path, *, simulate: Simulator | No
         str(out), "", (), spec.channels, info, spec.mcap_block, slot_ns,
         spec.parquet_compression, simulate))
     n_workers = 0 if scheduler else _worker_count(workers, len(jobs))
-    if n_workers > 1 and n_workers == _worker_count(workers, n_shards):   # the started pool
-        jobs = _shared_stiffness(jobs, n_workers)
+    if stiffness is not None:
+        if n_workers > 1 and n_workers == n_pool:   # the started pool
+            jobs = stiffness.attach(jobs)
+        else:
+            stiffness.cancel()
     results = _run_shards(out, jobs, len(scenarios), manifest, scheduler=scheduler,
                           n_workers=n_workers, progress=progress,
                           leave_nothing=created and not kept)

@@ -61,12 +61,30 @@ def load_simulator(text: str):
     return obj
 
 
+def _start_workers_early(args: argparse.Namespace) -> None:
+    """Start the fork server of the shard workers first thing, when the run may use
+    several local workers: its imports (~1 s) then overlap this process's reading and
+    checking of the spec, instead of starting after them.  A spec that turns out to
+    need one worker leaves the server idle, stopped at exit (its imports ran on
+    another core)."""
+    from synth.parallel import start_server, worker_count
+
+    if args.scheduler is not None or (args.workers is not None and args.workers < 2):
+        return
+    if args.workers is None and worker_count(None, 2) < 2:
+        return
+    from synth.dataset.worker_modules import WORKER_MODULES
+
+    start_server(WORKER_MODULES)
+
+
 def run(args: argparse.Namespace) -> dict:
+    if (args.out_pos is None) == (args.out is None):
+        raise UserError("give the output folder once: OUT or --out")
+    _start_workers_early(args)
     from synth.dataset.execute import generate
     from synth.dataset.spec import default_spec_path, load_spec
 
-    if (args.out_pos is None) == (args.out is None):
-        raise UserError("give the output folder once: OUT or --out")
     out = args.out_pos if args.out is None else args.out
     spec = load_spec(default_spec_path() if args.spec == "default" else args.spec)
     if args.workers is not None and args.workers < 1:
