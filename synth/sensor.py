@@ -71,7 +71,8 @@ def _cubic_nodes(length: int, phase: np.ndarray) -> tuple:
     w_1 = -up1 * u * um2 / 2
     w_2 = up1 * u * um1 / 6
     j = i % length   # (a phase rounded up to 1.0 is the period's start)
-    return j, (w_m1, w_0, w_1, w_2)
+    # the four nodes' indices into the wrapped period (_apply_cubic), kept with the weights
+    return (j, j + 1, j + 2, j + 3), (w_m1, w_0, w_1, w_2)
 
 
 #: node sets kept (per grid, span, start and sampling): the records of a speed share one
@@ -87,7 +88,7 @@ def _sampling_nodes(length: int, span: float, t0: float, fs: float, n_samples: i
     if hit is None:
         k = np.arange(int(n_samples))
         hit = _cubic_nodes(length, np.mod((t0 + k / fs) / span, 1.0))
-        for a in (hit[0], *hit[1]):
+        for a in (*hit[0], *hit[1]):
             a.flags.writeable = False
     _NODES[key] = hit                          # most recently used last
     while len(_NODES) > CUBIC_NODES_CACHE:
@@ -97,14 +98,15 @@ def _sampling_nodes(length: int, span: float, t0: float, fs: float, n_samples: i
 
 def _apply_cubic(fine: np.ndarray, nodes: tuple) -> np.ndarray:
     """Interpolate one period ``fine`` at :func:`_cubic_nodes`."""
-    length = len(fine)
-    j, (w_m1, w_0, w_1, w_2) = nodes
+    (j0, j1, j2, j3), (w_m1, w_0, w_1, w_2) = nodes
     # the period wrapped by one node before and three after: wrapped[j + 1] = fine[j % length]
-    wrapped = np.take(fine, np.arange(-1, length + 3), mode="wrap")
-    out = w_m1 * wrapped[j]
-    out += w_0 * wrapped[j + 1]
-    out += w_1 * wrapped[j + 2]
-    out += w_2 * wrapped[j + 3]
+    # (ndarray.take gathers faster than fancy indexing)
+    wrapped = np.concatenate((fine[-1:], fine, fine[:3])) if len(fine) >= 3 else \
+        np.take(fine, np.arange(-1, len(fine) + 3), mode="wrap")
+    out = w_m1 * wrapped.take(j0)
+    out += w_0 * wrapped.take(j1)
+    out += w_1 * wrapped.take(j2)
+    out += w_2 * wrapped.take(j3)
     return out
 
 
