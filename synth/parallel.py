@@ -29,6 +29,7 @@ from __future__ import annotations
 import atexit
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -196,7 +197,15 @@ def _stop_fork_server() -> None:
 
     server = getattr(forkserver, "_forkserver", None)
     stop = getattr(server, "_stop", None)      # CPython's own (3.8+), used by its tests
-    if stop is not None and getattr(server, "_forkserver_pid", None) is not None:
+    pid = getattr(server, "_forkserver_pid", None)
+    if stop is not None and pid is not None:
+        # No worker is left (the pools are shut down first) and the server holds nothing to
+        # flush: end it at once instead of letting its interpreter tear down every module
+        # it imported (0.1-0.3 s at the end of every command); ``stop`` reaps it.
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except OSError:
+            pass
         try:
             stop()
         except OSError:
