@@ -44,3 +44,38 @@ def test_one_worker_runs_in_this_process():
     assert worker_count(None, 1) == 1
     with pytest.raises(ValueError, match="whole number"):
         worker_count(0, 5)
+
+
+def test_submitted_jobs_run_while_the_caller_works_and_in_order():
+    from synth.parallel import submit_ordered
+
+    shutdown_pools()
+    done = submit_ordered(abs, [-3, 2, -1], 2)
+    assert list(done.results()) == [3, 2, 1]
+    failing = submit_ordered(_fail_on_two, [0, 2, 3], 2)
+    with pytest.raises(ValueError, match="job 2 fails"):
+        list(failing.results())
+    with pytest.raises(ValueError, match="at least two"):
+        submit_ordered(abs, [1], 1)
+    shutdown_pools()
+
+
+def test_the_fork_server_started_early_serves_the_pool_and_ends_with_it():
+    """start_server runs the server before any pool; shutdown_pools ends and reaps it."""
+    from multiprocessing import forkserver
+
+    from synth.parallel import START_METHOD, process_alive, start_server
+
+    if START_METHOD != "forkserver":
+        pytest.skip("no fork server on this platform")
+    shutdown_pools()
+    assert start_server(("synth.parallel",))
+    pid = forkserver._forkserver._forkserver_pid
+    assert pid is not None and process_alive(pid)
+    assert not start_server(("synth.parallel",))          # one server at a time
+    assert os.getpid() not in set(run_unordered(_pid, range(4), 2))
+    assert forkserver._forkserver._forkserver_pid == pid  # the pool forked from it
+    shutdown_pools()
+    assert forkserver._forkserver._forkserver_pid is None
+    with pytest.raises(ChildProcessError):                # reaped, not a zombie
+        os.waitpid(pid, os.WNOHANG)
