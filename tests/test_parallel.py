@@ -79,3 +79,24 @@ def test_the_fork_server_started_early_serves_the_pool_and_ends_with_it():
     assert forkserver._forkserver._forkserver_pid is None
     with pytest.raises(ChildProcessError):                # reaped, not a zombie
         os.waitpid(pid, os.WNOHANG)
+
+
+def test_dataset_workers_preload_the_realistic_chain_only_for_realism_specs(tmp_path):
+    from synth.dataset.worker_modules import (
+        CORE_MODULES,
+        REALISTIC_MODULES,
+        WORKER_MODULES,
+        spec_file_has_realism,
+        worker_modules,
+    )
+    from synth.resources import RUN_SPEC, data_path
+
+    assert spec_file_has_realism(data_path(RUN_SPEC))
+    ideal = tmp_path / "ideal.toml"
+    ideal.write_text('[dataset]\nname = "x"\n[parameters]\nrpm = [1000]\n')
+    assert not spec_file_has_realism(ideal)
+    assert spec_file_has_realism(tmp_path / "missing.toml")     # unreadable: the full list
+    (tmp_path / "bad.toml").write_text("[dataset\n")
+    assert spec_file_has_realism(tmp_path / "bad.toml")
+    assert worker_modules(False) == CORE_MODULES
+    assert worker_modules(True) == WORKER_MODULES == CORE_MODULES + REALISTIC_MODULES

@@ -73,9 +73,10 @@ def _start_workers_early(args: argparse.Namespace) -> None:
         return
     if args.workers is None and worker_count(None, 2) < 2:
         return
-    from synth.dataset.worker_modules import WORKER_MODULES
+    from synth.dataset.worker_modules import spec_file_has_realism, worker_modules
 
-    start_server(WORKER_MODULES)
+    realistic = args.spec == "default" or spec_file_has_realism(args.spec)
+    start_server(worker_modules(realistic))
 
 
 def run(args: argparse.Namespace) -> dict:
