@@ -98,5 +98,7 @@ def test_dataset_workers_preload_the_realistic_chain_only_for_realism_specs(tmp_
     assert spec_file_has_realism(tmp_path / "missing.toml")     # unreadable: the full list
     (tmp_path / "bad.toml").write_text("[dataset\n")
     assert spec_file_has_realism(tmp_path / "bad.toml")
+    (tmp_path / "deep.toml").write_text("x = " + "[" * 5000 + "]" * 5000)
+    assert spec_file_has_realism(tmp_path / "deep.toml")
     assert worker_modules(False) == CORE_MODULES
     assert worker_modules(True) == WORKER_MODULES == CORE_MODULES + REALISTIC_MODULES

@@ -26,11 +26,12 @@ def worker_modules(realistic: bool) -> tuple[str, ...]:
 
 def spec_file_has_realism(path) -> bool:
     """Whether the TOML spec file at ``path`` has a ``[realism]`` table; True when it cannot
-    be read (the spec's loader reports that; the full list is only slower)."""
+    be read or parsed (the spec's loader reports that, with a clear message; the full
+    list is only slower)."""
     import tomllib
 
     try:
         with open(path, "rb") as f:
             return "realism" in tomllib.load(f)
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):    # (deep nesting: RecursionError)
         return True
