@@ -29,6 +29,7 @@ from __future__ import annotations
 import atexit
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -157,6 +158,28 @@ def prestart(workers: int, modules: Sequence[str] = ()) -> None:
     threading.Thread(target=start, name="gearcm-prestart", daemon=True).start()
 
 
+def start_server(modules: Sequence[str] = ()) -> bool:
+    """Start the fork server now, importing ``modules``, without starting any worker.
+
+    For a command that knows it will fan out before it has read its inputs: the
+    server's imports (~1 s) then run on another core while the command reads and
+    checks them, and the pool started later (:func:`prestart`, :func:`shared_pool`)
+    forks its workers from a server that is ready sooner.  Does not wait.  Returns
+    whether a server was started (False where workers are spawned, or when one runs).
+    A server that no stage uses is stopped at exit, as any (:func:`shutdown_pools`).
+    """
+    if START_METHOD != "forkserver":
+        return False
+    from multiprocessing import forkserver
+
+    server = getattr(forkserver, "_forkserver", None)
+    if getattr(server, "_forkserver_pid", None) is not None:
+        return False
+    _context(modules)
+    forkserver.ensure_running()
+    return True
+
+
 def _discard(workers: int) -> None:
     with _POOL_LOCK:
         pool = _POOLS.pop(workers, None)
@@ -174,7 +197,15 @@ def _stop_fork_server() -> None:
 
     server = getattr(forkserver, "_forkserver", None)
     stop = getattr(server, "_stop", None)      # CPython's own (3.8+), used by its tests
-    if stop is not None and getattr(server, "_forkserver_pid", None) is not None:
+    pid = getattr(server, "_forkserver_pid", None)
+    if stop is not None and pid is not None:
+        # No worker is left (the pools are shut down first) and the server holds nothing to
+        # flush: end it at once instead of letting its interpreter tear down every module
+        # it imported (0.1-0.3 s at the end of every command); ``stop`` reaps it.
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except OSError:
+            pass
         try:
             stop()
         except OSError:
@@ -214,6 +245,39 @@ def _results(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int,
             fut.cancel()
         _discard(workers)
         raise
+
+
+class Submitted:
+    """Jobs already handed to the pool (:func:`submit_ordered`): their results in order,
+    or cancelled unseen."""
+
+    def __init__(self, futures: list, workers: int) -> None:
+        self._futures, self._workers = futures, workers
+
+    def results(self) -> Iterable[Any]:
+        """Yield each job's result in order; on an error the rest are cancelled, the pool is
+        discarded and the error is raised (as :func:`run_ordered`)."""
+        try:
+            for fut in self._futures:
+                yield fut.result()
+        except BaseException:
+            self.cancel()
+            _discard(self._workers)
+            raise
+
+    def cancel(self) -> None:
+        """Cancel the jobs not started yet (those running finish; their results are dropped)."""
+        for fut in self._futures:
+            fut.cancel()
+
+
+def submit_ordered(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> Submitted:
+    """Hand ``fn(job)`` for every job to the shared pool of ``workers`` (>= 2) now, and
+    return at once: the caller goes on with its own work while they run and collects
+    the results later (:meth:`Submitted.results`)."""
+    if workers < 2:
+        raise ValueError("submit_ordered needs a pool of at least two workers")
+    return Submitted(_submit_all(fn, jobs, workers), workers)
 
 
 def run_unordered(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> Iterable[Any]:
