@@ -10,14 +10,19 @@ Two workloads, each run in two worker processes (2 cores) and in one:
 - **non-stationary**: ``--moving`` records × 1 s with the ``field`` preset
   (speed and load fluctuation: the quasi-steady synthesis, docs/realism.md
   §4.2, within its limits; the time integrator beyond).  Goal: ≥ 50
-  signal-seconds per wall-second per core.
+  signal-seconds per second of one core (printed beside the figure, from the
+  workers' CPU time).  With ``--machines N`` record i runs on machine i mod N and
+  records of one machine share their node solves (docs/realism.md §5.2);
+  ``--repeats R`` repeats each design point R times (own seeds); ``--kept``
+  times the records with their node solves kept: the synthesis' own cost.
 
 Steady records whose linear mesh force goes negative are solved again with
 tooth separation (``contact_loss = "model"``, docs/realism.md §5): at the
 default 10 N m most of the mix does; the active-set harmonic balance
 (docs/realism.md §5.1) takes about half of the steady time.  Non-stationary
-records that lose contact (every ``field`` record at 10 N m) are synthesised again
-with the separated node orbits (docs/realism.md §5.2), which dominates their time.
+records that lose contact (every ``field`` record at 10 N m) get the contact-loss part
+of the separated node orbits added to their excitation (docs/realism.md §5.2): those
+node solves dominate their time.
 
 Prints medians over ``--runs``, the ideal chain on the same steady workload
 for the ratio, the peak resident memory of the workers (goal ≤ 2 GB), the
@@ -27,6 +32,7 @@ time two free cores would take.
 
     python benchmarks/bench_realism.py [--records 1000] [--moving 64] [--runs 1]
                                        [--moving-preset field|run-up] [--machines N]
+                                       [--repeats R] [--kept]
 """
 
 from __future__ import annotations
@@ -43,7 +49,7 @@ CHUNK = 50
 
 
 def _requests(first: int, n: int, realism: str | None, duration: float = 1.0,
-              machines: int = 0):
+              machines: int = 0, repeats: int = 1):
     from synth.chain import RecordRequest
     from synth.crack import Crack
     from synth.realism import machine_seed, parse_realism, read_realism
@@ -54,9 +60,11 @@ def _requests(first: int, n: int, realism: str | None, duration: float = 1.0,
     cracks = (None, Crack(25.0, 20.0, "straight"), Crack(50.0, 20.0, "straight"))
     out = []
     for i in range(first, first + n):
-        # with machines, record i runs on machine i mod N (its gears, path and sensor)
-        ms = machine_seed(0, i % machines) if machines and spec is not None else None
-        out.append(RecordRequest(crack=cracks[i % 3], rpm=rpms[(i // 3) % 4], seed=i,
+        # ``repeats`` consecutive records repeat one design point with their own seeds;
+        # with machines, point p runs on machine p mod N (its gears, path and sensor)
+        p = i // repeats
+        ms = machine_seed(0, p % machines) if machines and spec is not None else None
+        out.append(RecordRequest(crack=cracks[p % 3], rpm=rpms[(p // 3) % 4], seed=i,
                                  snr_db=30.0, duration_s=duration, realism=spec,
                                  machine_seed=ms))
     return out
@@ -65,11 +73,18 @@ def _requests(first: int, n: int, realism: str | None, duration: float = 1.0,
 def work(args: tuple) -> tuple[float, float, float]:
     """Simulate requests [first, first + n) (``machines``: see ``--machines``); return
     (wall time [s], peak RSS [MB], CPU time [s] of the loop)."""
-    first, n, realism, machines = args
+    first, n, realism, machines, repeats, kept = args
     from synth.chain import run_chain
+    from synth.quasi_steady import clear_node_cache
 
-    reqs = _requests(first, n, realism, machines=machines)
+    reqs = _requests(first, n, realism, machines=machines, repeats=repeats)
     run_chain(reqs[:1])                                   # imports and TVMS caches warm
+    # but not the warm-up record's node solves: it is timed again below
+    clear_node_cache()
+    if kept:
+        # every record's node solves made before the timed loop: it times the rest
+        for k in range(0, n, CHUNK):
+            run_chain(reqs[k:k + CHUNK])
     t = time.perf_counter()
     cpu = time.process_time()
     for k in range(0, n, CHUNK):
@@ -79,9 +94,10 @@ def work(args: tuple) -> tuple[float, float, float]:
             time.process_time() - cpu)
 
 
-def timed(n: int, realism: str | None, workers: int, machines: int = 0) -> tuple:
-    parts = [(i * n // workers, (i + 1) * n // workers - i * n // workers, realism, machines)
-             for i in range(workers)]
+def timed(n: int, realism: str | None, workers: int, machines: int = 0,
+          repeats: int = 1, kept: bool = False) -> tuple:
+    parts = [(i * n // workers, (i + 1) * n // workers - i * n // workers, realism, machines,
+              repeats, kept) for i in range(workers)]
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
         t = time.perf_counter()
         res = list(pool.map(work, parts))
@@ -100,19 +116,27 @@ def main() -> None:
     ap.add_argument("--machines", type=int, default=0,
                     help="non-stationary records on this many machines (record i on machine "
                          "i mod N: their node solves are shared); 0: each its own machine")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="non-stationary records per design point (consecutive records, "
+                         "their own seeds: with --machines, records that share node solves)")
+    ap.add_argument("--kept", action="store_true",
+                    help="time the non-stationary records with their node solves kept (made "
+                         "by an untimed first pass): the synthesis' own cost")
     a = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    on = f", {a.machines} machines" if a.machines else ""
-    for label, realism, n, machines in (
-            ("steady, default realism", "default", a.records, 0),
-            ("steady, ideal chain", None, a.records, 0),
+    on = (f", {a.machines} machines" if a.machines else "") + (
+        f", {a.repeats} repeats per point" if a.repeats > 1 else "") + (
+        ", node solves kept" if a.kept else "")
+    for label, realism, n, machines, repeats, kept in (
+            ("steady, default realism", "default", a.records, 0, 1, False),
+            ("steady, ideal chain", None, a.records, 0, 1, False),
             (f"non-stationary, {a.moving_preset} preset{on}", a.moving_preset, a.moving,
-             a.machines)):
+             a.machines, a.repeats, a.kept)):
         if n <= 0:
             continue
         loops, mems, cpus = [], [], []
         for _ in range(a.runs):
-            loop, mem, _, cpu = timed(n, realism, 2, machines)
+            loop, mem, _, cpu = timed(n, realism, 2, machines, repeats, kept)
             loops.append(loop)
             mems.append(mem)
             cpus.append(cpu)
@@ -123,7 +147,29 @@ def main() -> None:
               f"({n / wall:.1f} records/s, {n / wall / 2:.1f} signal-s per wall-s per core); "
               f"worker CPU {cpu:.1f} s ({1e3 * cpu / n:.0f} ms per record, {n / cpu:.1f} "
               f"signal-s per CPU-s, {cpu / 2:.1f} s on 2 free cores); "
-              f"peak worker RSS {max(mems):.0f} MB")
+              f"peak worker RSS {max(mems):.0f} MB (goal <= {MEMORY_GOAL_MB} MB)")
+        print("  " + goal_line(label, n, cpu))
+
+
+#: issue 17's goals: 1000 steady records x 1 s in <= 60 s on 2 cores; non-stationary
+#: records >= 50 signal-seconds per second of one core; <= 2 GB
+STEADY_GOAL_S = 60.0
+MOVING_GOAL = 50.0
+MEMORY_GOAL_MB = 2048
+
+
+def goal_line(label: str, n: int, cpu: float) -> str:
+    """The workload's figure beside its goal, from the workers' CPU time (what free cores
+    would take: on a shared machine the wall time is not the code's)."""
+    if label.startswith("steady, default"):
+        t = 1000 * cpu / n / 2
+        return (f"goal: 1000 records <= {STEADY_GOAL_S:.0f} s on 2 cores; now {t:.1f} s on 2 "
+                f"free cores ({'met' if t <= STEADY_GOAL_S else 'not met'})")
+    if label.startswith("non-stationary"):
+        r = n / cpu
+        status = "met" if r >= MOVING_GOAL else f"not met: x{MOVING_GOAL / r:.1f} to go"
+        return f"goal: >= {MOVING_GOAL:.0f} signal-s per CPU-s per core; now {r:.1f} ({status})"
+    return "(the ideal chain: the steady workload's floor)"
 
 
 if __name__ == "__main__":

@@ -44,3 +44,61 @@ def test_one_worker_runs_in_this_process():
     assert worker_count(None, 1) == 1
     with pytest.raises(ValueError, match="whole number"):
         worker_count(0, 5)
+
+
+def test_submitted_jobs_run_while_the_caller_works_and_in_order():
+    from synth.parallel import submit_ordered
+
+    shutdown_pools()
+    done = submit_ordered(abs, [-3, 2, -1], 2)
+    assert list(done.results()) == [3, 2, 1]
+    failing = submit_ordered(_fail_on_two, [0, 2, 3], 2)
+    with pytest.raises(ValueError, match="job 2 fails"):
+        list(failing.results())
+    with pytest.raises(ValueError, match="at least two"):
+        submit_ordered(abs, [1], 1)
+    shutdown_pools()
+
+
+def test_the_fork_server_started_early_serves_the_pool_and_ends_with_it():
+    """start_server runs the server before any pool; shutdown_pools ends and reaps it."""
+    from multiprocessing import forkserver
+
+    from synth.parallel import START_METHOD, process_alive, start_server
+
+    if START_METHOD != "forkserver":
+        pytest.skip("no fork server on this platform")
+    shutdown_pools()
+    assert start_server(("synth.parallel",))
+    pid = forkserver._forkserver._forkserver_pid
+    assert pid is not None and process_alive(pid)
+    assert not start_server(("synth.parallel",))          # one server at a time
+    assert os.getpid() not in set(run_unordered(_pid, range(4), 2))
+    assert forkserver._forkserver._forkserver_pid == pid  # the pool forked from it
+    shutdown_pools()
+    assert forkserver._forkserver._forkserver_pid is None
+    with pytest.raises(ChildProcessError):                # reaped, not a zombie
+        os.waitpid(pid, os.WNOHANG)
+
+
+def test_dataset_workers_preload_the_realistic_chain_only_for_realism_specs(tmp_path):
+    from synth.dataset.worker_modules import (
+        CORE_MODULES,
+        REALISTIC_MODULES,
+        WORKER_MODULES,
+        spec_file_has_realism,
+        worker_modules,
+    )
+    from synth.resources import RUN_SPEC, data_path
+
+    assert spec_file_has_realism(data_path(RUN_SPEC))
+    ideal = tmp_path / "ideal.toml"
+    ideal.write_text('[dataset]\nname = "x"\n[parameters]\nrpm = [1000]\n')
+    assert not spec_file_has_realism(ideal)
+    assert spec_file_has_realism(tmp_path / "missing.toml")     # unreadable: the full list
+    (tmp_path / "bad.toml").write_text("[dataset\n")
+    assert spec_file_has_realism(tmp_path / "bad.toml")
+    (tmp_path / "deep.toml").write_text("x = " + "[" * 5000 + "]" * 5000)
+    assert spec_file_has_realism(tmp_path / "deep.toml")
+    assert worker_modules(False) == CORE_MODULES
+    assert worker_modules(True) == WORKER_MODULES == CORE_MODULES + REALISTIC_MODULES
