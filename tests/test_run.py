@@ -52,17 +52,18 @@ def test_main_job_quick(tmp_path):
     assert {"speed", "angle", "machine", "pooled"} <= set(scores)
     assert "skipped" in scores["load"]           # one load in the quick spec
     pooled = scores["pooled"]
-    # 0 % against 50 % at 20 dB on a machine's own baseline (measured 0.56 pooled, 95 %
-    # interval 0.49-0.63 on these 12 scored records); a model that ignored the crack
-    # would give one class: macro-F1 <= 0.5.  The raw statistics, which follow the
-    # machine's transfer path, score below it (0.49).
-    assert pooled["macro_f1"] > 0.5, pooled
-    assert pooled["recipes"]["raw statistics"] < pooled["macro_f1"]
-    # the detection statistic (no training) beside the model: healthy against 50 % on
-    # these 12 records measured 0.95; one blind to the crack gives 0.5 in expectation
+    assert 0.0 <= pooled["macro_f1"] <= 1.0 and set(pooled["recipes"]) >= {"plain RF",
+                                                                           "raw statistics"}
+    # What these 12 scored records can measure is the detection statistic, trained on
+    # nothing: healthy against 50 % measured 1.00 (0.95 before the tachometer's pulses were
+    # fitted at these speeds, 900 and 1300 rpm, which are not whole numbers of samples a
+    # revolution); one blind to the crack gives 0.5 in expectation.  The model's skill is
+    # not: each fold trains on 6 records (pooled macro-F1 0.49-0.56 over the chain's
+    # versions, a model that ignored the crack giving 0.5); it is measured on the full
+    # run (tests/test_study_run.py) and on synthetic tables (tests/test_learn_baseline.py).
     det = json.loads((out / "evaluation" / "report.json").read_text())["detector"]
     (row,) = [r for r in det["auc_vs_healthy"] if r["level_pct"] == 50.0]
-    assert row["auc"] > 0.8, det
+    assert row["auc"] > 0.9, det
     report = (out / "report.md").read_text()
     assert "## Headline" in report and "| speed |" in report and "| angle |" in report
     assert "| pooled |" in report and "shift.png" in report
