@@ -713,6 +713,8 @@ def detectability(table: pd.DataFrame, score: np.ndarray, *, far: float = 0.01,
     clip : a probability's resolution, where its log-odds are clipped (default
         :data:`PROBABILITY_CLIP`; a forest's: :attr:`learn.models.TrainedModel.probability_step`)
     """
+    if not 0.0 < far < 1.0 or not 0.0 < pod <= 1.0:
+        raise ValueError(f"far must be in (0, 1) and pod in (0, 1]; got far={far}, pod={pod}")
     bins = SeverityBins() if bins is None else bins
     upper = (1.0 if probability else np.inf) if upper is None else float(upper)
     level = severity_target(table)

@@ -132,6 +132,10 @@ def test_detectability_refuses_bad_input():
         detectability(t, s * 2, probability=True)
     with pytest.raises(ValueError, match="shape"):
         detectability(t, s[:-1])
+    with pytest.raises(ValueError, match="far must be"):
+        detectability(t, s, far=0.0)
+    with pytest.raises(ValueError, match="far must be"):
+        detectability(t, s, pod=1.5)
 
 
 def test_the_model_map_thresholds_its_crack_probability_on_its_log_odds(tmp_path):
