@@ -498,8 +498,18 @@ class _BandMedians:
 #: Family-wise false-alarm probability of :func:`nonsync_lines` per record: the chance that
 #: white Gaussian noise alone puts one of the tested bins above the threshold.
 LINE_FALSE_ALARM = 0.01
-#: Lines fitted per record at most (the strongest first).
-MAX_LINES = 32
+#: Lines fitted per record at most (the strongest first), and fits tried at most twice that
+#: (a fit refused, one that adds power, counts).  Of the realistic 2 s records of
+#: ``gearcm run`` and of the six-machine design (864), two thirds hold one to three lines,
+#: medians 1-3 per speed, the most 8-32 (not examined one by one; on ideal signals such
+#: records' lines lie near the Nyquist order, where a band's noise falls across it: README,
+#: Learning); without noise the non-synchronous bins hold the
+#: analysis's own leakage (the constant-speed fit's period error spreads each strong order
+#: into its neighbouring bins, -30 to -50 dB), which took 32 lines and up to 67 fits a
+#: record, 24 ms of the throughput benchmark's 25 ms.  More lines hardly change a noise
+#: estimate: 220 fitted in one record of the six-machine design moved its strongest band
+#: by 18 %, and 8 instead of 32 moved 68 of ``gearcm run``'s 432 records' by at most 1.2 %.
+MAX_LINES = 8
 #: Bins each side of a line's peak its fit reads (synchronous bins left out).
 _FIT_HALF_WIDTH = 3
 _UNIT_GRID = np.linspace(-1.0, 1.0, 41)
@@ -623,8 +633,9 @@ def nonsync_lines(spectrum: np.ndarray, n: int, r: int, teeth: int, harmonics: i
     taken for lines).  The strongest is fitted as one tone C·K_n(m0 − m)
     (:func:`dirichlet_kernel`, m0 the line's position in bins, between the peak's
     neighbours), subtracted from the spectrum wherever its sidelobes exceed the least noise
-    mean (|K_n(u)| ≤ n / (2|u|) for |u| ≤ n/2), and the search repeats (at most
-    ``max_lines``): a strong tone's sidelobes go with it instead of reading as lines of
+    mean of its band (|K_n(u)| ≤ n / (2|u|) for |u| ≤ n/2, within one band of it), and
+    the search repeats (at most ``max_lines`` lines and twice as many fits, :data:`MAX_LINES`):
+    a strong tone's sidelobes go with it instead of reading as lines of
     their own.  Then the medians are taken again without the lines found (a strong tone's
     sidelobes fill the bins of its band and raise them) and the search goes on against
     them, :data:`_ROUNDS` times at most.  White noise alone gives no line with
@@ -648,6 +659,7 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines,
         return np.zeros(0), np.zeros(0, dtype=complex), bands
     y = np.array(spectrum, dtype=complex)
     least = rounding_noise(spectrum, n)
+    fits = 0
     for _ in range(_ROUNDS):
         o0, mean, dof = bands.local_noise()
         if not mean.size:
@@ -663,12 +675,13 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines,
         tested = y[o0 * r:(o0 + mean.shape[0]) * r].reshape(-1, r)[:, 1:]   # a view of y
         found = 0
         ratio = (tested.real ** 2 + tested.imag ** 2) / limit
-        while len(positions) < int(max_lines):
+        while len(positions) < int(max_lines) and fits < 2 * int(max_lines):
             k = int(np.argmax(ratio))
             if ratio.flat[k] <= 1.0:
                 break
             o, j = divmod(k, r - 1)
             m0, c = _fit_line(y, (o0 + o) * r + j + 1, r, n)
+            fits += 1
             near = _sidelobe_bins(m0, c, n, floor[o], teeth * r, y.size)
             after = y[near] - c * dirichlet_kernel(m0 - near, n)
             if np.vdot(after, after).real >= np.vdot(y[near], y[near]).real:

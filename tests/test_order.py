@@ -330,3 +330,26 @@ def test_a_record_without_noise_has_no_lines():
     noise = rfft(np.sqrt(sigma2) * rng.standard_normal(r * p))
     assert np.mean(np.abs(noise[1:]) ** 2) == pytest.approx(fo.rounding_noise(spec, r * p),
                                                             rel=0.05)
+
+
+def test_the_search_takes_the_strongest_lines_first_and_at_most_max_lines():
+    """Twelve tones of falling level between the orders of white noise: the eight strongest
+    are found, in order, at their positions."""
+    from scipy.fft import rfft
+
+    from features.order import MAX_LINES, nonsync_lines
+
+    r, p, z, h = 16, 512, 36, 5
+    n = r * p
+    rng = np.random.default_rng(3)
+    m = np.arange(n)
+    x = rng.standard_normal(n)
+    bins = [(36 * k + 5) * r + 4.3 for k in range(1, 5)] + \
+        [(36 * k - 7) * r + 9.6 for k in range(1, 5)] + \
+        [(36 * k + 11) * r + 2.7 for k in range(1, 5)]
+    levels = 3.0 * 0.8 ** np.arange(len(bins))
+    for b, a in zip(bins, levels, strict=True):
+        x = x + a * np.cos(2 * np.pi * b * m / n + b)
+    pos, amp = nonsync_lines(rfft(x), n, r, z, h)
+    assert MAX_LINES == 8 and pos.size == MAX_LINES
+    np.testing.assert_allclose(np.sort(pos), np.sort(bins[:MAX_LINES]), atol=0.02)
