@@ -184,13 +184,7 @@ def noise_referenced(average: np.ndarray, baseline: np.ndarray, teeth: int,
     counts = _bands(np.ones(np.asarray(baseline).size // 2 + 1), teeth)
     h = min(rb.size, np.asarray(noise).size)
     nn = counts[:h] * np.asarray(noise, dtype=float)[:h]
-    rb, bb = rb[:h], bb[:h]
-    live = nn > 0
-    tot = float(nn[live].sum())
-    w = bb[live] / nn[live]
-    wtot = float(w.sum())
-    return (float(rb[live].sum()) / tot if tot > 0 else np.nan,
-            float(np.sum(w * rb[live] / nn[live])) / wtot if wtot > 0 else np.nan)
+    return _residual_over_noise(rb[:h], bb[:h], nn)
 
 
 def line_spectrum(values) -> np.ndarray:
@@ -220,6 +214,14 @@ def _with_lines(average: np.ndarray, baseline: np.ndarray, teeth: int, noise: np
     rb = np.bincount(idx, res[keep], minlength=h)[:h]
     bb = np.bincount(idx, base[keep], minlength=h)[:h]
     nn = np.bincount(idx, per_order[keep], minlength=h)[:h]
+    return _residual_over_noise(rb, bb, nn)
+
+
+def _residual_over_noise(rb: np.ndarray, bb: np.ndarray, nn: np.ndarray
+                         ) -> tuple[float, float]:
+    """(Σ r_h / Σ n_h, Σ w_h r_h / n_h / Σ w_h), w_h = b_h / n_h, over the bands with noise:
+    the two ratios of :func:`noise_referenced` from per-band residual, baseline and noise
+    energies."""
     live = nn > 0
     tot = float(nn[live].sum())
     w = bb[live] / nn[live]
