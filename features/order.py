@@ -575,7 +575,11 @@ def rounding_noise(spectrum: np.ndarray, n: int) -> float:
     non-synchronous bins hold the round-off of the arithmetic, far below that, and bins of
     it stand out as "lines" against each other: the search for lines measures against
     this floor at least."""
-    power = np.abs(np.asarray(spectrum)) ** 2
+    return _rounding_power(np.abs(np.asarray(spectrum)) ** 2, n)
+
+
+def _rounding_power(power: np.ndarray, n: int) -> float:
+    """:func:`rounding_noise` from the spectrum's power |X_m|²."""
     total = (2.0 * power.sum() - power[0]) / n
     return float(total * _STORED_ROUNDING ** 2 / 12.0)
 
@@ -640,7 +644,7 @@ def nonsync_lines(spectrum: np.ndarray, n: int, r: int, teeth: int, harmonics: i
     sidelobes fill the bins of its band and raise them) and the search goes on against
     them, :data:`_ROUNDS` times at most.  White noise alone gives no line with
     probability ≥ 1 − α."""
-    pos, amp, _ = _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines, None)
+    pos, amp, _ = _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines)
     return pos, amp
 
 
@@ -648,17 +652,16 @@ def nonsync_lines(spectrum: np.ndarray, n: int, r: int, teeth: int, harmonics: i
 _ROUNDS = 3
 
 
-def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines,
-                bands: _BandMedians | None):
+def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
     """(positions, amplitudes, medians without the lines) of :func:`nonsync_lines` (the
-    medians given, or taken from ``spectrum``; the same object when no line is found)."""
-    if bands is None:
-        bands = _BandMedians.of(np.abs(spectrum) ** 2, r, teeth, harmonics) if r >= 2 else None
+    medians of ``spectrum`` itself when no line is found; None for R < 2)."""
     positions, amplitudes = [], []
-    if bands is None:
-        return np.zeros(0), np.zeros(0, dtype=complex), bands
+    if r < 2:
+        return np.zeros(0), np.zeros(0, dtype=complex), None
+    power = np.abs(spectrum) ** 2
+    bands = _BandMedians.of(power, r, teeth, harmonics)
     y = np.array(spectrum, dtype=complex)
-    least = rounding_noise(spectrum, n)
+    least = _rounding_power(power, n)
     fits = 0
     for _ in range(_ROUNDS):
         o0, mean, dof = bands.local_noise()
@@ -768,6 +771,6 @@ def band_noise_and_leak(samples: np.ndarray, teeth: int, harmonics: int, points:
     x = np.ascontiguousarray(np.asarray(samples, dtype=float)).ravel()
     spectrum = rfft(x)
     pos, amp, bands = _find_lines(spectrum, x.size, r, teeth, harmonics, false_alarm,
-                                  MAX_LINES, None)
+                                  MAX_LINES)
     # the noise from the medians without the lines (those of the record when there is none)
     return bands.noise(p, harmonics, points), line_leak(pos, amp, r, p, points)

@@ -148,8 +148,8 @@ def steady_pulses(times, fs: float, tolerance: float = CONSTANT_SPEED_TOLERANCE
     strong mesh order, and their high mesh harmonics lost 5-10 % (README, Features).  A
     speed that moves the pulses by more than a sample from the line (a run-up, a
     fluctuation) keeps the measured pulses."""
-    t = _check_pulses(times)
-    fitted = constant_speed_pulses(t)
+    fitted = constant_speed_pulses(times)
+    t = np.asarray(times, dtype=float).ravel()     # checked by the fit
     if np.max(np.abs(t - fitted)) * float(fs) <= float(tolerance):
         return fitted
     return t
