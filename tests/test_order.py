@@ -353,3 +353,34 @@ def test_the_search_takes_the_strongest_lines_first_and_at_most_max_lines():
     pos, amp = nonsync_lines(rfft(x), n, r, z, h)
     assert MAX_LINES == 8 and pos.size == MAX_LINES
     np.testing.assert_allclose(np.sort(pos), np.sort(bins[:MAX_LINES]), atol=0.02)
+
+
+def test_a_sampled_tachometer_off_the_sample_grid_and_the_default_fit():
+    """The figures of docs/features.md §3: 1150 rpm at 25.6 kHz is 1335.65 samples a
+    revolution; pulses timed from the 0/1 tachometer signal (±½ sample) move 1.4 % of the
+    power of a record of mesh harmonics off the whole orders and cost the 10th harmonic
+    10 % (measured 1.39e-2 and 0.897); the constant-speed fit, which the default takes
+    for these pulses, leaves 7e-6 and 0.997 (exact pulses: 2e-7 and 0.997)."""
+    from features.batch import revolution_pulses
+    from features.order import angular_resample
+    from features.tsa import pulse_times
+    from synth.sensor import tachometer_signal, tachometer_times
+
+    fs, rpm, duration = 25600.0, 1150.0, 2.0
+    fr = rpm / 60.0
+    t = np.arange(int(fs * duration)) / fs
+    x = sum(np.cos(2 * np.pi * 36 * h * fr * t + 0.3 * h) / h for h in range(1, 12))
+    tach = tachometer_signal(tachometer_times(rpm, duration), fs, t.size, 0.05 / fr)
+
+    def off_orders_and_h10(pulses):
+        samples = angular_resample(x, fs, pulses).samples
+        r = samples.shape[0]
+        spec = np.fft.rfft(samples.ravel())
+        power = np.abs(spec) ** 2
+        return (1.0 - power[::r].sum() / power.sum(),
+                np.abs(spec[360 * r]) / (spec.size - 1) * 10)   # order 360: h = 10, 1/10
+
+    measured = off_orders_and_h10(pulse_times(tach, fs))
+    default = off_orders_and_h10(revolution_pulses(tach, fs, t.size))
+    assert measured[0] > 0.01 and measured[1] < 0.92
+    assert default[0] < 1e-4 and default[1] > 0.99
