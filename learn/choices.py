@@ -7,14 +7,20 @@ scikit-learn, pandas or pyarrow: ``gearcm COMMAND --help`` stays fast.
 """
 
 #: Estimator families of :func:`learn.models.train`.
-MODEL_KINDS = ("hgb", "rf", "svm", "logreg", "ordinal", "ordinal-rf", "ordinal-logreg")
+#: ``rf-balanced``: a random forest with balanced class weights and leaves of at least 3
+#: records (gearcm run's pipeline; README, Learning).
+MODEL_KINDS = ("hgb", "rf", "rf-balanced", "svm", "logreg", "ordinal", "ordinal-rf",
+               "ordinal-logreg")
 DEFAULT_KIND = "hgb"
 #: Training modes (:func:`learn.models.train`): plain features, or referenced to a baseline.
 MODES = ("plain", "baseline")
 #: Named feature sets (:func:`learn.models.select_features`).
 #: ``core-snr``: ``core`` and, in baseline mode, the residual against the noise measured in
 #: the records (learn.baseline.NOISE_FEATURES, tables with ``ord_tsa_noise``).
-FEATURE_SETS = ("all", "order", "core", "core-snr", "raw")
+#: ``resid-snr`` (baseline mode only): the residual of the record's TSA against the baseline's
+#: and over the noise (the ``b_*`` features of learn.baseline) without the referenced record
+#: statistics (``bz_*``, ``br_*``) of ``core`` (gearcm run's pipeline; README, Learning).
+FEATURE_SETS = ("all", "order", "core", "core-snr", "resid-snr", "raw")
 #: Nominal crack level of each default severity class [%] (:class:`learn.data.SeverityBins`).
 DEFAULT_LEVELS_PCT: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0)
 #: CLI names of the splits by operating condition (:data:`learn.splits.SPLITS`).

@@ -6,7 +6,8 @@ A severity model is two pipelines on the same design matrix:
 - a regressor of the crack level [%],
 
 each ``StandardScaler -> SelectKBest -> estimator`` with the estimator one of
-:data:`MODEL_KINDS` (histogram gradient boosting, random forest, RBF support
+:data:`MODEL_KINDS` (histogram gradient boosting, random forest — ``rf-balanced``: with
+balanced class weights and leaves of at least 3 records —, RBF support
 vector machine, logistic / ridge regression, and ``ordinal`` / ``ordinal-logreg``:
 Frank & Hall cumulative gradient-boosting or random-forest (sigmoid-calibrated) or logistic
 models, :class:`learn.ordinal.OrdinalClassifier`), and an out-of-envelope detector
@@ -87,6 +88,12 @@ CORE_FEATURES = ("ord_residual_rms", "ord_difference_rms", "ord_energy_ratio",
                  "ord_difference_crest", "ord_tsa_rms", "residual_rms", "difference_rms",
                  "energy_ratio", "fm4", "rms", "kurtosis", "crest_factor")
 FEATURE_SETS = choices.FEATURE_SETS
+#: Feature sets that read the residual over the noise measured in the records (baseline mode).
+NOISE_SETS = ("core-snr", "resid-snr")
+#: Design columns the ``resid-snr`` set leaves out besides the referenced record statistics
+#: (``bz_*``, ``br_*``): the distance to the matched baseline point says where the baseline
+#: was taken, not what the record holds.
+NOT_RESIDUAL = ("b_distance",)
 FORMAT_VERSION = 2
 #: Probability mass left out on each side of the level interval of predict_table.
 INTERVAL_TAIL = 0.05
@@ -116,6 +123,15 @@ def _estimators(kind: str, random_state: int):
         return (RandomForestClassifier(n_estimators=100, random_state=random_state, n_jobs=1),
                 RandomForestRegressor(n_estimators=100, random_state=random_state, n_jobs=1),
                 {"max_features": ["sqrt", 0.5], "min_samples_leaf": [1, 3]})
+    if kind == "rf-balanced":
+        # The healthy class holds half the records of the others (the baseline takes one
+        # healthy record per machine and operating point): balanced weights count it as
+        # much; leaves of 3 records average the noise of single records.  On gearcm run's
+        # residual features (feature set resid-snr), three dataset seeds: README, Learning.
+        rf = dict(n_estimators=100, min_samples_leaf=3, random_state=random_state, n_jobs=1)
+        return (RandomForestClassifier(class_weight="balanced", **rf),
+                RandomForestRegressor(**rf),
+                {"max_features": ["sqrt", 0.5], "min_samples_leaf": [3, 5]})
     if kind == "svm":
         # C of SVR ~ the target's spread (crack level 0-50 %), not sklearn's 1.
         return (SVC(kernel="rbf", C=10.0, class_weight="balanced"),
@@ -392,7 +408,7 @@ def select_features(table: pd.DataFrame, feature_set: str = "all",
     if feature_set not in FEATURE_SETS:
         raise InputError(f"feature set {feature_set!r}; allowed: {FEATURE_SETS}")
     cols = feature_columns(table, exclude=exclude, healthy_relative=healthy_relative)
-    if feature_set in ("raw", "core", "core-snr"):
+    if feature_set in ("raw", "core", "core-snr", "resid-snr"):
         want = RAW_FEATURES if feature_set == "raw" else CORE_FEATURES
         missing = [c for c in want if c not in cols]
         if missing:
@@ -650,6 +666,9 @@ def unfitted_model(table: pd.DataFrame, *, kind: str = DEFAULT_KIND,
     """
     if mode not in MODES:
         raise InputError(f"mode {mode!r} is unknown; choose from {MODES}")
+    if feature_set == "resid-snr" and mode != "baseline":
+        raise InputError("feature set 'resid-snr' is the residual against a healthy baseline: "
+                         "train with mode='baseline' (gearcm train --mode baseline)")
     bins = SeverityBins() if bins is None else bins
     names = (select_features(table, feature_set, exclude, healthy_relative=healthy_relative)
              if features is None else list(features))
@@ -659,14 +678,29 @@ def unfitted_model(table: pd.DataFrame, *, kind: str = DEFAULT_KIND,
     design = list(names)
     if mode == "baseline":
         baseline = _as_baseline(baseline, names)
-        design = baseline.feature_names(noise=feature_set == "core-snr")
-        if feature_set == "core-snr" and not any(n in design for n in _noise_features()):
-            raise InputError("feature set 'core-snr' needs the order-domain TSA and its noise "
-                             "(columns ord_tsa, ord_tsa_noise) in the baseline records")
+        design = baseline.feature_names(noise=feature_set in NOISE_SETS)
+        if feature_set in NOISE_SETS and not any(n in design for n in _noise_features()):
+            raise InputError(f"feature set {feature_set!r} needs the order-domain TSA and its "
+                             "noise (columns ord_tsa, ord_tsa_noise) in the baseline records")
+        if feature_set == "resid-snr":
+            design = residual_design(design)
     else:
         baseline = None
     return (TrainedModel(None, None, names, bins, kind, {"dropped_nan_features": dropped},
                          mode, ctx, design + list(ctx)), baseline)
+
+
+def residual_design(names: Sequence[str]) -> list[str]:
+    """The ``resid-snr`` design of a baseline's relative features: its residual features
+    (``b_*``: the record's TSA against the baseline's, over the baseline's energy and over
+    the noise measured in the record), without the referenced record statistics
+    (``bz_*``, ``br_*``) and :data:`NOT_RESIDUAL`.
+
+    Why: within a machine the referenced statistics hardly follow the crack level
+    (|Spearman ρ| ≤ 0.23 against 0.62–0.84 for the residual features, README "What limits
+    the severity model now"), yet a forest spends most of its splits on them; measured on
+    gearcm run's table over three dataset seeds (README, Learning)."""
+    return [n for n in names if n.startswith("b_") and n not in NOT_RESIDUAL]
 
 
 def _noise_features() -> tuple[str, ...]:

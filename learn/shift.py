@@ -11,12 +11,15 @@ runs every split the table can make (:data:`SHIFT_SPLITS`):
   has those columns (gear pairs and realism draws);
 
 and scores, on the same held-out records, three recipes side by side
-(:data:`RECIPES`): the **pipeline** (a RandomForest on the residual and
-difference energy / shape features referenced to the machine's healthy
-baseline at the nearest operating point, :data:`learn.models.CORE_FEATURES`;
-of the variants measured — Frank & Hall ordinal over calibrated forests,
-gradient boosting or logistic models, operating point as a context input —
-the best on held-out extreme speeds), a **plain RandomForest** on the same feature table, and a
+(:data:`RECIPES`): the **pipeline** (a class-balanced RandomForest, kind
+``rf-balanced``, on the residual of each record's TSA against the machine's healthy
+baseline at the nearest operating point, over the baseline's energy and over the
+noise measured in the record, feature set ``resid-snr``; of the variants measured —
+Frank & Hall ordinal over calibrated forests or logistic models, monotone gradient
+boosting, a regressor with cut-points, the operating point or the baseline's level as
+context, the referenced record statistics of :data:`learn.models.CORE_FEATURES` as
+inputs — the best on gearcm run's splits over three dataset seeds, README
+"Learning"), a **plain RandomForest** on the same feature table, and a
 **raw-statistics** RandomForest (RMS, kurtosis, crest factor, skewness).
 Every recipe is refitted on each fold's training records with fixed settings
 (no nested search: the contrast is between recipes, not tuning budgets).
@@ -86,7 +89,7 @@ class Recipe:
     feature_set: str = "all"
 
 
-RECIPES = (Recipe("pipeline", "rf", "baseline", False, "core"),
+RECIPES = (Recipe("pipeline", "rf-balanced", "baseline", False, "resid-snr"),
            Recipe("plain RF", "rf", "plain", False, "all"),
            Recipe("raw statistics", "rf", "plain", False, "raw"))
 

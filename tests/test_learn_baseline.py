@@ -273,14 +273,15 @@ def test_the_noise_referenced_residual_as_a_model_input_reads_a_machine_of_other
     train_t, test_t = rest[rest.machine_id != "m2"], rest[rest.machine_id == "m2"]
     y = (test_t.crack_level_pct.to_numpy() > 0).astype(int) * 5
     scores = {}
-    for fs in ("core", "core-snr"):
+    for fs in ("core", "core-snr", "resid-snr"):
         model = train(train_t, kind="rf", search=False, mode="baseline", baseline=base,
                       features=["f0"], feature_set=fs)
-        assert ("b_resid_band_snr" in model.design_names) == (fs == "core-snr")
+        assert ("b_resid_band_snr" in model.design_names) == (fs != "core")
         hb = HealthyBaseline.from_table(base, model.feature_names)
         scores[fs] = f1_score(y, model.predict_class(test_t, hb), labels=[0, 5],
                               average="macro")
     assert scores["core-snr"] > 0.9
+    assert scores["resid-snr"] > 0.9
     assert scores["core"] < 0.75
     with pytest.raises(InputError, match="ord_tsa_noise"):      # a table without the noise
         train(train_t.drop(columns="ord_tsa_noise"), kind="rf", search=False, mode="baseline",
@@ -374,3 +375,30 @@ def test_records_without_lines_read_as_before_bit_for_bit():
     nz = t.ord_tsa_noise.iloc[1] + t.ord_tsa_noise.iloc[0]
     zero = np.zeros(b.size // 2 + 1, dtype=complex)
     assert noise_referenced(a, b, 36, nz, (zero, zero)) == noise_referenced(a, b, 36, nz)
+
+
+def test_the_residual_feature_set_reads_only_the_residuals():
+    """``resid-snr`` (gearcm run's pipeline): the design is the residual features of the
+    record's TSA against the baseline (``b_*``) and over the noise, none of the referenced
+    record statistics (``bz_*``, ``br_*``) and not the distance to the baseline's operating
+    point; it needs a baseline, and the table's noise column."""
+    from learn.baseline import NOISE_FEATURES, RESIDUAL_FEATURES
+    from learn.models import train
+    from synth.exceptions import InputError
+
+    t = _noise_table((1.0, 3.0), (0, 50), 8, seed=3)
+    base = t.groupby(["machine_id", "crack_level_pct"]).head(1)
+    base = base[base.crack_level_pct == 0]
+    rest = t.drop(base.index)
+    model = train(rest, kind="rf-balanced", search=False, mode="baseline", baseline=base,
+                  features=["f0"], feature_set="resid-snr")
+    want = [f for f in (*RESIDUAL_FEATURES, *NOISE_FEATURES) if f != "b_distance"]
+    assert model.design_names == want
+    assert model.classifier[-1].class_weight == "balanced"
+    assert model.classifier[-1].min_samples_leaf == 3
+    with pytest.raises(InputError, match="mode='baseline'"):
+        train(rest, kind="rf", search=False, feature_set="resid-snr")
+    with pytest.raises(InputError, match="ord_tsa_noise"):
+        train(rest.drop(columns="ord_tsa_noise"), kind="rf", search=False, mode="baseline",
+              baseline=base.drop(columns="ord_tsa_noise"), features=["f0"],
+              feature_set="resid-snr")

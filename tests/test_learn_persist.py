@@ -44,7 +44,9 @@ def test_round_trip_identical_predictions(table, tmp_path, kind, mode):
              "ordinal-rf": ({"model__estimator__n_estimators": 5},
                             {"model__n_estimators": 5}),
              "hgb": ({"model__max_iter": 10}, {"model__max_iter": 10}),
-             "rf": ({"model__n_estimators": 5}, {"model__n_estimators": 5})}.get(kind)
+             "rf": ({"model__n_estimators": 5}, {"model__n_estimators": 5}),
+             "rf-balanced": ({"model__n_estimators": 5}, {"model__n_estimators": 5})
+             }.get(kind)
     model = train(data, kind=kind, search=False, mode=mode, baseline=base,
                   context=mode == "baseline", params=small)
     if base is not None:

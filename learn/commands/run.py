@@ -6,9 +6,10 @@
    errors, housing transfer path, sensor chain, shaft forces, tones, speed and
    load wander) on three machines (``machines = 3``); synth → Parquet + MCAP;
 2. extract the feature table (features → Parquet + MCAP ``/features``);
-3. train the pipeline — a RandomForest on features referenced to the machine's
-   healthy commissioning baseline (its healthy record at each operating point,
-   never scored) — and save it with skops;
+3. train the pipeline — a class-balanced RandomForest on the residual of each
+   record's TSA against the machine's healthy commissioning baseline (its healthy
+   record at each operating point, never scored), over the baseline's energy and
+   over the noise measured in the record — and save it with skops;
 4. evaluate it on conditions it never saw with the domain-shift report
    (:mod:`learn.shift`: unseen speed including the extremes, load, crack
    angle, machine, gear quality and transfer path), beside a plain
@@ -37,12 +38,15 @@ from synth.resources import QUICK_RUN_SPEC, RUN_SPEC, data_path
 NAME = "run"
 HELP = "the main job: generate a realistic dataset, extract features, train, evaluate on " \
        "unseen conditions (domain shift), write a report"
-#: The pipeline's model kind (the shift report's recipe: a RandomForest).
-DEFAULT_KIND = "rf"
-#: The pipeline's features: the core set referenced to the baseline and the residual over
-#: the noise measured in the record (``b_resid_snr``, ``b_resid_band_snr``): measured on the
-#: run's table (README, Learning).
-FEATURE_SET = "core-snr"
+#: The pipeline's model kind (the shift report's recipe): a RandomForest with balanced class
+#: weights and leaves of at least 3 records.
+DEFAULT_KIND = "rf-balanced"
+#: The pipeline's features: the residual of each record's TSA against the machine's
+#: baseline, over the baseline's energy and over the noise measured in the record (the
+#: ``b_*`` features of learn.baseline; the referenced record statistics of ``core`` left
+#: out).  Against ``rf`` on ``core-snr`` (the pipeline before), three dataset seeds, every
+#: split better on average and pooled better on each seed (README, Learning).
+FEATURE_SET = "resid-snr"
 GOAL_F1 = 0.9
 GOAL_OVER_RF = 0.03
 GOAL_AUC_20 = 0.95
@@ -67,8 +71,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=None,
                         help="processes (default: usable cores)")
     parser.add_argument("--kind", choices=MODEL_KINDS, default=DEFAULT_KIND,
-                        help="model kind of the pipeline (baseline-referenced core features "
-                             "and the noise-referenced residual; default %(default)s)")
+                        help="model kind of the pipeline (on the baseline residual and "
+                             "the noise-referenced residual; default %(default)s)")
     parser.add_argument("--overwrite", action="store_true",
                         help="start over when OUT holds another spec's data")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
@@ -242,8 +246,9 @@ def _write_summary(summary: dict, report: dict, out: Path) -> Path:
              f"{summary['baseline_records']} healthy records are the machines' commissioning "
              f"baseline (one healthy record of each machine at each operating point), "
              f"never scored; {summary['scored_records']} records are scored.  Pipeline: "
-             f"`{summary['model_kind']}` on the baseline-referenced core features and the "
-             "baseline residual over the noise measured in each record "
+             f"`{summary['model_kind']}` on the residual of each record's TSA against the "
+             "machine's baseline, over the baseline's energy and over the noise measured in "
+             "each record "
              f"(`gearcm train --mode baseline --feature-set {FEATURE_SET}`), refitted on each "
              "training "
              "fold and scored on the held-out condition only, beside a plain RandomForest on "

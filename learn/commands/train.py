@@ -36,7 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="model file to write (skops), e.g. model.skops")
     parser.add_argument("--model", choices=MODEL_KINDS, default=DEFAULT_KIND,
                         help="estimator: hgb (histogram gradient boosting), rf (random "
-                             "forest), svm (RBF SVM), logreg (logistic / ridge), ordinal "
+                             "forest), rf-balanced (random forest, balanced class weights, "
+                             "leaves >= 3 records), svm (RBF SVM), logreg (logistic / ridge), "
+                             "ordinal "
                              "(Frank & Hall calibrated gradient boosting); default %(default)s")
     parser.add_argument("--levels", type=float, nargs="+", default=list(DEFAULT_LEVELS_PCT),
                         metavar="PCT", help="nominal crack level of each severity class in "
@@ -71,8 +73,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--context", action="store_true",
                         help="take the operating point (rpm, torque_nm) as model inputs")
     parser.add_argument("--feature-set", choices=FEATURE_SETS, default="all",
-                        help="all feature columns, the order-domain ones (order) or the raw "
-                             "statistics (raw: rms, kurtosis, crest factor, skewness); "
+                        help="all feature columns, the order-domain ones (order), the raw "
+                             "statistics (raw: rms, kurtosis, crest factor, skewness); with "
+                             "--mode baseline also core, core-snr and resid-snr (the TSA's "
+                             "residual against the baseline and over the record's noise: "
+                             "gearcm run's pipeline, with --model rf-balanced); "
                              "default %(default)s")
 
 
