@@ -47,9 +47,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.fft import irfft, next_fast_len, rfft
+
+try:        # pocketfft's transforms, which scipy.fft's rfft/irfft call (see _fft_pair)
+    from scipy.fft._pocketfft import pypocketfft as _pfft
+except ImportError:                                             # pragma: no cover
+    _pfft = None
 
 from synth.dynamics import (
     DynamicsParams,
@@ -59,11 +65,11 @@ from synth.dynamics import (
     rigid_mode,
     shaft_speed,
     static_state,
+    stiffness_matrix,
 )
 from synth.exceptions import InputError
 from synth.harmonic_balance import (
     BalanceOperator,
-    static_bordered,
     stiffness_fluctuation,
     structure_harmonics,
 )
@@ -192,20 +198,54 @@ def _single_matvec(op: BalanceOperator):
     """``v ↦ op.matvec(v[None], [0])[0]`` for an operator of one scenario, with the same
     operations in the same order (so the same bits) and the spectrum buffer, the member's
     damping and receptance rows taken once instead of at every product (a quarter of a
-    product's cost next to its two FFTs)."""
+    product's cost next to its two FFTs).
+
+    The two FFTs call pocketfft's transforms directly, into kept buffers: the same
+    functions scipy.fft's ``irfft``/``rfft`` call (same plans, same bits), without their
+    argument checks and copies — about a third of a product's time at K ≈ 1000
+    (benchmarks/bench_realism.py, docs/realism.md §5.2)."""
     K, N = op.K, op.N
     dk, damp, h = op.dk_t[op.owner[0]], op.damp[op.owner[0]], op.h[op.owner[0]]
     spec = np.zeros(N // 2 + 1, dtype=complex)
+    head = spec[: K + 1]
+    d = np.empty(K + 1, dtype=complex)
+    grid = np.empty(N)
+    c2r, r2c = _fft_pair(N)
 
     def matvec(y: np.ndarray) -> np.ndarray:
-        d = y[: K + 1].astype(complex)
-        d[1:] += 1j * y[K + 1:]
-        spec[: K + 1] = d * damp
-        c = rfft(dk * irfft(spec, n=N))[: K + 1]
-        r = d + h * c
-        return np.concatenate([r.real, r.imag[1:]])
+        # d = y[:K+1] + i (0, y[K+1:]): the unpacked harmonics (as BalanceOperator.unpack)
+        d.real = y[: K + 1]
+        d.imag[0] = 0.0
+        d.imag[1:] = y[K + 1:]
+        np.multiply(d, damp, out=head)
+        prod = c2r(spec, grid)
+        np.multiply(dk, prod, out=prod)
+        c = r2c(prod)[: K + 1]
+        np.multiply(h, c, out=c)
+        c += d                                     # d + h c (IEEE addition commutes)
+        return np.concatenate([c.real, c.imag[1:]])
 
     return matvec
+
+
+def _fft_pair(N: int):
+    """(c2r(spec, out) = irfft(spec, n=N), r2c(x) = rfft(x)) for one real length-N row:
+    pocketfft's own transforms when scipy exposes them (what scipy.fft calls: the same
+    bits), else scipy.fft's."""
+    if _pfft is not None:
+        def c2r(spec, out):
+            return _pfft.c2r(spec, (0,), N, False, 2, out, 1)
+
+        def r2c(x):
+            return _pfft.r2c(x, (0,), True, 0, None, 1)
+    else:                                                       # pragma: no cover
+        def c2r(spec, out):
+            out[:] = irfft(spec, n=N)
+            return out
+
+        def r2c(x):
+            return rfft(x)
+    return c2r, r2c
 
 
 @dataclass(frozen=True, eq=False)
@@ -283,8 +323,42 @@ def speed_grid(params: DynamicsParams, stiffness: PeriodicStiffness, rpm: float,
 def _rigid_level(params: DynamicsParams, grid: SpeedGrid, torque: float) -> float:
     """rᵀM x of the static state at ``torque`` (the rigid rotation's level the static
     solves keep)."""
-    return float(static_state(params, torque, grid.k0, grid.e0)
+    return _rigid_level_of(params, float(torque), grid.k0, grid.e0)
+
+
+@lru_cache(maxsize=256)
+def _rigid_level_of(params: DynamicsParams, torque: float, k0: float,
+                    e0: float | None) -> float:
+    """:func:`_rigid_level` by its inputs alone: the node solves of a record at one torque
+    and several speeds share it (the same value, computed once)."""
+    return float(static_state(params, torque, k0, e0)
                  @ (np.diag(mass_matrix(params)) * rigid_mode(params)))
+
+
+@lru_cache(maxsize=16)
+def _bordered_parts(params: DynamicsParams) -> tuple[np.ndarray, ...]:
+    """(K₀, ggᵀ, M r) of :func:`synth.harmonic_balance.static_bordered`, made once per rig."""
+    g = mesh_vector(params)
+    parts = (stiffness_matrix(params), np.outer(g, g), mass_matrix(params) @ rigid_mode(params))
+    for a in parts:
+        a.setflags(write=False)
+    return parts
+
+
+def _bordered(params: DynamicsParams, kb: float, rhs: np.ndarray, level: float) -> np.ndarray:
+    """``static_bordered(params, [kb], rhs[None], [level])[0]`` with the same arithmetic
+    (the same bits), the rig's matrices taken from :func:`_bordered_parts`: a separated
+    solve makes two per active-set iteration, and building the matrices was most of
+    their cost."""
+    K0, gg, mr = _bordered_parts(params)
+    A = np.zeros((1, 7, 7))
+    A[0, :6, :6] = K0 + float(kb) * gg
+    A[0, :6, 6] = mr
+    A[0, 6, :6] = mr
+    b = np.empty((1, 7, 1))
+    b[0, :6, 0] = rhs
+    b[0, 6, 0] = level
+    return np.linalg.solve(A, b)[0, :6, 0]
 
 
 def _receptance(params: DynamicsParams, grid: SpeedGrid, kb: float, torque: float,
@@ -293,12 +367,10 @@ def _receptance(params: DynamicsParams, grid: SpeedGrid, kb: float, torque: floa
     the grid's gᵀH₀g; q = 0 the bordered static solve), the static response u₀ to a unit
     force along g, the static state x₀ under ``torque`` at the rigid ``level``)."""
     K, g, damp, s_struct = grid.K, grid.g, grid.damp, grid.s_struct
-    one = np.ones(1)
     hq = np.empty(K + 1, dtype=complex)
     hq[1:] = s_struct / (1.0 + kb * damp[1:] * s_struct)
-    u0 = static_bordered(params, kb * one, g[None], 0 * one)[0]
-    x0 = static_bordered(params, kb * one, external_force(params, torque)[None],
-                         level * one)[0]
+    u0 = _bordered(params, kb, g, 0.0)
+    x0 = _bordered(params, kb, external_force(params, torque), float(level))
     hq[0] = u0 @ g
     return hq, u0, x0
 
@@ -374,16 +446,27 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
     k, e, e_rate, k_bar, dk_t = grid.k, grid.e, grid.e_rate, grid.k_bar, grid.dk_t
     u_structure, s_struct, damp, eps = grid.u_structure, grid.s_struct, grid.damp, grid.eps
     level = _rigid_level(params, grid, torque)
+    error_force = e + beta * e_rate            # (1 − a)k times this: the lost error force
 
     def receptance(kb: float):
         return _receptance(params, grid, kb, torque, level)
 
+    # δ and δ̇ on the grid: one batch of two rows, as irfft(spec, n=N, axis=1) (the same
+    # pocketfft call, same bits) into kept buffers; the rows' tails stay zero
+    spec2 = np.zeros((2, N // 2 + 1), dtype=complex)
+    rotated = np.empty(K + 1, dtype=complex)
+    on_grid_buf = np.empty((2, N))
+
     def on_grid(dh):
-        spec = np.zeros((2, N // 2 + 1), dtype=complex)
-        spec[0, : K + 1] = dh
-        spec[1, : K + 1] = dh * 1j * w
-        d, dd = irfft(spec, n=N, axis=1) * N
-        return d, dd
+        spec2[0, : K + 1] = dh
+        np.multiply(dh, 1j, out=rotated)
+        np.multiply(rotated, w, out=spec2[1, : K + 1])                 # dh · 1j · w
+        if _pfft is None:                                               # pragma: no cover
+            on_grid_buf[:] = irfft(spec2, n=N, axis=1)
+        else:
+            _pfft.c2r(spec2, (1,), N, False, 2, on_grid_buf, 1)
+        np.multiply(on_grid_buf, N, out=on_grid_buf)
+        return on_grid_buf[0], on_grid_buf[1]
 
     def contact_set(dh):
         d, dd = on_grid(dh)
@@ -421,7 +504,7 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
         unpack = op.unpack
         rhs = np.zeros(K + 1, dtype=complex)
         rhs[0] = x0 @ g
-        rhs = rhs + hq * (eps - rfft(off * (e + beta * e_rate))[: K + 1] / N)
+        rhs = rhs + hq * (eps - rfft(off * error_force)[: K + 1] / N)
         b = pack(rhs[None])[0]
         scale = float(_norm(b))
         y, rnorm, count = _gmres(_single_matvec(op), b,
