@@ -275,6 +275,7 @@ class SpeedGrid:
     k0: float
     rpm: float
     stiffness_id: int
+    dk_band: np.ndarray | None = None   # Δk on :func:`product_grid` (:func:`band_limited`)
 
 
 def speed_grid(params: DynamicsParams, stiffness: PeriodicStiffness, rpm: float, *,
@@ -317,7 +318,8 @@ def speed_grid(params: DynamicsParams, stiffness: PeriodicStiffness, rpm: float,
     return SpeedGrid(K=K, N=N, w=w, beta=beta, g=g, k=k, e=e, e_rate=e_rate,
                      k_bar=float(k_bar_arr[0]), dk_t=dk_t, u_structure=u_structure,
                      s_struct=s_struct, damp=damp, eps=eps, e0=e0,
-                     k0=float(stiffness(0.0)), rpm=rpm, stiffness_id=id(stiffness))
+                     k0=float(stiffness(0.0)), rpm=rpm, stiffness_id=id(stiffness),
+                     dk_band=band_limited(dk_t[0], K))
 
 
 def _rigid_level(params: DynamicsParams, grid: SpeedGrid, torque: float) -> float:
@@ -540,7 +542,12 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
         off = np.where(a, 0.0, k)
         kb = k_bar - float(off.mean())
         hq, u0, x0 = receptance(kb)
-    base = BalanceOperator(dk_t, damp[None], hq[None], K, N)
+    if band_products and grid.dk_band is not None:
+        # Δk ∗ s_δ for q ≤ K on the product grid: exact there (band_limited), a third of
+        # the balance grid's FFT length
+        base = BalanceOperator(grid.dk_band[None], damp[None], hq[None], K, product_grid(K))
+    else:
+        base = BalanceOperator(dk_t, damp[None], hq[None], K, N)
     r = base.convolve(delta[None])[0] + (k_bar - kb) * damp * delta - eps \
         - rfft(off * s)[: K + 1] / N
     r[0] = r[0].real

@@ -115,6 +115,18 @@ RETRY_MATVECS = 1500
 #: every ANCHOR_SPACING-th contact-grid speed node starts its reference-torque orbit from the
 #: linear solution, the others continue from their neighbours towards it (:class:`_NodeSolver`)
 ANCHOR_SPACING = CONTACT_SUBDIVISION
+#: predecessors a node's start extrapolates through (a polynomial of degree one less in
+#: the node index: quadratic; from two, a straight line, 26.1 → 25.3 operator applications
+#: per solve on the field benchmark's first 8 records, records within 3e-7)
+EXTRAPOLATION_POINTS = 3
+#: the separated node solves' relative residual is this × ``hb_tol`` (1e-5 at the default
+#: 1e-6, the active set's own LOOSE_TOL): a decade of GMRES less per active-set iteration,
+#: −12 % CPU per field record; it moves the records by ≤ 1.8e-4 rms (8 field records),
+#: ~7× below the contact part's own interpolation error (speed nodes 4 → 8 per linear node:
+#: ≤ 1.2e-3) and 1e-2 of its error against SDIRK2 (docs/realism.md §5.2)
+SEPARATED_TOL_FACTOR = 10.0
+#: the extrapolation's weights to the next node from the n previous ones (nearest first)
+_EXTRAPOLATION = {1: (1.0,), 2: (2.0, -1.0), 3: (3.0, -3.0, 1.0), 4: (4.0, -6.0, 4.0, -1.0)}
 
 
 def node_rpm(index) -> np.ndarray:
@@ -426,20 +438,28 @@ class _NodeSolver:
             r = m % ANCHOR_SPACING
             s = -1 if r <= ANCHOR_SPACING // 2 else 1       # towards the nearest anchor
             anchor = m - r if s < 0 else m - r + ANCHOR_SPACING
-            prev = self.orbit(m + s, 0)
-            prev2 = (self.orbit(m + 2 * s, 0) if m + s != anchor and not prev.retried
-                     else None)
+            chain = [(m + i * s, 0) for i in range(1, EXTRAPOLATION_POINTS + 1)]
+            # the chain stops at the anchor: nothing beyond it is solved for this node
+            stop = next((i + 1 for i, (mi, _) in enumerate(chain) if mi == anchor),
+                        len(chain))
         else:
             s = -1 if j > 0 else 1
-            prev = self.orbit(m, j + s)
-            prev2 = (self.orbit(m, j + 2 * s) if abs(j) >= 2 and not prev.retried
-                     else None)
-        if not prev.converged or (prev2 is not None and not prev2.converged):
+            chain = [(m, j + i * s) for i in range(1, EXTRAPOLATION_POINTS + 1)]
+            stop = next((i + 1 for i, (_, ji) in enumerate(chain) if ji == 0), len(chain))
+        # the predecessors up to the first one solved again from the linear solution (a
+        # branch switch: nothing extrapolates through it) and no further than the anchor
+        prev = []
+        for key in chain[:stop]:
+            o = self.orbit(*key)
+            prev.append(o)
+            if o.retried or not o.converged:
+                break
+        if not all(o.converged for o in prev):
             return None, False
         K = self.order(m)
-        start = _fit(prev.delta, K)
-        if prev2 is not None:
-            start = 2 * start - _fit(prev2.delta, K)
+        # polynomial extrapolation in the node index (ln Ω or ln τ) through the predecessors
+        weights = _EXTRAPOLATION[len(prev)]
+        start = sum(c * _fit(o.delta, K) for c, o in zip(weights, prev, strict=True))
         return start, False
 
     def orbit(self, m: int, j: int) -> _NodeOrbit:
@@ -457,7 +477,8 @@ class _NodeSolver:
         else:
             grid = self.grid(m)
             T = float(torque_nodes(self.torque_nm, j))
-            kw = dict(order=grid.K, grid=grid, tol=self.tol, band_products=True)
+            kw = dict(order=grid.K, grid=grid, tol=self.tol * SEPARATED_TOL_FACTOR,
+                      band_products=True)
             # from the linear solution a slow (not a wandering) solve gets the retry's
             # budget; from a neighbour's orbit the contact set is nearly right: straight to
             # the tolerance
@@ -1018,9 +1039,12 @@ def _contact_part(corr, L: int, i: np.ndarray, ta: np.ndarray, speed: np.ndarray
     only the 4 × 4 nodes of its stencil; ``speed`` [rad/s] on the fine grid."""
     tidx, fine, parts, tau = corr
     J, nodes = len(tidx), len(fine)
-    spec = np.zeros((J, nodes, L // 2 + 1), dtype=complex)
-    spec[:, :, : parts.shape[2]] = np.swapaxes(parts, 0, 1) * L
     real = ta.dtype
+    # the tables' inverse FFT in the gathers' precision (GATHER_DTYPE): single-precision
+    # rounding, ~1e-6 of the contact part (itself ≤ ~20 % of w), where the tables were
+    # rounded to it anyway; half the transform's time and memory (J × nodes rows of L)
+    spec = np.zeros((J, nodes, L // 2 + 1), dtype=np.result_type(real, 1j))
+    spec[:, :, : parts.shape[2]] = np.swapaxes(parts, 0, 1) * L
     tables = np.empty((J, nodes, L + 3), dtype=real)
     tables[:, :, 1:L + 1] = irfft(spec, n=L, axis=-1)          # (torque, speed, angle)
     # one wrapped sample before and two after each period for the 4-point stencil
@@ -1029,10 +1053,11 @@ def _contact_part(corr, L: int, i: np.ndarray, ta: np.ndarray, speed: np.ndarray
     flat = tables.ravel()
     x = node_position(speed * 60 / (2 * math.pi)) * CONTACT_SUBDIVISION - fine[0]
     n0 = np.clip(np.floor(x).astype(np.int64), 1, nodes - 3)
-    wts = lagrange_weights(x - n0).astype(real)                  # (4, N) across speeds
+    # the node weights in the gathers' precision from the start (rounding 1e-7 of a weight)
+    wts = lagrange_weights((x - n0).astype(real))                # (4, N) across speeds
     xt = np.log(tau / torque_nm) / math.log(TORQUE_RATIO) - tidx[0]
     m0 = np.clip(np.floor(xt).astype(np.int64), 1, J - 3)
-    lw = lagrange_weights(xt - m0).astype(real)                  # (4, N) across torques
+    lw = lagrange_weights((xt - m0).astype(real))                # (4, N) across torques
     stride = L + 3
     base = ((m0 - 1) * nodes + (n0 - 1)) * stride + i
     acc = np.zeros(tau.size, dtype=real)
