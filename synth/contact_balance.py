@@ -278,10 +278,35 @@ class SpeedGrid:
     dk_band: np.ndarray | None = None   # Δk on :func:`product_grid` (:func:`band_limited`)
 
 
+def _curve_samples(stiffness: PeriodicStiffness, N: int, memo: dict | None):
+    """(k, e, left + right slope of e on the N-point grid θ_j = 2πPj/N, k(0), e(0) or None)
+    of a mesh curve, from ``memo`` (:func:`speed_grid`) if it holds them for N."""
+    key = ("samples", int(N))
+    if memo is not None and key in memo:
+        return memo[key]
+    P = stiffness.revolutions
+    theta = np.arange(N) * (2 * math.pi * P / N)
+    out = (stiffness(theta), stiffness.error_at(theta),
+           stiffness.error_slope(theta, "left") + stiffness.error_slope(theta, "right"),
+           float(stiffness(0.0)),
+           None if stiffness.error is None else float(stiffness.error_at(0.0)))
+    for a in out[:3]:
+        a.setflags(write=False)
+    if memo is not None:
+        memo[key] = out
+    return out
+
+
 def speed_grid(params: DynamicsParams, stiffness: PeriodicStiffness, rpm: float, *,
-               order: int, samples: int | None = None) -> SpeedGrid:
+               order: int, samples: int | None = None,
+               memo: dict | None = None) -> SpeedGrid:
     """The torque-independent part of :func:`separated_balance` at one speed (its
-    parameters ``rpm``, ``order``, ``samples``; :class:`SpeedGrid`)."""
+    parameters ``rpm``, ``order``, ``samples``; :class:`SpeedGrid`).
+
+    ``memo``: a dict kept by a caller that makes the grids of one ``stiffness`` at several
+    speeds (the separated node solves): the curve's samples on an N-point grid (stiffness,
+    error, its slopes) and at θ = 0 are taken from it where an earlier speed had the same
+    N — the same values (functions of N alone), made once."""
     rpm = float(rpm)
     if not (math.isfinite(rpm) and rpm > 0):
         raise InputError(f"separated_balance: rpm must be positive, got {rpm!r}")
@@ -300,12 +325,9 @@ def speed_grid(params: DynamicsParams, stiffness: PeriodicStiffness, rpm: float,
     w = Omega * q
     beta = params.mesh_damping_coef
     g = mesh_vector(params)
-    theta = np.arange(N) * (2 * math.pi * P / N)
-    k = stiffness(theta)
-    e = stiffness.error_at(theta)
+    k, e, slopes, k0, e0 = _curve_samples(stiffness, N, memo)
     # ė at the grid points: the mean of the slopes either side (e is piecewise linear)
-    e_rate = 0.5 * Omega * P * (stiffness.error_slope(theta, "left")
-                                + stiffness.error_slope(theta, "right"))
+    e_rate = 0.5 * Omega * P * slopes
     k_bar_arr, dk_t = stiffness_fluctuation([stiffness], K, N)
     u_structure = structure_harmonics(params, rpm, P, K)                # (K, 6) H₀g
     s_struct = np.einsum("qi,i->q", u_structure, g)
@@ -314,11 +336,10 @@ def speed_grid(params: DynamicsParams, stiffness: PeriodicStiffness, rpm: float,
     if stiffness.error is not None:
         eps = excitation_coefficients(stiffness, Omega * P, beta, q)
     eps[0] = eps[0].real
-    e0 = None if stiffness.error is None else float(stiffness.error_at(0.0))
     return SpeedGrid(K=K, N=N, w=w, beta=beta, g=g, k=k, e=e, e_rate=e_rate,
                      k_bar=float(k_bar_arr[0]), dk_t=dk_t, u_structure=u_structure,
                      s_struct=s_struct, damp=damp, eps=eps, e0=e0,
-                     k0=float(stiffness(0.0)), rpm=rpm, stiffness_id=id(stiffness),
+                     k0=k0, rpm=rpm, stiffness_id=id(stiffness),
                      dk_band=band_limited(dk_t[0], K))
 
 

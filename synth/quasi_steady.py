@@ -405,14 +405,16 @@ class _NodeSolver:
         self.torque_nm, self.tol, self.order = float(torque_nm), float(tol), order
         self.physics = ("separated", params, curve_digest(curve), self.torque_nm, self.tol)
         self.grids: dict = {}
+        self.samples: dict = {}
         self.g = mesh_vector(params)
 
     def grid(self, m: int):
         from synth.contact_balance import speed_grid
 
         if m not in self.grids:
+            # the curve's samples shared by the speeds whose grids have the same length
             self.grids[m] = speed_grid(self.params, self.curve, float(contact_node_rpm(m)),
-                                       order=self.order(m))
+                                       order=self.order(m), memo=self.samples)
         return self.grids[m]
 
     def linear_start(self, m: int, j: int) -> np.ndarray:
