@@ -194,6 +194,42 @@ def _gmres(matvec, b: np.ndarray, x0: np.ndarray, *, atol: float, restart: int =
     return x, rnorm, count
 
 
+#: largest contraction of the residual per step, over the last three, that
+#: :func:`_fixed_point_then_gmres` keeps iterating with (beyond it GMRES takes over)
+FIXED_POINT_MAX_RATE = 0.85
+
+
+def _fixed_point_then_gmres(matvec, b: np.ndarray, x0: np.ndarray, *, atol: float,
+                            max_matvecs: int = 800) -> tuple[np.ndarray, float, int]:
+    """A x = b (A = I + B) by the fixed-point iteration x ← x + (b − A x) while it
+    contracts, then :func:`_gmres` from its last iterate; as :func:`_gmres`'s result.
+
+    On the separated node orbits of the field preset B contracts the residual by ~0.6 per
+    step (measured: 0.33–0.81), a little slower than GMRES's ~0.55, but a step is one
+    operator application and a vector update where a GMRES step adds its Gram–Schmidt
+    against the growing basis — about as long as the application itself at K ≈ 1000.
+    Each step's residual is the true one, so the stopping test is exact.  Where the
+    geometric-mean contraction of the last three steps exceeds
+    :data:`FIXED_POINT_MAX_RATE` (near a resonance, or a stalling contact set) GMRES
+    finishes the solve."""
+    x = x0.copy()
+    r = b - matvec(x)
+    count = 1
+    norms = [float(_norm(r))]
+    while norms[-1] > atol and count < max_matvecs:
+        rate = (norms[-1] / norms[-4]) ** (1 / 3) if len(norms) >= 4 else \
+            norms[-1] / norms[-2] if len(norms) >= 2 else 0.0
+        if rate > FIXED_POINT_MAX_RATE:
+            y, rnorm, more = _gmres(matvec, b, x, atol=atol,
+                                    max_matvecs=max(1, max_matvecs - count))
+            return y, rnorm, count + more
+        x += r
+        r = b - matvec(x)
+        count += 1
+        norms.append(float(_norm(r)))
+    return x, norms[-1], count
+
+
 def _single_matvec(op: BalanceOperator):
     """``v ↦ op.matvec(v[None], [0])[0]`` for an operator of one scenario, with the same
     operations in the same order (so the same bits) and the spectrum buffer, the member's
@@ -425,7 +461,8 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
                       samples: int | None = None, tol: float = 1e-9,
                       max_sets: int = MAX_SETS, grid: SpeedGrid | None = None,
                       max_matvecs: int = MAX_MATVECS, band_products: bool = False,
-                      loose_first: bool = True) -> SeparatedBalance:
+                      loose_first: bool = True, fixed_point: bool = False
+                      ) -> SeparatedBalance:
     """Steady orbit with tooth separation by the active-set harmonic balance (module docstring).
 
     Parameters
@@ -453,6 +490,9 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
         contact set is nearly the answer (a neighbouring orbit's), where the polish would
         restart GMRES for the last decade (one active-set iteration and ~5 operator
         applications fewer)
+    fixed_point : the linear solves by the fixed-point iteration while it contracts, GMRES
+        after (:func:`_fixed_point_then_gmres`): the same tolerance, less time per
+        operator application
     """
     rpm = float(rpm)
     torque = float(torque)
@@ -530,10 +570,10 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
         rhs = rhs + hq * (eps - rfft(off * error_force)[: K + 1] / N)
         b = pack(rhs[None])[0]
         scale = float(_norm(b))
-        y, rnorm, count = _gmres(_single_matvec(op), b,
-                                 pack(delta[None])[0],
-                                 atol=(LOOSE_TOL if loose else tol) * scale,
-                                 max_matvecs=max(1, int(max_matvecs) - matvecs))
+        solve = _fixed_point_then_gmres if fixed_point else _gmres
+        y, rnorm, count = solve(_single_matvec(op), b, pack(delta[None])[0],
+                                atol=(LOOSE_TOL if loose else tol) * scale,
+                                max_matvecs=max(1, int(max_matvecs) - matvecs))
         matvecs += count
         sets += 1
         delta = unpack(y[None])[0]

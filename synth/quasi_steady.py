@@ -125,6 +125,10 @@ EXTRAPOLATION_POINTS = 3
 #: ~7× below the contact part's own interpolation error (speed nodes 4 → 8 per linear node:
 #: ≤ 1.2e-3) and 1e-2 of its error against SDIRK2 (docs/realism.md §5.2)
 SEPARATED_TOL_FACTOR = 10.0
+#: the separated node solves' linear systems by the fixed-point iteration while it
+#: contracts, GMRES after (:func:`synth.contact_balance.separated_balance`'s
+#: ``fixed_point``)
+FIXED_POINT = True
 #: the extrapolation's weights to the next node from the n previous ones (nearest first)
 _EXTRAPOLATION = {1: (1.0,), 2: (2.0, -1.0), 3: (3.0, -3.0, 1.0), 4: (4.0, -6.0, 4.0, -1.0)}
 
@@ -480,7 +484,7 @@ class _NodeSolver:
             grid = self.grid(m)
             T = float(torque_nodes(self.torque_nm, j))
             kw = dict(order=grid.K, grid=grid, tol=self.tol * SEPARATED_TOL_FACTOR,
-                      band_products=True)
+                      band_products=True, fixed_point=FIXED_POINT)
             # from the linear solution a slow (not a wandering) solve gets the retry's
             # budget; from a neighbour's orbit the contact set is nearly right: straight to
             # the tolerance

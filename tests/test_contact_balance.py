@@ -194,3 +194,47 @@ def test_a_shared_speed_grid_gives_the_same_bits_and_a_foreign_one_is_refused():
     with pytest.raises(InputError, match="another speed"):
         separated_balance(req.dynamics, stiff, req.rpm * 1.01, 10.0, order=lin.order,
                           grid=grid)
+
+
+def test_the_fixed_point_solver_meets_its_tolerance_and_hands_a_slow_system_to_gmres():
+    """_fixed_point_then_gmres on A = I + B against numpy's direct solve: with B's
+    spectral radius 0.5 it converges by the fixed point alone (one application per step,
+    ~20 steps for 6 decades); at 1.5, where the fixed point diverges, GMRES takes over
+    after a few steps and still meets the tolerance."""
+    from synth.contact_balance import _fixed_point_then_gmres
+
+    rng = np.random.default_rng(3)
+    n = 60
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    b = rng.standard_normal(n)
+    # B's eigenvalues on the circle |z| = 0.5, then on |z − 1.2| = 0.3 (spectral radius
+    # 1.5: the fixed point diverges; A's eigenvalues 2.2 ± 0.3 suit GMRES)
+    for centre, radius, fixed_point_only in ((0.0, 0.5, True), (1.2, 0.3, False)):
+        lam = centre + radius * np.exp(2j * np.pi * rng.random(n // 2))
+        D = np.zeros((n, n))
+        for i, z in enumerate(lam):             # real 2×2 blocks with eigenvalues z, z̄
+            D[2 * i:2 * i + 2, 2 * i:2 * i + 2] = [[z.real, z.imag], [-z.imag, z.real]]
+        A = np.eye(n) + Q @ D @ Q.T
+        x, rnorm, count = _fixed_point_then_gmres(lambda v, A=A: A @ v, b, np.zeros(n),
+                                                  atol=1e-6 * np.linalg.norm(b))
+        exact = np.linalg.solve(A, b)
+        assert np.linalg.norm(b - A @ x) <= 1e-6 * np.linalg.norm(b) * 1.0001
+        assert rnorm == pytest.approx(np.linalg.norm(b - A @ x), rel=1e-6)
+        assert np.linalg.norm(x - exact) < 1e-4 * np.linalg.norm(exact)
+        if fixed_point_only:
+            assert count <= 25                 # 0.5 per step: ~20 for 6 decades
+        else:
+            assert count < 40                  # a few fixed-point steps, then GMRES
+
+
+def test_the_fixed_point_linear_solves_give_the_same_orbit():
+    """fixed_point=True (the separated node solves' linear solver): the same contact set
+    and orbit as GMRES, to the solves' tolerance."""
+    req, stiff, lin = _separating()
+    kw = dict(order=lin.order, tol=1e-6, band_products=True)
+    a = separated_balance(req.dynamics, stiff, req.rpm, req.torque_nm, **kw)
+    b = separated_balance(req.dynamics, stiff, req.rpm, req.torque_nm, fixed_point=True, **kw)
+    assert a.converged and b.converged and (~a.contact).mean() > 0.01
+    assert np.array_equal(a.contact, b.contact)
+    scale = np.abs(a.excitation).max()
+    assert np.abs(a.excitation - b.excitation).max() < 1e-5 * scale

@@ -260,6 +260,7 @@ def test_a_node_whose_neighbours_orbit_stalls_is_solved_again_from_the_linear_on
     from synth.crack import Crack
     from synth.harmonic_balance import excitation_harmonics
     from synth.quasi_steady import (
+        FIXED_POINT,
         SEPARATED_TOL_FACTOR,
         clear_node_cache,
         contact_node_order,
@@ -295,9 +296,9 @@ def test_a_node_whose_neighbours_orbit_stalls_is_solved_again_from_the_linear_on
     grid = speed_grid(dyn, curve, rpm, order=K)
     ex = excitation_harmonics(dyn, [curve], [rpm], order=K, tol=1e-6)
     start = linear_deflection(dyn, grid, 10.0, 10.0 * ex.torque[0] + ex.error[0])
-    # the node solves' tolerance: hb_tol (1e-6) × SEPARATED_TOL_FACTOR
+    # the node solves' tolerance (hb_tol 1e-6 × SEPARATED_TOL_FACTOR) and linear solver
     direct = solve(dyn, curve, rpm, 10.0, order=K, start=start, tol=1e-6 * SEPARATED_TOL_FACTOR,
-                   max_matvecs=1500, band_products=True)
+                   max_matvecs=1500, band_products=True, fixed_point=FIXED_POINT)
     assert direct.converged
     np.testing.assert_array_equal(W[0, 0], direct.excitation)
 
