@@ -392,11 +392,14 @@ class _NodeSolver:
       :data:`ANCHOR_SPACING`) starts from the linear solution at that node
       (:func:`synth.contact_balance.linear_deflection` of the node's own linear
       excitation);
-    - another (m, 0) from its neighbour towards the nearest anchor (below on a tie), on
-      the straight line through that neighbour and the next one where both lie on that
-      side of the anchor;
-    - (m, j ≠ 0) from (m, j ∓ 1), on the straight line through (m, j ∓ 1) and (m, j ∓ 2)
-      where |j| ≥ 2 and (m, j ∓ 1) was not solved again.
+    - another (m, 0) from its neighbour towards the nearest anchor (below on a tie),
+      extrapolated through up to :data:`EXTRAPOLATION_POINTS` neighbours on that side,
+      the anchor the last;
+    - (m, j ≠ 0) from (m, j ∓ 1), extrapolated through up to
+      :data:`EXTRAPOLATION_POINTS` of (m, j ∓ 1), (m, j ∓ 2), … , (m, 0) the last;
+
+    and none through a node that was solved again from the linear solution (a branch
+    switch).
 
     So a node's start, and with it its bits, do not depend on which record asked for it
     first or which other nodes it asked for: records of one machine share the solves
@@ -534,8 +537,9 @@ def separated_node_excitation(params: DynamicsParams, curve: PeriodicStiffness, 
     node ``tnodes`` (indices j of :func:`torque_nodes` about ``torque_nm``) —
     (nodes, tnodes, K + 1), K the smallest of the nodes' orders — and whether every
     contact set settled.  ``order``: the span harmonics of the solves, one for all nodes
-    or a callable of the node index m (:func:`contact_node_order`); ``tol``: the final
-    relative residual of each solve (the linear node solves' ``hb_tol``).
+    or a callable of the node index m (:func:`contact_node_order`); ``tol``: the linear
+    node solves' ``hb_tol`` (each separated solve's final relative residual is
+    :data:`SEPARATED_TOL_FACTOR` × ``tol``).
 
     Each node's solve is a function of its key — the rig, a digest of the mesh curve, the
     nominal torque, the tolerance, its order and (m, j) — alone (:class:`_NodeSolver`),
