@@ -73,8 +73,10 @@ two never overlap.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import pandas as pd
@@ -98,6 +100,22 @@ LEAK_COLUMN = "ord_tsa_leak"
 LINE_NOISE_RATIO = 100.0
 #: The residual against the noise expected in it (tables with :data:`NOISE_COLUMN`).
 NOISE_FEATURES = ("b_resid_snr", "b_resid_band_snr")
+#: The mesh-order residual over the baseline's load-proportional part, in units of a
+#: reference crack (:func:`stiffness_referenced`; docs/features.md §8).
+STIFFNESS_FEATURES = ("b_resid_stiffness",)
+#: Whether :meth:`HealthyBaseline.reference` (with ``noise``) adds :data:`STIFFNESS_FEATURES`
+#: and :meth:`HealthyBaseline.feature_names` lists them as model inputs (so the feature set
+#: ``core-snr`` of ``gearcm run`` / ``train`` holds them).  Off by default: measured as an
+#: input of ``gearcm run`` on three dataset seeds and not adopted (README, "What limits the
+#: severity model now").  The environment variable GEARCM_STIFFNESS_INPUT=1 turns it on in
+#: every process of a run (the fits run in worker processes that import this module anew).
+STIFFNESS_INPUT = os.environ.get("GEARCM_STIFFNESS_INPUT", "") == "1"
+#: The reference crack of :func:`crack_profile`: level [%], angle [deg], limiting line.
+REFERENCE_CRACK = (30.0, 20.0, "mll")
+#: Mesh harmonics whose healthy compliance harmonic is below this share of the first are
+#: left out of :func:`stiffness_referenced` (near a zero of |C_h| the profile is a ratio of
+#: two small numbers and the measured harmonic is no longer the compliance's).
+PROFILE_FLOOR = 0.02
 #: Teeth of the pinion of tables without a ``pinion_teeth`` column (the paper's pair).
 PAPER_PINION_TEETH = int(paper_pair().pinion.teeth)
 #: Features never referenced (bookkeeping or the operating point itself).
@@ -263,6 +281,111 @@ def baseline_residual(average: np.ndarray, baseline: np.ndarray, teeth: int
             float(np.sum(bb * rb)) / w if w > 0 else np.nan)
 
 
+def load_slope(averages: Sequence[np.ndarray], torques: Sequence[float],
+               orders: np.ndarray) -> np.ndarray:
+    """S_o, the load-proportional part per N m of healthy averages' order spectra at ``orders``.
+
+    Quasi-statically the transmission error is T / (r k(θ)) + e(θ): its stiffness part
+    scales with the torque T, its gear-error part does not, and both reach the sensor
+    through the same path at each order.  With the averages of one machine and speed at
+    two loads or more, the least-squares fit of X_o(T) = T S_o + E_o over the records gives
+    S_o (complex, one revolution's DFT as :func:`band_energies`); E_o, the errors' part, is
+    fitted and dropped.  All NaN with fewer than two distinct loads.
+    """
+    T = np.asarray(torques, dtype=float)
+    if T.size != len(averages):
+        raise ValueError(f"{len(averages)} averages but {T.size} torques")
+    if np.unique(T).size < 2:
+        return np.full(len(orders), np.nan + 0j)
+    X = np.array([np.fft.rfft(np.asarray(a, dtype=float))[orders] for a in averages])
+    tc = T - T.mean()
+    return (tc @ (X - X.mean(axis=0))) / float(tc @ tc)
+
+
+@lru_cache(maxsize=8)
+def crack_profile(harmonics: int, points: int = 2048) -> tuple[np.ndarray, np.ndarray]:
+    """(φ_h, kept_h), h = 1 … ``harmonics``: what the reference crack changes of each mesh
+    harmonic of the static compliance, relative to the healthy one,
+
+    .. math:: φ_h = |C'_{hz} - C_{hz}|^2 / |C_{hz}|^2
+
+    with C_o the DFT over one pinion revolution (``points`` samples) of the healthy pair's
+    static deflection per unit force 1/k(θ) (:func:`synth.tvms.mesh_stiffness`, the paper's
+    pair, rigid body, 10 N m) and C' that of the pair with :data:`REFERENCE_CRACK` on one
+    tooth.  ``kept_h``: |C_hz| ≥ :data:`PROFILE_FLOOR` |C_z| (near a zero of the healthy
+    harmonic φ_h is a ratio of small numbers).  Computed once per process (~1.5 s of CPU).
+    """
+    import warnings
+
+    from synth.crack import Crack
+    from synth.tvms import MeshModel, mesh_stiffness
+
+    pair = paper_pair()
+    level, angle, line = REFERENCE_CRACK
+    grid = np.arange(points) * 2 * np.pi / points
+    spectra = []
+    for crack in (None, Crack(level_percent=level, angle_deg=angle, limiting_line=line)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            curve = mesh_stiffness(pair, crack, torque=10.0, model=MeshModel(body="rigid"))
+        k = np.interp(grid, curve.pinion_angle, curve.stiffness, period=2 * np.pi)
+        spectra.append(np.fft.rfft(1.0 / k))
+    z = int(pair.pinion.teeth)
+    orders = z * np.arange(1, harmonics + 1)
+    healthy, cracked = spectra[0][orders], spectra[1][orders]
+    kept = np.abs(healthy) >= PROFILE_FLOOR * np.abs(spectra[0][z])
+    return (np.abs(cracked - healthy) ** 2 / np.abs(healthy) ** 2, kept)
+
+
+def stiffness_referenced(average: np.ndarray, baseline: np.ndarray, slope: np.ndarray,
+                         torque: float, teeth: int, noise: np.ndarray,
+                         profile: tuple[np.ndarray, np.ndarray],
+                         lines: tuple[np.ndarray, np.ndarray] | None = None,
+                         ratio: float = LINE_NOISE_RATIO) -> float:
+    """``b_resid_stiffness``: the residual at the mesh orders over the load-proportional
+    part of the baseline there, in units of the reference crack's.
+
+    At a mesh order o = hz the residual r_o of the record against its baseline and the
+    baseline's stiffness part T S_o (:func:`load_slope`, at the record's torque T) pass
+    through the same transfer path H_o, and a crack's change of the compliance harmonic
+    ΔC_o is a change of the stiffness part, so |r_o|² / |T S_o|² = |ΔC_o|² / |C_o|²: free of
+    the path, of the load and of the gear errors (whose part E_o the load fit leaves out).
+    Against the reference crack's profile φ_h (:func:`crack_profile`) the least-squares
+    scale over the kept harmonics, each weighted by its noise,
+
+    .. math:: g = \\frac{\\sum_h p_h (|r_{hz}|^2 - n_h) / n_h^2}{\\sum_h p_h^2 / n_h^2},
+              \\qquad p_h = φ_h |T S_{hz}|^2,
+
+    n_h the noise per order bin of record and baseline in band h (``noise``, as
+    :func:`noise_referenced`; |r|² − n is unbiased, of variance ≈ n² for a small crack):
+    g ≈ 0 for a healthy record, 1 for a crack that changes each compliance harmonic as the
+    reference crack does.  ``lines``: as :func:`noise_referenced` (the lines' spectra taken
+    off r, and an order where they exceed ``ratio`` n_h left out).  NaN when no harmonic is
+    left (no slope: the baseline has one load at the record's speed).
+    """
+    phi, kept = profile
+    noise = np.asarray(noise, dtype=float)
+    spec = np.fft.rfft(np.asarray(average, dtype=float) - np.asarray(baseline, dtype=float))
+    h = min(noise.size, np.asarray(slope).size, phi.size, (spec.size - 1) // teeth)
+    orders = teeth * np.arange(1, h + 1)
+    r = spec[orders]
+    n = noise[:h]
+    keep = kept[:h] & (n > 0) & np.isfinite(slope[:h])
+    if lines is not None:
+        own, base = (np.asarray(v) for v in lines)
+        at = orders < min(own.size, base.size)
+        lo, lb = np.zeros(h, dtype=complex), np.zeros(h, dtype=complex)
+        lo[at], lb[at] = own[orders[at]], base[orders[at]]
+        r = r - (lo - lb)
+        keep &= np.abs(lo) ** 2 + np.abs(lb) ** 2 <= ratio * n
+    if not keep.any():
+        return np.nan
+    p = phi[:h][keep] * np.abs(torque * slope[:h][keep]) ** 2
+    w = 1.0 / n[keep] ** 2
+    den = float(np.sum(w * p * p))
+    return float(np.sum(w * p * (np.abs(r[keep]) ** 2 - n[keep])) / den) if den > 0 else np.nan
+
+
 class BaselineLeakError(ValueError):
     """A record would be compared with a baseline that contains it."""
 
@@ -380,8 +503,10 @@ class HealthyBaseline:
         return cls(baseline[cols].reset_index(drop=True), feats,
                    frozenset(record_keys(baseline)), machine)
 
-    def feature_names(self, *, residual: bool = True, noise: bool = False) -> list[str]:
-        """Names of the baseline-relative features :meth:`reference` returns."""
+    def feature_names(self, *, residual: bool = True, noise: bool = False,
+                      stiffness: bool | None = None) -> list[str]:
+        """Names of the baseline-relative features :meth:`reference` returns (``stiffness``:
+        :data:`STIFFNESS_FEATURES` with the noise features; None: :data:`STIFFNESS_INPUT`)."""
         positive = self._positive()
         out = [f"bz_{f}" for f in self.features]
         out += [f"br_{f}" for f in self.features if positive[f]]
@@ -389,6 +514,8 @@ class HealthyBaseline:
             out += list(RESIDUAL_FEATURES)
             if noise and NOISE_COLUMN in self.table.columns:
                 out += list(NOISE_FEATURES)
+                if STIFFNESS_INPUT if stiffness is None else stiffness:
+                    out += list(STIFFNESS_FEATURES)
         else:
             out.append("b_distance")
         return out
@@ -414,13 +541,16 @@ class HealthyBaseline:
         return np.where(s > 0, s, np.maximum(np.abs(X.mean(axis=0)) * 1e-6, 1e-300))
 
     def reference(self, table: pd.DataFrame, *, residual: bool = True,
-                  noise: bool = False) -> pd.DataFrame:
+                  noise: bool = False, stiffness: bool | None = None) -> pd.DataFrame:
         """Baseline-relative features of every record of ``table`` (same row order).
 
         ``noise``: also the residual against the noise measured in the records
         (:data:`NOISE_FEATURES`, :func:`noise_referenced`; baselines and tables with the
         ``ord_tsa_noise`` column).  Model inputs with the feature set ``core-snr``
-        (:func:`learn.models.select_features`; README, Learning).
+        (:func:`learn.models.select_features`; README, Learning).  ``stiffness``: with
+        ``noise``, also :data:`STIFFNESS_FEATURES` (:func:`stiffness_referenced`; the slope
+        from the machine's baseline records at the matched point's speed; None:
+        :data:`STIFFNESS_INPUT`).
 
         Raises
         ------
@@ -476,6 +606,9 @@ class HealthyBaseline:
             LEAK_COLUMN in table.columns
         leaks = table[LEAK_COLUMN].tolist() if with_leak else None
         snr = np.full((n, len(NOISE_FEATURES)), np.nan)
+        with_stiff = with_noise and (STIFFNESS_INPUT if stiffness is None else stiffness)
+        stiff = np.full(n, np.nan)
+        slopes: dict[tuple, np.ndarray] = {}
         cache: dict[tuple, tuple] = {}
         for i in range(n):
             rows = by_machine.get(t_machine[i])
@@ -526,15 +659,35 @@ class HealthyBaseline:
                             raise ValueError(f"record {i}: its {LEAK_COLUMN} has {lk.size} "
                                              f"orders, the baseline's {b_leak.size}")
                         lines = (lk, b_leak)
+                    ratio = getattr(self, "line_noise_ratio", LINE_NOISE_RATIO)
                     snr[i] = noise_referenced(a, avg, int(teeth[i]), nz + b_noise, lines,
-                                              getattr(self, "line_noise_ratio",
-                                                      LINE_NOISE_RATIO))
+                                              ratio)
+                    if with_stiff:
+                        sk = (t_machine[i], pts[0][0], int(teeth[i]))
+                        if sk not in slopes:
+                            slopes[sk] = self._slope(rows, pts[0][0], int(teeth[i]),
+                                                     nz.size)
+                        stiff[i] = stiffness_referenced(
+                            a, avg, slopes[sk], tq[i], int(teeth[i]), nz + b_noise,
+                            crack_profile(nz.size), lines, ratio)
         out = {f"bz_{f}": z[:, j] for j, f in enumerate(self.features)}
         out.update({f"br_{self.features[j]}": lr[:, k] for k, j in enumerate(pos_idx)})
         if with_avg:
             out.update({f: resid[:, j] for j, f in enumerate(RESIDUAL_FEATURES[:-1])})
             if with_noise:
                 out.update({f: snr[:, j] for j, f in enumerate(NOISE_FEATURES)})
+            if with_stiff:
+                out[STIFFNESS_FEATURES[0]] = stiff
         out["b_distance"] = dist
-        return pd.DataFrame(out, index=table.index)[self.feature_names(residual=residual,
-                                                                       noise=noise)]
+        return pd.DataFrame(out, index=table.index)[self.feature_names(
+            residual=residual, noise=noise, stiffness=with_stiff)]
+
+    def _slope(self, rows: np.ndarray, rpm: float, teeth: int, harmonics: int) -> np.ndarray:
+        """:func:`load_slope` at the mesh orders of the baseline records ``rows`` at ``rpm``."""
+        at = rows[np.isclose(self.table["rpm"].to_numpy(dtype=float)[rows], rpm, rtol=0,
+                             atol=1e-9)]
+        avgs = [np.asarray(self.table[AVERAGE_COLUMN].iloc[j], dtype=float) for j in at]
+        size = avgs[0].size // 2 + 1
+        h = min(harmonics, (size - 1) // teeth)
+        return load_slope(avgs, self.table["torque_nm"].to_numpy(dtype=float)[at],
+                          teeth * np.arange(1, h + 1))

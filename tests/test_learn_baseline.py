@@ -374,3 +374,184 @@ def test_records_without_lines_read_as_before_bit_for_bit():
     nz = t.ord_tsa_noise.iloc[1] + t.ord_tsa_noise.iloc[0]
     zero = np.zeros(b.size // 2 + 1, dtype=complex)
     assert noise_referenced(a, b, 36, nz, (zero, zero)) == noise_referenced(a, b, 36, nz)
+
+
+# --- b_resid_stiffness: the mesh-order residual over the load-proportional part ----------
+
+def _stiffness_machine(rng, p=2048, z=36, harmonics=20, error_scale=1.0):
+    """One machine's spectra: S (stiffness part per N m, at the mesh orders only, through
+    its path), E (gear errors' part, every order, load-independent)."""
+    o = np.arange(p // 2 + 1)
+    mesh = (o % z == 0) & (o > 0) & (o <= harmonics * z)
+    S = np.where(mesh, (rng.standard_normal(o.size) + 1j * rng.standard_normal(o.size))
+                 * np.exp(-o / 400), 0.0)
+    E = error_scale * (rng.standard_normal(o.size) + 1j * rng.standard_normal(o.size))
+    E[0] = E[-1] = 0.0
+    return S, E
+
+
+def _with_crack(S, c, phi, z, rng):
+    """S + ΔS, ΔS at each mesh harmonic h of magnitude sqrt(c φ_h) |S_hz|, random phase:
+    a crack whose relative change of every compliance harmonic is c times the profile's."""
+    dS = np.zeros_like(S)
+    for h in range(1, phi.size + 1):
+        dS[h * z] = np.sqrt(c * phi[h - 1]) * S[h * z] * np.exp(2j * np.pi * rng.random())
+    return S + dS
+
+
+def test_load_slope_recovers_the_stiffness_part_and_needs_two_loads():
+    """Spectra T S + E at three loads (E as large as the stiffness part or 100 times it):
+    the fitted slope is S, to rounding; one load gives NaN."""
+    from learn.baseline import load_slope
+
+    rng = np.random.default_rng(1)
+    z = 36
+    orders = z * np.arange(1, 21)
+    for scale in (1.0, 100.0):
+        S, E = _stiffness_machine(rng, error_scale=scale)
+        loads = (6.0, 10.0, 14.0)
+        avgs = [np.fft.irfft(T * S + E, n=2048) for T in loads]
+        got = load_slope(avgs, loads, orders)
+        np.testing.assert_allclose(got, S[orders], rtol=1e-9, atol=1e-9 * scale)
+    assert np.isnan(load_slope(avgs[:1], loads[:1], orders)).all()
+    assert np.isnan(load_slope(avgs[:2], (10.0, 10.0), orders)).all()
+    with pytest.raises(ValueError, match="torques"):
+        load_slope(avgs, loads[:2], orders)
+
+
+def test_stiffness_referenced_returns_the_known_ratio_whatever_path_errors_and_load():
+    """A synthetic TSA with a known stiffness part S and error part E (records at 6, 10,
+    14 N m) and a crack that changes every compliance harmonic by c times the profile:
+    the feature reads c (noise negligible), the same for another transfer path (every
+    order times a random complex gain), errors 100 times larger, and any load."""
+    from learn.baseline import load_slope, stiffness_referenced
+
+    rng = np.random.default_rng(2)
+    z, h = 36, 20
+    orders = z * np.arange(1, h + 1)
+    phi = rng.uniform(1e-5, 1e-3, h)
+    kept = np.ones(h, dtype=bool)
+    kept[9] = False                       # a harmonic left out must not matter
+    noise = np.full(h, 1e-12)
+    for c in (0.5, 3.0):
+        for scale, path in ((1.0, False), (100.0, False), (1.0, True)):
+            S, E = _stiffness_machine(rng, error_scale=scale)
+            if path:
+                gain = rng.uniform(0.1, 10, S.size) * np.exp(2j * np.pi * rng.random(S.size))
+                gain[0] = gain[-1] = 1.0
+                S, E = S * gain, E * gain
+            loads = (6.0, 10.0, 14.0)
+            slope = load_slope([np.fft.irfft(T * S + E, n=2048) for T in loads], loads,
+                               orders)
+            cracked = _with_crack(S, c, phi, z, rng)
+            for T in (6.0, 14.0):
+                base = np.fft.irfft(T * S + E, n=2048)
+                rec = np.fft.irfft(T * cracked + E, n=2048)
+                got = stiffness_referenced(rec, base, slope, T, z, noise, (phi, kept))
+                # the left-out harmonic is the only one whose ratio differs
+                assert got == pytest.approx(c, rel=1e-6), (c, scale, path, T)
+            assert stiffness_referenced(base, base, slope, T, z, noise, (phi, kept)) == \
+                pytest.approx(0.0, abs=1e-6)
+    # no slope (one load at the record's speed): NaN
+    assert np.isnan(stiffness_referenced(rec, base, np.full(h, np.nan + 0j), 10.0, z, noise,
+                                         (phi, kept)))
+
+
+def test_stiffness_referenced_subtracts_the_noise_without_bias():
+    """Circular Gaussian noise of known power per bin on record and baseline: over 400
+    draws the mean reads 0 for a healthy record and c for a cracked one (within 4 standard
+    errors), where without the noise subtraction it would read far above."""
+    from learn.baseline import stiffness_referenced
+
+    rng = np.random.default_rng(3)
+    z, h, p = 36, 20, 2048
+    orders = z * np.arange(1, h + 1)
+    phi = np.full(h, 1e-3)
+    kept = np.ones(h, dtype=bool)
+    S, E = _stiffness_machine(rng)
+    slope = S[orders]
+    T = 10.0
+    crack_power = np.abs(T * S[orders]) ** 2 * phi
+    n_bin = np.full(h, crack_power.mean())          # noise about the crack's size
+    for c in (0.0, 2.0):
+        cracked = _with_crack(S, c, phi, z, rng)
+        got = []
+        for _ in range(400):
+            def noisy(spec):
+                w = (rng.standard_normal(spec.size) + 1j * rng.standard_normal(spec.size))
+                w *= np.sqrt(n_bin[0] / 4)          # record and baseline: n/2 each
+                w[0] = w[-1] = 0.0
+                return np.fft.irfft(spec + w, n=p)
+            got.append(stiffness_referenced(noisy(T * cracked + E), noisy(T * S + E), slope,
+                                            T, z, n_bin, (phi, kept)))
+        got = np.array(got)
+        assert abs(got.mean() - c) < 4 * got.std() / np.sqrt(got.size), (c, got.mean())
+    assert got.std() < 2.0
+
+
+def test_the_reference_crack_reads_one_through_the_static_compliance():
+    """Records that are the static deflection T/k(θ) of the paper's pair (rigid body),
+    healthy at three loads and with the reference crack at 10 N m: the feature reads 1
+    (the profile's own definition, through the whole chain of learn.baseline: slope fit,
+    residual and profile), and a crack of twice the compliance change per harmonic 4."""
+    import warnings
+
+    from learn.baseline import REFERENCE_CRACK, crack_profile, load_slope, stiffness_referenced
+    from synth.crack import Crack
+    from synth.params import paper_pair
+    from synth.tvms import MeshModel, mesh_stiffness
+
+    pair, z, h, p = paper_pair(), 36, 20, 2048
+    grid = np.arange(p) * 2 * np.pi / p
+
+    def compliance(crack):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            c = mesh_stiffness(pair, crack, torque=10.0, model=MeshModel(body="rigid"))
+        return 1.0 / np.interp(grid, c.pinion_angle, c.stiffness, period=2 * np.pi)
+
+    level, angle, line = REFERENCE_CRACK
+    c0 = compliance(None)
+    c1 = compliance(Crack(level_percent=level, angle_deg=angle, limiting_line=line))
+    loads = (6.0, 10.0, 14.0)
+    slope = load_slope([T * c0 for T in loads], loads, z * np.arange(1, h + 1))
+    profile = crack_profile(h)
+    phi, kept = profile
+    assert kept.sum() >= 15 and not kept.all()      # the paper pair's 10th harmonic ~ 0
+    noise = np.full(h, 1e-30)
+    assert stiffness_referenced(10 * c1, 10 * c0, slope, 10.0, z, noise, profile) == \
+        pytest.approx(1.0, rel=1e-6)
+    assert stiffness_referenced(10 * (2 * c1 - c0), 10 * c0, slope, 10.0, z, noise,
+                                profile) == pytest.approx(4.0, rel=1e-6)
+
+
+def test_reference_adds_b_resid_stiffness_only_when_asked():
+    """A table of one machine at one speed and three loads: with ``stiffness=True`` the
+    column equals the function on the matched baseline and the machine's slope, a
+    healthy record reads about 0 and a cracked one its ratio; by default it is neither
+    computed nor listed."""
+    from learn import baseline as bl
+
+    rng = np.random.default_rng(4)
+    z, h, p = 36, 20, 2048
+    S, E = _stiffness_machine(rng)
+    phi, kept = bl.crack_profile(h)
+    cracked = _with_crack(S, 2.0, np.where(kept, phi, 0.0), z, rng)
+    rows = []
+    for i, (T, level, rep) in enumerate([(6.0, 0, 0), (10.0, 0, 0), (14.0, 0, 0),
+                                         (10.0, 0, 1), (10.0, 40, 1), (14.0, 40, 1)]):
+        spec = T * (cracked if level else S) + E
+        rows.append({"scenario_id": f"r{i}", "seed": i, "repeat": rep, "machine_id": "m0",
+                     "rpm": 1000.0, "torque_nm": T, "crack_level_pct": float(level),
+                     "ord_tsa": np.fft.irfft(spec, n=p), "ord_tsa_noise": np.full(h, 1e-12),
+                     "f0": 1.0})
+    t = pd.DataFrame(rows)
+    base, rest = t[t.repeat == 0], t[t.repeat == 1]
+    hb = HealthyBaseline.from_table(base, ["f0"])
+    default = hb.reference(rest, noise=True)
+    assert "b_resid_stiffness" not in default.columns
+    assert "b_resid_stiffness" not in hb.feature_names(noise=True)
+    got = hb.reference(rest, noise=True, stiffness=True)
+    assert list(got.columns) == hb.feature_names(noise=True, stiffness=True)
+    assert got["b_resid_stiffness"].to_numpy() == pytest.approx([0.0, 2.0, 2.0], abs=1e-6)
+    pd.testing.assert_frame_equal(got.drop(columns="b_resid_stiffness"), default)
