@@ -100,9 +100,10 @@ LEAK_COLUMN = "ord_tsa_leak"
 LINE_NOISE_RATIO = 100.0
 #: The residual against the noise expected in it (tables with :data:`NOISE_COLUMN`).
 NOISE_FEATURES = ("b_resid_snr", "b_resid_band_snr")
-#: The mesh-order residual over the baseline's load-proportional part, in units of a
-#: reference crack (:func:`stiffness_referenced`; docs/features.md §8).
-STIFFNESS_FEATURES = ("b_resid_stiffness",)
+#: The residual over the baseline's load-proportional part, in units of a reference crack:
+#: at the mesh orders and over the mesh-harmonic bands (:func:`stiffness_referenced`;
+#: docs/features.md §8).
+STIFFNESS_FEATURES = ("b_resid_stiffness", "b_resid_stiffness_band")
 #: Whether :meth:`HealthyBaseline.reference` (with ``noise``) adds :data:`STIFFNESS_FEATURES`
 #: and :meth:`HealthyBaseline.feature_names` lists them as model inputs (so the feature set
 #: ``core-snr`` of ``gearcm run`` / ``train`` holds them).  Off by default: measured as an
@@ -193,6 +194,17 @@ def noise_referenced(average: np.ndarray, baseline: np.ndarray, teeth: int,
     1/√ratio, and the band keeps its other orders.  Without lines (None or all zero) the
     values are those of the estimate without them, bit for bit.
     """
+    rb, bb, nn, _ = residual_bands(average, baseline, teeth, noise, lines, ratio)
+    return _residual_over_noise(rb, bb, nn)
+
+
+def residual_bands(average: np.ndarray, baseline: np.ndarray, teeth: int,
+                   noise: np.ndarray, lines: tuple[np.ndarray, np.ndarray] | None = None,
+                   ratio: float = LINE_NOISE_RATIO
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(R_h, B_h, N_h, c_h) per mesh-harmonic band: the mesh-band residual's energy, the
+    baseline's, the noise energy N_h = c_h n_h and the order bins c_h counted, the lines'
+    orders left out (:func:`noise_referenced`, whose docstring defines them)."""
     if lines is not None and any(np.any(np.asarray(v) != 0) for v in lines):
         return _with_lines(np.asarray(average, dtype=float), np.asarray(baseline, dtype=float),
                            teeth, np.asarray(noise, dtype=float),
@@ -202,7 +214,7 @@ def noise_referenced(average: np.ndarray, baseline: np.ndarray, teeth: int,
     counts = _bands(np.ones(np.asarray(baseline).size // 2 + 1), teeth)
     h = min(rb.size, np.asarray(noise).size)
     nn = counts[:h] * np.asarray(noise, dtype=float)[:h]
-    return _residual_over_noise(rb[:h], bb[:h], nn)
+    return rb[:h], bb[:h], nn, counts[:h]
 
 
 def line_spectrum(values) -> np.ndarray:
@@ -212,8 +224,8 @@ def line_spectrum(values) -> np.ndarray:
 
 
 def _with_lines(average: np.ndarray, baseline: np.ndarray, teeth: int, noise: np.ndarray,
-                lines: tuple[np.ndarray, np.ndarray], ratio: float) -> tuple[float, float]:
-    """:func:`noise_referenced` with the lines' spectra (its docstring)."""
+                lines: tuple[np.ndarray, np.ndarray], ratio: float) -> tuple[np.ndarray, ...]:
+    """:func:`residual_bands` with the lines' spectra (:func:`noise_referenced`)."""
     own, base_lines = lines
     r = mesh_band(average - baseline, teeth)
     size = r.size // 2 + 1
@@ -232,7 +244,7 @@ def _with_lines(average: np.ndarray, baseline: np.ndarray, teeth: int, noise: np
     rb = np.bincount(idx, res[keep], minlength=h)[:h]
     bb = np.bincount(idx, base[keep], minlength=h)[:h]
     nn = np.bincount(idx, per_order[keep], minlength=h)[:h]
-    return _residual_over_noise(rb, bb, nn)
+    return rb, bb, nn, np.bincount(idx, minlength=h)[:h].astype(float)
 
 
 def _residual_over_noise(rb: np.ndarray, bb: np.ndarray, nn: np.ndarray
@@ -303,11 +315,14 @@ def load_slope(averages: Sequence[np.ndarray], torques: Sequence[float],
 
 
 @lru_cache(maxsize=8)
-def crack_profile(harmonics: int, points: int = 2048) -> tuple[np.ndarray, np.ndarray]:
-    """(φ_h, kept_h), h = 1 … ``harmonics``: what the reference crack changes of each mesh
-    harmonic of the static compliance, relative to the healthy one,
+def crack_profile(harmonics: int, points: int = 2048
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(φ_h, β_h, kept_h), h = 1 … ``harmonics``: what the reference crack changes of each
+    mesh harmonic of the static compliance, relative to the healthy one, at the harmonic
+    and over its band (h − ½)z ≤ o < (h + ½)z,
 
-    .. math:: φ_h = |C'_{hz} - C_{hz}|^2 / |C_{hz}|^2
+    .. math:: φ_h = |C'_{hz} - C_{hz}|^2 / |C_{hz}|^2, \\qquad
+              β_h = \\sum_{o \\in h} |C'_o - C_o|^2 / |C_{hz}|^2
 
     with C_o the DFT over one pinion revolution (``points`` samples) of the healthy pair's
     static deflection per unit force 1/k(θ) (:func:`synth.tvms.mesh_stiffness`, the paper's
@@ -334,16 +349,19 @@ def crack_profile(harmonics: int, points: int = 2048) -> tuple[np.ndarray, np.nd
     orders = z * np.arange(1, harmonics + 1)
     healthy, cracked = spectra[0][orders], spectra[1][orders]
     kept = np.abs(healthy) >= PROFILE_FLOOR * np.abs(spectra[0][z])
-    return (np.abs(cracked - healthy) ** 2 / np.abs(healthy) ** 2, kept)
+    spread = _bands(np.abs(spectra[1] - spectra[0]) ** 2, z)[:harmonics]
+    return (np.abs(cracked - healthy) ** 2 / np.abs(healthy) ** 2,
+            spread / np.abs(healthy) ** 2, kept)
 
 
 def stiffness_referenced(average: np.ndarray, baseline: np.ndarray, slope: np.ndarray,
                          torque: float, teeth: int, noise: np.ndarray,
-                         profile: tuple[np.ndarray, np.ndarray],
+                         profile: tuple[np.ndarray, np.ndarray, np.ndarray],
                          lines: tuple[np.ndarray, np.ndarray] | None = None,
-                         ratio: float = LINE_NOISE_RATIO) -> float:
-    """``b_resid_stiffness``: the residual at the mesh orders over the load-proportional
-    part of the baseline there, in units of the reference crack's.
+                         ratio: float = LINE_NOISE_RATIO) -> tuple[float, float]:
+    """(``b_resid_stiffness``, ``b_resid_stiffness_band``): the residual over the
+    load-proportional part of the baseline, in units of the reference crack's, at the
+    mesh orders and over the mesh-harmonic bands.
 
     At a mesh order o = hz the residual r_o of the record against its baseline and the
     baseline's stiffness part T S_o (:func:`load_slope`, at the record's torque T) pass
@@ -359,11 +377,20 @@ def stiffness_referenced(average: np.ndarray, baseline: np.ndarray, slope: np.nd
     n_h the noise per order bin of record and baseline in band h (``noise``, as
     :func:`noise_referenced`; |r|² − n is unbiased, of variance ≈ n² for a small crack):
     g ≈ 0 for a healthy record, 1 for a crack that changes each compliance harmonic as the
-    reference crack does.  ``lines``: as :func:`noise_referenced` (the lines' spectra taken
-    off r, and an order where they exceed ``ratio`` n_h left out).  NaN when no harmonic is
-    left (no slope: the baseline has one load at the record's speed).
+    reference crack does.  The band version reads the residual's energy R_h over the
+    whole band (:func:`residual_bands`, its noise N_h = c_h n_h, variance ≈ N_h²/c_h)
+    against the reference crack's spread over the band, β_h |T S_hz|²,
+
+    .. math:: g_B = \\frac{\\sum_h c_h q_h (R_h - N_h) / N_h^2}{\\sum_h c_h q_h^2 / N_h^2},
+              \\qquad q_h = β_h |T S_{hz}|^2:
+
+    36 times the order bins of g, but free of the path only where it is flat across a band
+    (the crack's sidebands pass H at their own orders; a housing mode inside a band
+    weights them).  ``lines``: as :func:`noise_referenced` (the lines' spectra taken off r,
+    and an order where they exceed ``ratio`` n_h left out).  NaN when no harmonic is left
+    (no slope: the baseline has one load at the record's speed).
     """
-    phi, kept = profile
+    phi, beta, kept = profile
     noise = np.asarray(noise, dtype=float)
     spec = np.fft.rfft(np.asarray(average, dtype=float) - np.asarray(baseline, dtype=float))
     h = min(noise.size, np.asarray(slope).size, phi.size, (spec.size - 1) // teeth)
@@ -378,12 +405,26 @@ def stiffness_referenced(average: np.ndarray, baseline: np.ndarray, slope: np.nd
         lo[at], lb[at] = own[orders[at]], base[orders[at]]
         r = r - (lo - lb)
         keep &= np.abs(lo) ** 2 + np.abs(lb) ** 2 <= ratio * n
+    power = np.abs(torque * np.asarray(slope)[:h]) ** 2
+    at_orders = _least_squares_scale(np.abs(r) ** 2 - n, phi[:h] * power, n ** 2, keep)
+    rb, _, nn, counts = residual_bands(average, baseline, teeth, noise, lines, ratio)
+    hb = min(h, rb.size)
+    # a line on the mesh order leaves that order out, not its band (residual_bands has it)
+    band_keep = kept[:hb] & np.isfinite(power[:hb]) & (nn[:hb] > 0) & (counts[:hb] > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        var = nn[:hb] ** 2 / counts[:hb]
+    return at_orders, _least_squares_scale(rb[:hb] - nn[:hb], beta[:hb] * power[:hb], var,
+                                           band_keep)
+
+
+def _least_squares_scale(excess: np.ndarray, template: np.ndarray, variance: np.ndarray,
+                         keep: np.ndarray) -> float:
+    """g minimising Σ (excess − g template)² / variance over ``keep`` (NaN if none)."""
     if not keep.any():
         return np.nan
-    p = phi[:h][keep] * np.abs(torque * slope[:h][keep]) ** 2
-    w = 1.0 / n[keep] ** 2
-    den = float(np.sum(w * p * p))
-    return float(np.sum(w * p * (np.abs(r[keep]) ** 2 - n[keep])) / den) if den > 0 else np.nan
+    w = template[keep] / variance[keep]
+    den = float(np.sum(w * template[keep]))
+    return float(np.sum(w * excess[keep]) / den) if den > 0 else np.nan
 
 
 class BaselineLeakError(ValueError):
@@ -607,7 +648,7 @@ class HealthyBaseline:
         leaks = table[LEAK_COLUMN].tolist() if with_leak else None
         snr = np.full((n, len(NOISE_FEATURES)), np.nan)
         with_stiff = with_noise and (STIFFNESS_INPUT if stiffness is None else stiffness)
-        stiff = np.full(n, np.nan)
+        stiff = np.full((n, len(STIFFNESS_FEATURES)), np.nan)
         slopes: dict[tuple, np.ndarray] = {}
         cache: dict[tuple, tuple] = {}
         for i in range(n):
@@ -677,7 +718,7 @@ class HealthyBaseline:
             if with_noise:
                 out.update({f: snr[:, j] for j, f in enumerate(NOISE_FEATURES)})
             if with_stiff:
-                out[STIFFNESS_FEATURES[0]] = stiff
+                out.update({f: stiff[:, j] for j, f in enumerate(STIFFNESS_FEATURES)})
         out["b_distance"] = dist
         return pd.DataFrame(out, index=table.index)[self.feature_names(
             residual=residual, noise=noise, stiffness=with_stiff)]

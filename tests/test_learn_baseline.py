@@ -447,20 +447,22 @@ def test_stiffness_referenced_returns_the_known_ratio_whatever_path_errors_and_l
             for T in (6.0, 14.0):
                 base = np.fft.irfft(T * S + E, n=2048)
                 rec = np.fft.irfft(T * cracked + E, n=2048)
-                got = stiffness_referenced(rec, base, slope, T, z, noise, (phi, kept))
+                got, _ = stiffness_referenced(rec, base, slope, T, z, noise,
+                                              (phi, phi, kept))
                 # the left-out harmonic is the only one whose ratio differs
                 assert got == pytest.approx(c, rel=1e-6), (c, scale, path, T)
-            assert stiffness_referenced(base, base, slope, T, z, noise, (phi, kept)) == \
-                pytest.approx(0.0, abs=1e-6)
+            assert stiffness_referenced(base, base, slope, T, z, noise, (phi, phi, kept)) == \
+                pytest.approx((0.0, 0.0), abs=1e-6)
     # no slope (one load at the record's speed): NaN
     assert np.isnan(stiffness_referenced(rec, base, np.full(h, np.nan + 0j), 10.0, z, noise,
-                                         (phi, kept)))
+                                         (phi, phi, kept))).all()
 
 
 def test_stiffness_referenced_subtracts_the_noise_without_bias():
     """Circular Gaussian noise of known power per bin on record and baseline: over 400
     draws the mean reads 0 for a healthy record and c for a cracked one (within 4 standard
-    errors), where without the noise subtraction it would read far above."""
+    errors), at the mesh orders and over the bands, where without the noise subtraction
+    it would read far above."""
     from learn.baseline import stiffness_referenced
 
     rng = np.random.default_rng(3)
@@ -483,10 +485,11 @@ def test_stiffness_referenced_subtracts_the_noise_without_bias():
                 w[0] = w[-1] = 0.0
                 return np.fft.irfft(spec + w, n=p)
             got.append(stiffness_referenced(noisy(T * cracked + E), noisy(T * S + E), slope,
-                                            T, z, n_bin, (phi, kept)))
-        got = np.array(got)
-        assert abs(got.mean() - c) < 4 * got.std() / np.sqrt(got.size), (c, got.mean())
-    assert got.std() < 2.0
+                                            T, z, n_bin, (phi, phi, kept)))
+        got = np.array(got)             # (draws, 2): at the mesh orders, over the bands
+        err = 4 * got.std(axis=0) / np.sqrt(len(got))
+        assert (np.abs(got.mean(axis=0) - c) < err).all(), (c, got.mean(axis=0))
+    assert (got.std(axis=0) < 2.0).all()
 
 
 def test_the_reference_crack_reads_one_through_the_static_compliance():
@@ -516,13 +519,16 @@ def test_the_reference_crack_reads_one_through_the_static_compliance():
     loads = (6.0, 10.0, 14.0)
     slope = load_slope([T * c0 for T in loads], loads, z * np.arange(1, h + 1))
     profile = crack_profile(h)
-    phi, kept = profile
+    phi, beta, kept = profile
     assert kept.sum() >= 15 and not kept.all()      # the paper pair's 10th harmonic ~ 0
+    assert (beta > phi).all()                       # the band holds the harmonic and more
     noise = np.full(h, 1e-30)
+    # both versions: the band's residual is the compliance change over the band (orders
+    # below z/2 are out of both the residual and the profile's first band)
     assert stiffness_referenced(10 * c1, 10 * c0, slope, 10.0, z, noise, profile) == \
-        pytest.approx(1.0, rel=1e-6)
+        pytest.approx((1.0, 1.0), rel=1e-6)
     assert stiffness_referenced(10 * (2 * c1 - c0), 10 * c0, slope, 10.0, z, noise,
-                                profile) == pytest.approx(4.0, rel=1e-6)
+                                profile) == pytest.approx((4.0, 4.0), rel=1e-6)
 
 
 def test_reference_adds_b_resid_stiffness_only_when_asked():
@@ -535,7 +541,7 @@ def test_reference_adds_b_resid_stiffness_only_when_asked():
     rng = np.random.default_rng(4)
     z, h, p = 36, 20, 2048
     S, E = _stiffness_machine(rng)
-    phi, kept = bl.crack_profile(h)
+    phi, _, kept = bl.crack_profile(h)
     cracked = _with_crack(S, 2.0, np.where(kept, phi, 0.0), z, rng)
     rows = []
     for i, (T, level, rep) in enumerate([(6.0, 0, 0), (10.0, 0, 0), (14.0, 0, 0),
@@ -549,9 +555,49 @@ def test_reference_adds_b_resid_stiffness_only_when_asked():
     base, rest = t[t.repeat == 0], t[t.repeat == 1]
     hb = HealthyBaseline.from_table(base, ["f0"])
     default = hb.reference(rest, noise=True)
-    assert "b_resid_stiffness" not in default.columns
-    assert "b_resid_stiffness" not in hb.feature_names(noise=True)
+    new = list(bl.STIFFNESS_FEATURES)
+    assert not set(new) & set(default.columns)
+    assert not set(new) & set(hb.feature_names(noise=True))
     got = hb.reference(rest, noise=True, stiffness=True)
     assert list(got.columns) == hb.feature_names(noise=True, stiffness=True)
     assert got["b_resid_stiffness"].to_numpy() == pytest.approx([0.0, 2.0, 2.0], abs=1e-6)
-    pd.testing.assert_frame_equal(got.drop(columns="b_resid_stiffness"), default)
+    pd.testing.assert_frame_equal(got.drop(columns=new), default)
+
+
+def test_the_band_version_reads_the_crack_spread_over_its_bands():
+    """A crack whose residual spreads over every order of each mesh-harmonic band (random
+    phases, energy c β_h |T S_hz|² in band h) through a path that is flat within each band
+    (another gain per band) and the machine's errors: the band version reads c; with the
+    path varying inside the bands it does not (what the mesh-order version is for)."""
+    from learn.baseline import load_slope, stiffness_referenced
+
+    rng = np.random.default_rng(5)
+    z, h, p = 36, 20, 2048
+    o = np.arange(p // 2 + 1)
+    band = np.where(o >= z // 2, np.floor(o / z + 0.5).astype(int) - 1, -1)
+    beta = rng.uniform(1e-4, 1e-2, h)
+    kept = np.ones(h, dtype=bool)
+    noise = np.full(h, 1e-12)
+    S, E = _stiffness_machine(rng)
+    inband = (band >= 0) & (band < h)
+
+    def reading(gain):
+        s, e = S * gain, E * gain
+        loads = (6.0, 10.0, 14.0)
+        slope = load_slope([np.fft.irfft(T * s + e, n=p) for T in loads], loads,
+                           z * np.arange(1, h + 1))
+        T, c = 10.0, 1.5
+        crack = np.zeros(o.size, dtype=complex)
+        crack[inband] = np.exp(2j * np.pi * rng.random(inband.sum()))
+        for b in range(h):      # scale each band of the unit-gain crack to its energy
+            sel = band == b
+            crack[sel] *= np.sqrt(c * beta[b] * np.abs(T * S[(b + 1) * z]) ** 2
+                                  / np.sum(np.abs(crack[sel]) ** 2))
+        base = np.fft.irfft(T * s + e, n=p)
+        rec = np.fft.irfft(T * s + e + crack * gain, n=p)
+        return stiffness_referenced(rec, base, slope, T, z, noise, (beta, beta, kept))[1]
+
+    per_band = np.where(inband, rng.uniform(0.1, 10, h)[np.clip(band, 0, h - 1)], 1.0)
+    assert reading(per_band) == pytest.approx(1.5, rel=1e-6)
+    inside = per_band * rng.uniform(0.2, 5, o.size)
+    assert abs(reading(inside) - 1.5) > 0.05
