@@ -61,6 +61,13 @@ baseline-relative features:
   machine's transfer path gain and its gear errors, which cancel in r at the
   same operating point, do not scale them, where ``b_resid_energy`` (over the
   baseline's energy, error-dominated on real gears) moves with the machine;
+- ``b_resid_stiffness``, ``b_resid_stiffness_band`` (with ``noise`` and ``stiffness``;
+  not model inputs by default, :data:`STIFFNESS_INPUT`): the residual at the mesh orders
+  / over each band against the baseline's load-proportional part T·S (fitted on the
+  machine's baselines at several loads, :func:`load_slope`), in units of a reference
+  crack's change (:func:`crack_profile`, :func:`stiffness_referenced`): the transfer path,
+  the load and the gear errors' part cancel at a mesh order; what does not cancel (a
+  machine's own crack sensitivity): README, "What limits the severity model now";
 - ``b_distance``: the operating-point distance d to the matched baseline.
 
 **Leak rule.** A record is never referenced to a baseline that holds it:

@@ -1,0 +1,187 @@
+"""Do the baseline residual features read one crack level alike on every machine? (issue #18)
+
+Two measurements behind README "What limits the severity model now":
+
+``--table DIR`` (a ``gearcm run`` output folder, or its ``features`` folder): the residual
+features of :mod:`learn.baseline` on the run's scored records, their baseline the run's
+(:func:`learn.baseline.split_baseline`), 20° cracks.  Per feature: Spearman ρ with the
+level within each machine (mean) and pooled over the machines (20°, and both angles);
+the machines' max / min of the per-machine medians at 20 / 30 / 50 %; that spread at
+50 % in level steps (ln(max/min) over the mean ln(median 50 % / median 40 %)); and the
+spread over the 12 operating points within a machine at 50 % in the same steps.  A
+feature invariant across machines has pooled ρ ≈ within ρ and a spread well below one
+step.
+
+``--noise-free`` (with ``--spec``): every record of the spec made again without its noise
+(as ``benchmarks/ideal_bound.py``), and the crack's residual at the mesh orders over
+the load-proportional part of each machine's healthy records, q = Σ_h |r_hz|² / Σ_h φ_h
+|T S_hz|² (:func:`learn.baseline.load_slope`, :func:`learn.baseline.crack_profile`; 1 for
+the reference crack, 30 % at 20°, on a machine that follows the linear model): the
+transfer path cancels order by order, so machines that differ here differ in how their
+mesh turns a crack into vibration.  Beside it the same ratio of the loaded static
+transmission error with each machine's drawn gear errors (:mod:`synth.static_te`, no
+dynamics).
+
+    python benchmarks/stiffness_invariance.py --table OUT [--spec SPEC --noise-free]
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+FEATURES = ("b_resid_band_snr", "b_resid_snr", "b_resid_band_energy", "b_resid_tooth_peak",
+            "b_resid_tooth_contrast", "b_resid_stiffness", "b_resid_stiffness_band")
+
+
+def read_table(folder: Path) -> pd.DataFrame:
+    """The feature table of a ``gearcm run`` folder (or of its ``features`` folder)."""
+    for pattern in ("features/features/*.parquet", "features/*.parquet"):
+        parts = sorted(glob.glob(str(folder / pattern)))
+        if parts:
+            return pd.concat([pd.read_parquet(p) for p in parts]).reset_index(drop=True)
+    raise SystemExit(f"no feature table under {folder}")
+
+
+def invariance(table: pd.DataFrame) -> pd.DataFrame:
+    """The figures of ``--table`` (module docstring), one row per feature."""
+    from scipy.stats import spearmanr
+
+    from learn.baseline import HealthyBaseline, split_baseline
+
+    base, rest = split_baseline(table, "auto")
+    ref = HealthyBaseline.from_table(base, []).reference(rest, noise=True, stiffness=True)
+    lev = rest["crack_level_pct"].to_numpy(float)
+    mach = rest["machine_id"].to_numpy()
+    at20 = rest["crack_angle_deg"].to_numpy(float) == 20
+    machines = sorted(np.unique(mach))
+    rows = []
+    for f in FEATURES:
+        x = ref[f].to_numpy(float)
+        med = {L: np.array([np.median(x[at20 & (mach == m) & (lev == L)]) for m in machines])
+               for L in (20, 30, 40, 50)}
+        step = float(np.mean(np.log(med[50] / med[40])))
+        ops = np.mean([np.log(np.max(x[at20 & (mach == m) & (lev == 50)])
+                              / np.min(x[at20 & (mach == m) & (lev == 50)]))
+                       for m in machines]) / step
+        rows.append({
+            "feature": f,
+            "rho_within": np.mean([spearmanr(x[at20 & (mach == m)],
+                                             lev[at20 & (mach == m)]).statistic
+                                   for m in machines]),
+            "rho_pooled": spearmanr(x[at20], lev[at20]).statistic,
+            "rho_pooled_both_angles": spearmanr(x, lev).statistic,
+            **{f"machines_{L}": med[L].max() / med[L].min() if med[L].min() > 0 else np.inf
+               for L in (20, 30, 50)},
+            "machine_steps_50": np.log(med[50].max() / med[50].min()) / step,
+            "op_steps_50": ops,
+            "medians_50": " / ".join(f"{v:.3g}" for v in med[50])})
+    return pd.DataFrame(rows)
+
+
+def _mesh_order_ratio(healthy: dict, cracked: np.ndarray, torque: float, teeth: int,
+                      harmonics: int) -> float:
+    """Σ|r_hz|² / Σ φ_h |T S_hz|² over the kept harmonics (healthy: torque -> average)."""
+    from learn.baseline import crack_profile, load_slope
+
+    phi, _, kept = crack_profile(harmonics)
+    orders = teeth * np.arange(1, harmonics + 1)
+    loads = sorted(healthy)
+    slope = load_slope([healthy[t] for t in loads], loads, orders)
+    r = np.fft.rfft(cracked - healthy[torque])[orders]
+    return float(np.sum(np.abs(r[kept]) ** 2)
+                 / np.sum(phi[kept] * np.abs(torque * slope[kept]) ** 2))
+
+
+def noise_free(spec_path: Path, harmonics: int = 20) -> dict:
+    """The figures of ``--noise-free`` (module docstring)."""
+    from ideal_bound import records_of
+
+    from synth.crack import Crack
+    from synth.dataset.simulate import request_for
+    from synth.dataset.spec import load_spec
+    from synth.realistic import _draw_errors, mesh_curve
+    from synth.static_te import loaded_mesh
+
+    t0 = time.process_time()
+    labels, tsa, _ = records_of(spec_path, noise=False)
+    teeth = int(labels["teeth"].iloc[0])
+    out: dict = {"records": {}, "static": {}}
+    at20 = labels[labels["crack_angle_deg"] == 20]
+    for m, g in at20.groupby("machine_id"):
+        per_level: dict = {}
+        for (rpm, tq), cell in g.groupby(["rpm", "torque_nm"]):
+            healthy = {float(t): tsa[i] for t, i in zip(
+                labels.loc[(labels.machine_id == m) & (labels.rpm == rpm)
+                           & (labels.crack_level_pct == 0) & (labels.crack_angle_deg == 20),
+                           "torque_nm"],
+                labels.index[(labels.machine_id == m) & (labels.rpm == rpm)
+                             & (labels.crack_level_pct == 0)
+                             & (labels.crack_angle_deg == 20)], strict=True)}
+            for i, row in cell[cell.crack_level_pct > 0].iterrows():
+                per_level.setdefault(float(row.crack_level_pct), []).append(
+                    _mesh_order_ratio(healthy, tsa[i], float(tq), teeth, harmonics))
+        out["records"][m] = {lv: float(np.median(v)) for lv, v in sorted(per_level.items())}
+    # the loaded static transmission error of each machine's pair with its drawn errors
+    first = {}
+    for sc in load_spec(spec_path).scenarios():
+        first.setdefault(sc.machine_id or "m0", sc)
+    grid = np.arange(tsa.shape[1]) * 2 * np.pi / tsa.shape[1]
+    for m, sc in sorted(first.items()):
+        req = request_for(sc)
+        errors = _draw_errors(req.realism, req.pair, req.machine_seed, {})
+
+        def te(crack, torque, req=req, errors=errors):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                lm = loaded_mesh(mesh_curve(req.pair, crack, req.mesh_model, torque, 100),
+                                 errors)
+            return np.interp(grid, lm.pinion_angle, lm.static_te, period=2 * np.pi)
+
+        healthy = {t: te(None, t) for t in (6.0, 10.0, 14.0)}
+        out["static"][m] = {lv: _mesh_order_ratio(
+            healthy, te(Crack(level_percent=lv, angle_deg=20, limiting_line="mll"), 10.0),
+            10.0, teeth, harmonics) for lv in (20.0, 50.0)}
+    out["cpu_s"] = time.process_time() - t0
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--table", type=Path, help="gearcm run output folder")
+    ap.add_argument("--spec", type=Path, default=Path("data/run_spec.toml"))
+    ap.add_argument("--noise-free", action="store_true")
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args()
+    result: dict = {}
+    if args.table:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            inv = invariance(read_table(args.table))
+        with pd.option_context("display.width", 200, "display.precision", 3):
+            print(inv.to_string(index=False))
+        result["invariance"] = inv.to_dict(orient="records")
+    if args.noise_free:
+        nf = noise_free(args.spec)
+        print("noise-free records, mesh-order ratio over the reference crack's (20 deg, "
+              "median over operating points):")
+        for m, v in nf["records"].items():
+            print(f"  {m}: " + "  ".join(f"{lv:g} %: {q:.3g}" for lv, q in v.items()))
+        print("loaded static transmission error with the machine's errors (10 N m):")
+        for m, v in nf["static"].items():
+            print(f"  {m}: " + "  ".join(f"{lv:g} %: {q:.3g}" for lv, q in v.items()))
+        print(f"CPU {nf['cpu_s']:.1f} s")
+        result["noise_free"] = nf
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=1, default=float))
+
+
+if __name__ == "__main__":
+    main()
