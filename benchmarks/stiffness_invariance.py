@@ -141,8 +141,12 @@ def noise_free(spec_path: Path, harmonics: int = 20) -> dict:
         def te(crack, torque, req=req, errors=errors):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                lm = loaded_mesh(mesh_curve(req.pair, crack, req.mesh_model, torque, 100),
-                                 errors)
+                curve = mesh_curve(req.pair, crack, req.mesh_model, torque, 100)
+                if errors is None:      # perfect gears: the static TE is F / k
+                    force = req.pair.contact_force(torque)
+                    return np.interp(grid, curve.pinion_angle, force / curve.stiffness,
+                                     period=2 * np.pi)
+                lm = loaded_mesh(curve, errors)
             return np.interp(grid, lm.pinion_angle, lm.static_te, period=2 * np.pi)
 
         healthy = {t: te(None, t) for t in (6.0, 10.0, 14.0)}
