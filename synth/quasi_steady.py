@@ -115,6 +115,22 @@ RETRY_MATVECS = 1500
 #: every ANCHOR_SPACING-th contact-grid speed node starts its reference-torque orbit from the
 #: linear solution, the others continue from their neighbours towards it (:class:`_NodeSolver`)
 ANCHOR_SPACING = CONTACT_SUBDIVISION
+#: predecessors a node's start extrapolates through (a polynomial of degree one less in
+#: the node index: quadratic; from two, a straight line, 26.1 → 25.3 operator applications
+#: per solve on the field benchmark's first 8 records, records within 3e-7)
+EXTRAPOLATION_POINTS = 3
+#: the separated node solves' relative residual is this × ``hb_tol`` (1e-5 at the default
+#: 1e-6, the active set's own LOOSE_TOL): a decade of GMRES less per active-set iteration,
+#: −12 % CPU per field record; it moves the records by ≤ 1.8e-4 rms (8 field records),
+#: ~7× below the contact part's own interpolation error (speed nodes 4 → 8 per linear node:
+#: ≤ 1.2e-3) and 1e-2 of its error against SDIRK2 (docs/realism.md §5.2)
+SEPARATED_TOL_FACTOR = 10.0
+#: the separated node solves' linear systems by the fixed-point iteration while it
+#: contracts, GMRES after (:func:`synth.contact_balance.separated_balance`'s
+#: ``fixed_point``)
+FIXED_POINT = True
+#: the extrapolation's weights to the next node from the n previous ones (nearest first)
+_EXTRAPOLATION = {1: (1.0,), 2: (2.0, -1.0), 3: (3.0, -3.0, 1.0), 4: (4.0, -6.0, 4.0, -1.0)}
 
 
 def node_rpm(index) -> np.ndarray:
@@ -376,11 +392,14 @@ class _NodeSolver:
       :data:`ANCHOR_SPACING`) starts from the linear solution at that node
       (:func:`synth.contact_balance.linear_deflection` of the node's own linear
       excitation);
-    - another (m, 0) from its neighbour towards the nearest anchor (below on a tie), on
-      the straight line through that neighbour and the next one where both lie on that
-      side of the anchor;
-    - (m, j ≠ 0) from (m, j ∓ 1), on the straight line through (m, j ∓ 1) and (m, j ∓ 2)
-      where |j| ≥ 2 and (m, j ∓ 1) was not solved again.
+    - another (m, 0) from its neighbour towards the nearest anchor (below on a tie),
+      extrapolated through up to :data:`EXTRAPOLATION_POINTS` neighbours on that side,
+      the anchor the last;
+    - (m, j ≠ 0) from (m, j ∓ 1), extrapolated through up to
+      :data:`EXTRAPOLATION_POINTS` of (m, j ∓ 1), (m, j ∓ 2), … , (m, 0) the last;
+
+    and none through a node that was solved again from the linear solution (a branch
+    switch).
 
     So a node's start, and with it its bits, do not depend on which record asked for it
     first or which other nodes it asked for: records of one machine share the solves
@@ -393,14 +412,16 @@ class _NodeSolver:
         self.torque_nm, self.tol, self.order = float(torque_nm), float(tol), order
         self.physics = ("separated", params, curve_digest(curve), self.torque_nm, self.tol)
         self.grids: dict = {}
+        self.samples: dict = {}
         self.g = mesh_vector(params)
 
     def grid(self, m: int):
         from synth.contact_balance import speed_grid
 
         if m not in self.grids:
+            # the curve's samples shared by the speeds whose grids have the same length
             self.grids[m] = speed_grid(self.params, self.curve, float(contact_node_rpm(m)),
-                                       order=self.order(m))
+                                       order=self.order(m), memo=self.samples)
         return self.grids[m]
 
     def linear_start(self, m: int, j: int) -> np.ndarray:
@@ -426,20 +447,28 @@ class _NodeSolver:
             r = m % ANCHOR_SPACING
             s = -1 if r <= ANCHOR_SPACING // 2 else 1       # towards the nearest anchor
             anchor = m - r if s < 0 else m - r + ANCHOR_SPACING
-            prev = self.orbit(m + s, 0)
-            prev2 = (self.orbit(m + 2 * s, 0) if m + s != anchor and not prev.retried
-                     else None)
+            chain = [(m + i * s, 0) for i in range(1, EXTRAPOLATION_POINTS + 1)]
+            # the chain stops at the anchor: nothing beyond it is solved for this node
+            stop = next((i + 1 for i, (mi, _) in enumerate(chain) if mi == anchor),
+                        len(chain))
         else:
             s = -1 if j > 0 else 1
-            prev = self.orbit(m, j + s)
-            prev2 = (self.orbit(m, j + 2 * s) if abs(j) >= 2 and not prev.retried
-                     else None)
-        if not prev.converged or (prev2 is not None and not prev2.converged):
+            chain = [(m, j + i * s) for i in range(1, EXTRAPOLATION_POINTS + 1)]
+            stop = next((i + 1 for i, (_, ji) in enumerate(chain) if ji == 0), len(chain))
+        # the predecessors up to the first one solved again from the linear solution (a
+        # branch switch: nothing extrapolates through it) and no further than the anchor
+        prev = []
+        for key in chain[:stop]:
+            o = self.orbit(*key)
+            prev.append(o)
+            if o.retried or not o.converged:
+                break
+        if not all(o.converged for o in prev):
             return None, False
         K = self.order(m)
-        start = _fit(prev.delta, K)
-        if prev2 is not None:
-            start = 2 * start - _fit(prev2.delta, K)
+        # polynomial extrapolation in the node index (ln Ω or ln τ) through the predecessors
+        weights = _EXTRAPOLATION[len(prev)]
+        start = sum(c * _fit(o.delta, K) for c, o in zip(weights, prev, strict=True))
         return start, False
 
     def orbit(self, m: int, j: int) -> _NodeOrbit:
@@ -457,7 +486,8 @@ class _NodeSolver:
         else:
             grid = self.grid(m)
             T = float(torque_nodes(self.torque_nm, j))
-            kw = dict(order=grid.K, grid=grid, tol=self.tol, band_products=True)
+            kw = dict(order=grid.K, grid=grid, tol=self.tol * SEPARATED_TOL_FACTOR,
+                      band_products=True, fixed_point=FIXED_POINT)
             # from the linear solution a slow (not a wandering) solve gets the retry's
             # budget; from a neighbour's orbit the contact set is nearly right: straight to
             # the tolerance
@@ -507,8 +537,9 @@ def separated_node_excitation(params: DynamicsParams, curve: PeriodicStiffness, 
     node ``tnodes`` (indices j of :func:`torque_nodes` about ``torque_nm``) —
     (nodes, tnodes, K + 1), K the smallest of the nodes' orders — and whether every
     contact set settled.  ``order``: the span harmonics of the solves, one for all nodes
-    or a callable of the node index m (:func:`contact_node_order`); ``tol``: the final
-    relative residual of each solve (the linear node solves' ``hb_tol``).
+    or a callable of the node index m (:func:`contact_node_order`); ``tol``: the linear
+    node solves' ``hb_tol`` (each separated solve's final relative residual is
+    :data:`SEPARATED_TOL_FACTOR` × ``tol``).
 
     Each node's solve is a function of its key — the rig, a digest of the mesh curve, the
     nominal torque, the tolerance, its order and (m, j) — alone (:class:`_NodeSolver`),
@@ -1018,9 +1049,12 @@ def _contact_part(corr, L: int, i: np.ndarray, ta: np.ndarray, speed: np.ndarray
     only the 4 × 4 nodes of its stencil; ``speed`` [rad/s] on the fine grid."""
     tidx, fine, parts, tau = corr
     J, nodes = len(tidx), len(fine)
-    spec = np.zeros((J, nodes, L // 2 + 1), dtype=complex)
-    spec[:, :, : parts.shape[2]] = np.swapaxes(parts, 0, 1) * L
     real = ta.dtype
+    # the tables' inverse FFT in the gathers' precision (GATHER_DTYPE): single-precision
+    # rounding, ~1e-6 of the contact part (itself ≤ ~20 % of w), where the tables were
+    # rounded to it anyway; half the transform's time and memory (J × nodes rows of L)
+    spec = np.zeros((J, nodes, L // 2 + 1), dtype=np.result_type(real, 1j))
+    spec[:, :, : parts.shape[2]] = np.swapaxes(parts, 0, 1) * L
     tables = np.empty((J, nodes, L + 3), dtype=real)
     tables[:, :, 1:L + 1] = irfft(spec, n=L, axis=-1)          # (torque, speed, angle)
     # one wrapped sample before and two after each period for the 4-point stencil
@@ -1029,10 +1063,11 @@ def _contact_part(corr, L: int, i: np.ndarray, ta: np.ndarray, speed: np.ndarray
     flat = tables.ravel()
     x = node_position(speed * 60 / (2 * math.pi)) * CONTACT_SUBDIVISION - fine[0]
     n0 = np.clip(np.floor(x).astype(np.int64), 1, nodes - 3)
-    wts = lagrange_weights(x - n0).astype(real)                  # (4, N) across speeds
+    # the node weights in the gathers' precision from the start (rounding 1e-7 of a weight)
+    wts = lagrange_weights((x - n0).astype(real))                # (4, N) across speeds
     xt = np.log(tau / torque_nm) / math.log(TORQUE_RATIO) - tidx[0]
     m0 = np.clip(np.floor(xt).astype(np.int64), 1, J - 3)
-    lw = lagrange_weights(xt - m0).astype(real)                  # (4, N) across torques
+    lw = lagrange_weights((xt - m0).astype(real))                # (4, N) across torques
     stride = L + 3
     base = ((m0 - 1) * nodes + (n0 - 1)) * stride + i
     acc = np.zeros(tau.size, dtype=real)
