@@ -75,6 +75,26 @@ from synth.harmonic_balance import (
 )
 from synth.mesh_input import PeriodicStiffness, excitation_coefficients
 
+
+def _private_fft_agrees() -> bool:
+    """Whether scipy's private pocketfft entry points still take the arguments used here
+    and give scipy.fft's bits (a private module may change between scipy releases:
+    then the public transforms are used, slower by the temporaries only)."""
+    x = np.cos(np.arange(12.0) * 0.7) + 0.1 * np.arange(12.0)
+    spec = rfft(x)
+    try:
+        out = np.empty(12)
+        back = _pfft.c2r(spec, (0,), 12, False, 2, out, 1)
+        fwd = _pfft.r2c(x, (0,), True, 0, None, 1)
+    except Exception:                                           # pragma: no cover
+        return False
+    return bool(np.array_equal(back, irfft(spec, n=12)) and np.array_equal(fwd, spec))
+
+
+if _pfft is not None and not _private_fft_agrees():              # pragma: no cover
+    _pfft = None
+
+
 #: largest grid step [s]: a contact switch falls between grid points, and the impact
 #: force's jump there costs an error of the order of the step (a 15 µs grid, 4K + 2
 #: points at 1500 rpm: 0.85 % over the band against the integrator; 5 µs: 0.06 %)

@@ -238,3 +238,21 @@ def test_the_fixed_point_linear_solves_give_the_same_orbit():
     assert np.array_equal(a.contact, b.contact)
     scale = np.abs(a.excitation).max()
     assert np.abs(a.excitation - b.excitation).max() < 1e-5 * scale
+
+
+def test_private_pocketfft_path_gives_scipy_fft_bits():
+    """The separated solves call scipy's private pocketfft entry points for speed; they
+    must give exactly scipy.fft's bits (else the module falls back to scipy.fft)."""
+    from scipy.fft import irfft, rfft
+
+    from synth import contact_balance as cb
+
+    if cb._pfft is None:
+        pytest.skip("this scipy's private pocketfft entry points differ: scipy.fft is used")
+    assert cb._private_fft_agrees()
+    c2r, r2c = cb._fft_pair(30)
+    x = np.random.default_rng(3).normal(size=30)
+    spec = rfft(x)
+    out = np.empty(30)
+    assert np.array_equal(c2r(spec, out), irfft(spec, n=30))
+    assert np.array_equal(r2c(x), spec)
