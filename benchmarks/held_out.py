@@ -22,20 +22,21 @@ itself (one healthy record per machine and operating point, never scored;
 ``--baseline-select one``), which for new machines is the only baseline there is.  For the
 own machines the script also scores every record against the run's own baseline
 (``own, run's baseline``: commissioned at the training operating points only, the
-nearest one matched, as ``gearcm predict --baseline`` would; skipped for the SNR set,
-whose records' SNR no baseline record shares).
+nearest one matched, as ``gearcm predict --baseline`` would; skipped for the SNR and
+1700 rpm sets, whose records' SNR or sampling rate no baseline record shares).
 
-Per set: macro-F1 with its 95 % group-bootstrap interval (groups: operating points), a
-plain RandomForest trained on the run's records beside it, AUC healthy vs 20 % of the
-model's crack probability 1 − P(0 %) and of the detection statistic
+Per set: macro-F1 with its 95 % group-bootstrap interval (groups: machine x operating
+point), a plain RandomForest trained on the run's records beside it, AUC healthy vs 20 %
+of the model's crack probability 1 − P(0 %) and of the detection statistic
 ``b_resid_band_snr`` (trained on nothing), the statistic's median on healthy records (≈ 1
 at any condition when the baseline is at the record's operating point), the share of
-records the model flags out of its envelope, macro-F1 per value of the set's conditions
+records the model flags out of its envelope (and for its features alone, a speed or load
+outside the training's aside), macro-F1 per value of the set's conditions
 and the most confused classes.  The commissioned-here scores are checked against
 :func:`learn.evaluate.evaluate` (what ``gearcm evaluate --split none`` runs)::
 
     gearcm run --out OUT
-    python benchmarks/held_out.py OUT            # 936 records x 2 draws of machines
+    python benchmarks/held_out.py OUT            # 1008 records x 2 draws of machines
     python benchmarks/held_out.py OUT --quick    # one operating point a set (a smoke test)
 
 ``--spec`` names the spec the run was made with (default the shipped run spec; it must
@@ -135,8 +136,12 @@ def feature_table(raw: dict, base_dir: Path, work: Path, workers: int | None) ->
 
 
 def _groups(table: pd.DataFrame, prefix: str = "") -> np.ndarray:
+    """Bootstrap groups: machine x operating point (the records of one share its baseline
+    record and its machine; a set at two operating points would give two groups alone)."""
     g = table["split_group"].astype(str) if "split_group" in table.columns else \
         table["rpm"].astype(str) + "|" + table["torque_nm"].astype(str)
+    if "machine_id" in table.columns:
+        g = table["machine_id"].astype(str) + "|" + g
     return (prefix + g).to_numpy()
 
 
