@@ -166,8 +166,8 @@ def predictions(model, plain, table: pd.DataFrame, baseline: pd.DataFrame | None
             "plain": plain.predict_class(scored),
             "out_of_envelope": env["out_of_envelope"].to_numpy(dtype=bool),
             # the flag for the features alone (a speed / load outside the training's aside)
-            "features_flag": env["features_outside"].to_numpy(dtype=float) > (
-                model.envelope.max_outside if model.envelope is not None else 1.0),
+            "features_flag": env["features_outside"].to_numpy(dtype=float) > getattr(
+                getattr(model, "envelope", None), "max_outside", 1.0),
             "statistic": detection_statistic(scored, baseline), "n_baseline": len(baseline)}
 
 
@@ -191,7 +191,9 @@ def scores(pred: dict, bins, groups: np.ndarray, by: tuple[str, ...] = ()) -> di
            "features_outside": float(np.mean(pred["features_flag"]))}
     if stat is not None:
         out["statistic_auc_20"] = auc(stat[healthy], stat[c20])
-        out["statistic_healthy_median"] = float(np.median(stat[healthy]))
+        # NaN, not numpy's warning, for a set with no healthy record left to score
+        out["statistic_healthy_median"] = float(np.median(stat[healthy])) if healthy.any() \
+            else float("nan")
         t = pred["table"]
         if "machine_id" in t.columns:
             m = t["machine_id"].astype(str).to_numpy()

@@ -109,3 +109,42 @@ def test_quick_study_on_the_quick_run(tmp_path):
             assert 0.5 < sc["statistic_healthy_median"] < 2.0, (name, label, sc)
     text = study.markdown(res)
     assert "**pooled**" in text and "new machines" in text
+
+
+def _pred(level, cls, statistic):
+    import numpy as np
+    import pandas as pd
+
+    n = len(level)
+    proba = np.zeros((n, 6))
+    proba[np.arange(n), cls] = 1.0
+    return {"level": np.asarray(level, float), "cls": np.asarray(cls), "proba": proba,
+            "plain": np.zeros(n, dtype=int), "out_of_envelope": np.arange(n) % 2 == 0,
+            "features_flag": np.zeros(n, dtype=bool), "statistic": np.asarray(statistic, float),
+            "table": pd.DataFrame({"machine_id": ["m0", "m1"] * (n // 2),
+                                   "rpm": [900.0] * n, "split_group": ["g"] * n}),
+            "n_baseline": 2}
+
+
+def test_scores_read_the_predictions():
+    import warnings
+
+    import numpy as np
+
+    from learn.data import SeverityBins
+
+    study, bins = _study(), SeverityBins()
+    level = [0, 0, 20, 20, 50, 50]
+    pred = _pred(level, bins.classes(np.asarray(level, float)), [0.9, 1.1, 3, 4, 9, 8])
+    sc = study.scores(pred, bins, study._groups(pred["table"]), ("rpm",))
+    assert sc["macro_f1"] == 1.0 and sc["auc_20"] == 1.0 and sc["statistic_auc_20"] == 1.0
+    assert sc["statistic_healthy_median"] == pytest.approx(1.0)
+    assert sc["statistic_healthy_median_by_machine"] == {"m0": 0.9, "m1": 1.1}
+    assert sc["out_of_envelope"] == 0.5 and sc["features_outside"] == 0.0
+    assert sc["plain_rf"] < 1.0 and sc["by_value"] == {"rpm": {"900.0": 1.0}}
+    # a set whose healthy records are all baseline: NaN, not numpy's warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sc = study.scores(_pred([20, 20], [2, 1], [3, 4]), bins, np.array(["a", "b"]))
+    assert np.isnan(sc["statistic_healthy_median"]) and np.isnan(sc["auc_20"])
+    assert sc["most_confused"] == ["20 %->10 % 1"]
