@@ -67,6 +67,7 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -466,7 +467,7 @@ class _BandMedians:
         out = np.zeros(int(harmonics))
         if self.inside.size:
             r = self.r
-            at_zero = np.linalg.pinv(_fit_basis(r))[0]      # least-squares a_h = at_zero · m
+            at_zero = _fit_terms(r)[1][0]      # least-squares a_h = at_zero · m
             out[self.inside] = np.maximum(self.m @ at_zero, 0.0) / (r * r) * (points / p) ** 2
         return out
 
@@ -482,15 +483,23 @@ class _BandMedians:
         ν_h = (ln 2)² c_h / max_j λ_j."""
         if not self.inside.size:
             return 0, np.zeros((0, self.r - 1)), np.zeros(0)
-        basis = _fit_basis(self.r)
-        hat = np.linalg.pinv(basis)
-        level = (self.m @ hat.T) @ basis.T                          # (bands, R − 1)
-        level = np.maximum(level, self.m.min(axis=1, keepdims=True))
-        counts = self.hi[self.inside] - self.lo[self.inside]
-        leverage = float(np.max(np.sum(basis * hat.T, axis=1)))
-        dof = np.log(2.0) ** 2 * counts / leverage
+        level, dof = self.band_noise()
+        counts = self.counts()
         return (int(self.lo[self.inside[0]]), np.repeat(level, counts, axis=0),
                 np.repeat(dof, counts))
+
+    def counts(self) -> np.ndarray:
+        """Orders of each band that holds orders."""
+        return self.hi[self.inside] - self.lo[self.inside]
+
+    def band_noise(self) -> tuple[np.ndarray, np.ndarray]:
+        """(level, dof): :meth:`local_noise` per band before it is repeated over the band's
+        orders, shapes (bands, R − 1) and (bands,)."""
+        basis, hat, leverage = _fit_terms(self.r)
+        level = (self.m @ hat.T) @ basis.T                          # (bands, R − 1)
+        level = np.maximum(level, self.m.min(axis=1, keepdims=True))
+        dof = np.log(2.0) ** 2 * self.counts() / leverage
+        return level, dof
 
 
 # -- non-synchronous lines and what the average keeps of them ----------------------------------
@@ -525,7 +534,10 @@ def dirichlet_kernel(u: np.ndarray, n: int) -> np.ndarray:
     u = np.asarray(u, dtype=float)
     den = np.sin(np.pi * u / n)
     small = np.abs(den) < 1e-300
-    ratio = np.where(small, float(n), np.sin(np.pi * u) / np.where(small, 1.0, den))
+    if small.any():
+        ratio = np.where(small, float(n), np.sin(np.pi * u) / np.where(small, 1.0, den))
+    else:
+        ratio = np.sin(np.pi * u) / den
     return np.exp(1j * np.pi * u * (n - 1) / n) * ratio
 
 
@@ -590,6 +602,18 @@ def _fit_basis(r: int) -> np.ndarray:
     return np.column_stack([np.ones(r - 1), shape]) if r >= 4 else np.ones((r - 1, 1))
 
 
+@lru_cache(maxsize=64)
+def _fit_terms(r: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """(basis, pseudo-inverse, largest leverage) of the band medians' fit for R revolutions:
+    pure functions of R, computed once (an SVD per call was a tenth of the line search)."""
+    basis = _fit_basis(r)
+    hat = np.linalg.pinv(basis)
+    leverage = float(np.max(np.sum(basis * hat.T, axis=1)))
+    for a in (basis, hat):
+        a.setflags(write=False)
+    return basis, hat, leverage
+
+
 def _fit_line(spec: np.ndarray, peak: int, r: int, n: int) -> tuple[float, complex]:
     """(m0, C): the tone C·K_n(m0 − m) that fits ``spec`` best in least squares over the
     non-synchronous bins within :data:`_FIT_HALF_WIDTH` of ``peak``, m0 in [peak − 1, peak + 1]
@@ -605,18 +629,29 @@ def _fit_line(spec: np.ndarray, peak: int, r: int, n: int) -> tuple[float, compl
     # |Σ a_w s_w|² / Σ s_w² with a_w = (−1)^w e^{iπw(n−1)/n} y_w, s_w = 1 / sin(π(m0 − w)/n)
     # (one sine per grid point and bin instead of the whole kernel).
     a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * y
+    # the synchronous bins m0 may come within half a bin of: the peak's neighbours that are
+    # multiples of R (the grid stays within one bin of the peak, itself not one)
+    sync = [float(q) for q in (peak - 1, peak + 1) if q % r == 0]
+    lo, hi = peak - 1.0, peak + 1.0
     best, half = float(peak), 1.0
     for _ in range(4):
-        grid = np.clip(best + half * _UNIT_GRID, peak - 1.0, peak + 1.0)
+        grid = best + half * _UNIT_GRID
+        # the grid's ends are best ∓ half (the unit grid's are ∓1 exactly): clip only there
+        if best - half < lo or best + half > hi:
+            grid = np.clip(grid, lo, hi)
         den = np.sin(np.pi / n * (grid[:, None] - w[None, :]))
         # scaled by each row's least |sine| (the ratio does not change; no overflow), and
         # m0 on a bin w takes the limit |a_w|²
         small = np.abs(den).min(axis=1, keepdims=True)
         zero = den == 0.0
-        s = np.where(zero, 1.0, small / np.where(zero, 1.0, den))
+        if zero.any():
+            s = np.where(zero, 1.0, small / np.where(zero, 1.0, den))
+        else:
+            s = small / den
         t = s @ a
         captured = (t.real ** 2 + t.imag ** 2) / np.einsum("ij,ij->i", s, s)
-        captured[np.abs(grid - r * np.round(grid / r)) < 0.5] = -np.inf
+        for q in sync:
+            captured[np.abs(grid - q) < 0.5] = -np.inf
         best, half = float(grid[int(np.argmax(captured))]), half / 20.0
     k = dirichlet_kernel(best - w, n)
     return best, complex(np.vdot(k, y) / np.vdot(k, k).real)
@@ -664,9 +699,16 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
     least = _rounding_power(power, n)
     fits = 0
     for _ in range(_ROUNDS):
-        o0, mean, dof = bands.local_noise()
-        if not mean.size:
+        if len(positions) >= int(max_lines) or fits >= 2 * int(max_lines):
+            break            # no fit left: the medians of the lines found stand
+        if not bands.inside.size:
             break
+        o0 = int(bands.lo[bands.inside[0]])
+        tested = y[o0 * r:(o0 + int(bands.counts().sum())) * r].reshape(-1, r)[:, 1:]  # a view
+        tested_power = tested.real ** 2 + tested.imag ** 2
+        if _no_bin_can_pass(tested_power, bands, least, false_alarm):
+            break
+        o0, mean, dof = bands.local_noise()
         # no record holds less noise than the rounding of its stored samples
         mean = np.maximum(mean, least)
         # the least noise mean of each tested order's band (a line's sidelobes are taken
@@ -675,9 +717,8 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
         # the power each bin must exceed: its mean times the threshold of that mean's
         # degrees of freedom
         limit = mean * line_threshold(mean.size, false_alarm, dof)[:, None]
-        tested = y[o0 * r:(o0 + mean.shape[0]) * r].reshape(-1, r)[:, 1:]   # a view of y
         found = 0
-        ratio = (tested.real ** 2 + tested.imag ** 2) / limit
+        ratio = tested_power / limit
         while len(positions) < int(max_lines) and fits < 2 * int(max_lines):
             k = int(np.argmax(ratio))
             if ratio.flat[k] <= 1.0:
@@ -702,6 +743,29 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
             break
         bands = _BandMedians.of(np.abs(y) ** 2, r, teeth, harmonics)
     return (np.asarray(positions, dtype=float), np.asarray(amplitudes, dtype=complex), bands)
+
+
+#: Relative margin of :func:`_no_bin_can_pass`'s bound below the detection limit: far above
+#: the few ulps by which the threshold of a band's degrees of freedom, computed once per band,
+#: may differ from the one computed per order, far below any line's excess.
+_PRETEST_MARGIN = 1e-9
+
+
+def _no_bin_can_pass(tested_power: np.ndarray, bands: _BandMedians, least: float,
+                     false_alarm: float) -> bool:
+    """True when no tested bin can exceed its detection limit (so the search has nothing to
+    fit and the per-bin limits need not be built): the limit of bin oR + j, the noise mean
+    max(level_hj, least) of :meth:`_BandMedians.local_noise` times the threshold of band h's
+    degrees of freedom, is the same for every order of the band, so comparing each band's
+    largest power per j with it decides the same as comparing every bin, up to
+    :data:`_PRETEST_MARGIN` (taken on the safe side: when in doubt, the full test runs).
+    ``tested_power``: |X_m|² of the tested bins, (orders, R − 1), as the search reads them."""
+    level, dof = bands.band_noise()
+    counts = bands.counts()
+    t = line_threshold(tested_power.size, false_alarm, dof)
+    bound = np.maximum(level, least) * (np.atleast_1d(t)[:, None] * (1.0 - _PRETEST_MARGIN))
+    peak = np.maximum.reduceat(tested_power, np.r_[0, np.cumsum(counts)[:-1]], axis=0)
+    return bool(np.all(peak <= bound))
 
 
 def _band_floor(mean: np.ndarray, bands: _BandMedians) -> np.ndarray:

@@ -332,6 +332,46 @@ def test_a_record_without_noise_has_no_lines():
                                                             rel=0.05)
 
 
+def test_the_pre_test_skips_only_searches_that_would_find_nothing(monkeypatch):
+    """The search's pre-test (``_no_bin_can_pass``, a band's largest power per j against its
+    limit) changes nothing it finds: white-noise records at R = 4, 9 and 37 (with a tone in
+    some, at levels from below the threshold to well above it) give the same lines, bit for
+    bit, with the pre-test and with it always failing (every bin tested); the pre-test
+    passes (skips the search) on most of the records without a line and on none with one."""
+    from scipy.fft import rfft
+
+    import features.order as fo
+
+    def search(spec, n, r):
+        pos, amp, bands = fo._find_lines(spec, n, r, 36, 5, fo.LINE_FALSE_ALARM, fo.MAX_LINES)
+        return pos, amp, bands.m
+
+    skipped = {"with": 0, "without": 0}
+    for r, p in ((4, 512), (9, 256), (37, 256)):
+        rng = np.random.default_rng(r)
+        n = r * p
+        m = np.arange(n)
+        for level in (0.0, 0.0, 0.0, 0.02, 0.04, 0.06, 0.1, 0.3):
+            x = rng.standard_normal(n) + level * np.cos(2 * np.pi * (72.3 * r + 0.4) * m / n)
+            spec = rfft(x)
+            got = search(spec, n, r)
+            with monkeypatch.context() as mp:
+                mp.setattr(fo, "_no_bin_can_pass", lambda *a: False)
+                want = search(spec, n, r)
+            for a, b in zip(got, want, strict=True):
+                np.testing.assert_array_equal(a, b)
+            bands = fo._BandMedians.of(np.abs(spec) ** 2, r, 36, 5)
+            o0 = int(bands.lo[bands.inside[0]])
+            tested = spec[o0 * r:(o0 + int(bands.counts().sum())) * r].reshape(-1, r)[:, 1:]
+            passed = fo._no_bin_can_pass(tested.real ** 2 + tested.imag ** 2, bands,
+                                         fo._rounding_power(np.abs(spec) ** 2, n),
+                                         fo.LINE_FALSE_ALARM)
+            key = "with" if got[0].size else "without"
+            skipped[key] += passed
+            assert not (passed and got[0].size)
+    assert skipped["with"] == 0 and skipped["without"] >= 10, skipped
+
+
 def test_the_search_takes_the_strongest_lines_first_and_at_most_max_lines():
     """Twelve tones of falling level between the orders of white noise: the eight strongest
     are found, in order, at their positions."""
