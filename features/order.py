@@ -382,6 +382,20 @@ def nonsync_band_noise(samples: np.ndarray, teeth: int, harmonics: int, points: 
     return out
 
 
+def _median_of_middle_axis(block: np.ndarray) -> np.ndarray:
+    """``np.median(block, axis=1)`` of a finite (a, c, b) array, the same bits (the middle
+    value, or the mean of the two middle ones as numpy takes it, (u + v) / 2), at half the
+    cost for the band medians: the c values of each median made contiguous first, then
+    partitioned in place (numpy's median partitions along a strided axis)."""
+    c = block.shape[1]
+    rows = np.ascontiguousarray(block.transpose(0, 2, 1))
+    if c % 2:
+        rows.partition(c // 2, axis=-1)
+        return rows[..., c // 2]
+    rows.partition([c // 2 - 1, c // 2], axis=-1)
+    return (rows[..., c // 2 - 1] + rows[..., c // 2]) / 2.0
+
+
 def _column_medians(grid: np.ndarray, lo: np.ndarray, hi: np.ndarray, teeth: int
                     ) -> np.ndarray:
     """Median over the rows lo_k … hi_k − 1 of ``grid`` (orders, R − 1), per column, for every
@@ -391,7 +405,7 @@ def _column_medians(grid: np.ndarray, lo: np.ndarray, hi: np.ndarray, teeth: int
     out = np.empty((lo.size, grid.shape[1]))
     if full:
         block = grid[lo[0]:lo[0] + full * teeth].reshape(full, teeth, grid.shape[1])
-        out[:full] = np.median(block, axis=1)
+        out[:full] = _median_of_middle_axis(block)
     for k in range(full, lo.size):
         out[k] = np.median(grid[lo[k]:hi[k]], axis=0)
     return out

@@ -424,3 +424,17 @@ def test_a_sampled_tachometer_off_the_sample_grid_and_the_default_fit():
     default = off_orders_and_h10(revolution_pulses(tach, fs, t.size))
     assert measured[0] > 0.01 and measured[1] < 0.92
     assert default[0] < 1e-4 and default[1] > 0.99
+
+
+def test_the_band_medians_are_numpy_s_medians_bit_for_bit():
+    """The band medians' partition (``_median_of_middle_axis``) gives ``np.median`` along the
+    middle axis, bit for bit, for odd and even counts and with ties."""
+    from features.order import _median_of_middle_axis
+
+    rng = np.random.default_rng(1)
+    for c in (1, 2, 3, 35, 36, 37):
+        for b in (1, 11, 40):
+            x = rng.exponential(size=(5, c, b))
+            x[0, :, 0] = 1.0
+            x[1, : c // 2 + 1, 1 % b] = 2.0
+            np.testing.assert_array_equal(_median_of_middle_axis(x), np.median(x, axis=1))
