@@ -273,8 +273,9 @@ def model_metadata(pair: GearPair, crack: Crack | None, mesh_model: MeshModel) -
     return dict(_model_metadata(pair, crack, mesh_model))
 
 
-def _solve(requests: Sequence[RecordRequest]) -> list[SteadyResponse]:
-    """Step 3 for requests of one rig, speed and band: their responses, one each."""
+def _solve(requests: Sequence[RecordRequest]) -> list[tuple[SteadyResponse, int]]:
+    """Step 3 for requests of one rig, speed and band: their responses, one each, as
+    (batch response, index in it)."""
     from synth.dynamics import simulate_steady
     from synth.harmonic_balance import simulate_harmonic
 
@@ -284,29 +285,57 @@ def _solve(requests: Sequence[RecordRequest]) -> list[SteadyResponse]:
     if first.uses_time_integrator:
         # The integrator's step count is shared by a batch: one at a time keeps
         # every record independent of the others.
-        return [simulate_steady(first.dynamics, [c], r.rpm, r.torque_nm)
+        return [(simulate_steady(first.dynamics, [c], r.rpm, r.torque_nm), 0)
                 for c, r in zip(curves, requests, strict=True)]
     batch = simulate_harmonic(first.dynamics, curves, np.full(len(requests), first.rpm),
                               torque, band=first.fs_hz / 2.0)
-    return [batch_member(batch, i) for i in range(len(requests))]
+    return [(batch, i) for i in range(len(requests))]
 
 
-def _measure(request: RecordRequest, response: SteadyResponse) -> ChainOutput:
-    """Steps 4–5: sensor, tachometer and noise of one request."""
+def _batch_members(response: SteadyResponse, index: Sequence[int]) -> SteadyResponse:
+    """Scenarios ``index`` of a batch response, as a batch (:func:`batch_member` of several)."""
+    from dataclasses import fields
+
+    if len(index) == 1:
+        return batch_member(response, index[0])
+    size = response.rpm.shape[0]
+    rows = np.asarray(index, dtype=int)
+    changes = {}
+    for f in fields(response):
+        value = getattr(response, f.name)
+        if isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == size:
+            changes[f.name] = value[rows]
+        elif f.name == "curves" and value is not None:
+            changes[f.name] = tuple(value[i] for i in rows)
+    return replace(response, **changes)
+
+
+def _measure(requests: Sequence[RecordRequest], response: SteadyResponse,
+             index: Sequence[int]) -> list[ChainOutput]:
+    """Steps 4–5: sensor, tachometer and noise of requests that share a batch response
+    (members ``index`` of it), sampling rate, duration and quantity: the sensor samples
+    them in one call (its transform and interpolation work row by row, so each record
+    is what it would be alone, bit for bit; the same bytes, ``tests/test_dataset.py``),
+    and each gets its own noise."""
     from synth.sensor import add_noise, measure
 
-    meas = measure(response, fs=request.fs_hz, duration=request.duration_s,
-                   quantity=request.quantity)
-    signal = meas.signal[0]
-    if request.snr_db is not None:
-        signal = add_noise(signal, request.snr_db, np.random.default_rng(request.seed))
-    record = Record(request.fs_hz,
-                    {request.channel: signal.astype(np.float32),
-                     TACH_CHANNEL: meas.tach[0].astype(np.float32)},
-                    units={request.channel: UNITS[request.quantity], TACH_CHANNEL: TACH_UNIT},
-                    metadata=model_metadata(request.pair, request.crack, request.mesh_model))
-    return ChainOutput(record=record, response=response, cutoff=meas.cutoff,
-                       tach_times=meas.tach_times[0])
+    first = requests[0]
+    meas = measure(_batch_members(response, index), fs=first.fs_hz,
+                   duration=first.duration_s, quantity=first.quantity)
+    out = []
+    for k, (request, i) in enumerate(zip(requests, index, strict=True)):
+        signal = meas.signal[k]
+        if request.snr_db is not None:
+            signal = add_noise(signal, request.snr_db, np.random.default_rng(request.seed))
+        record = Record(request.fs_hz,
+                        {request.channel: signal.astype(np.float32),
+                         TACH_CHANNEL: meas.tach[k].astype(np.float32)},
+                        units={request.channel: UNITS[request.quantity],
+                               TACH_CHANNEL: TACH_UNIT},
+                        metadata=model_metadata(request.pair, request.crack, request.mesh_model))
+        out.append(ChainOutput(record=record, response=batch_member(response, i),
+                               cutoff=meas.cutoff, tach_times=meas.tach_times[k]))
+    return out
 
 
 def run_chain(requests: Sequence[RecordRequest]) -> list[ChainOutput]:
@@ -333,10 +362,22 @@ def run_chain(requests: Sequence[RecordRequest]) -> list[ChainOutput]:
     for key, r in representatives.items():
         batch_key = (r.dynamics, float(r.rpm), r.fs_hz / 2.0, r.uses_time_integrator)
         groups.setdefault(batch_key, []).append(key)
-    responses: dict[tuple, SteadyResponse] = {}
+    responses: dict[tuple, tuple[SteadyResponse, int]] = {}
     for keys in groups.values():
         responses.update(zip(keys, _solve([representatives[k] for k in keys]), strict=True))
-    return [_measure(r, responses[r.physics_key()]) for r in requests]
+    # the sensor step once per batch response, sampling rate, duration and quantity
+    sensed: dict[tuple, list[int]] = {}
+    for k, r in enumerate(requests):
+        batch = responses[r.physics_key()][0]
+        sensed.setdefault((id(batch), r.fs_hz, r.duration_s, r.quantity), []).append(k)
+    outputs: list[ChainOutput | None] = [None] * len(requests)
+    for members in sensed.values():
+        batch = responses[requests[members[0]].physics_key()][0]
+        done = _measure([requests[k] for k in members], batch,
+                        [responses[requests[k].physics_key()][1] for k in members])
+        for k, output in zip(members, done, strict=True):
+            outputs[k] = output
+    return outputs
 
 
 def _realistic(requests: Sequence[RecordRequest]) -> list[ChainOutput]:
