@@ -57,6 +57,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -121,6 +122,8 @@ class DynamicsParams(RigProperties):
     @classmethod
     def from_pair(cls, pair: GearPair, **overrides) -> DynamicsParams:
         """Table 3 values with the base radii and tooth count of ``pair``."""
+        if not overrides and cls is DynamicsParams:
+            return _dynamics_of(pair)
         kw = {"pinion_base_radius": pair.pinion.base_radius,
               "gear_base_radius": pair.gear.base_radius,
               "pinion_teeth": int(pair.pinion.teeth)}
@@ -131,6 +134,15 @@ class DynamicsParams(RigProperties):
     def ratio(self) -> float:
         """Speed ratio Ω1/Ω2 = r_b2/r_b1 [-]."""
         return self.gear_base_radius / self.pinion_base_radius
+
+
+@lru_cache(maxsize=64)
+def _dynamics_of(pair: GearPair) -> DynamicsParams:
+    """:meth:`DynamicsParams.from_pair` without overrides, once per pair (a frozen
+    dataclass: every request of a pair shares it; its checks cost 20 us a build)."""
+    return DynamicsParams(pinion_base_radius=pair.pinion.base_radius,
+                          gear_base_radius=pair.gear.base_radius,
+                          pinion_teeth=int(pair.pinion.teeth))
 
 
 def mass_matrix(p: DynamicsParams) -> np.ndarray:

@@ -377,3 +377,21 @@ def test_explicit_equations_equal_the_matrix_form():
            - F[:, None] * mesh_vector(p))
     np.testing.assert_allclose(acceleration(p, k, x, v, 7.0), rhs / np.diag(mass_matrix(p)),
                                rtol=1e-12, atol=1e-12 * np.abs(rhs).max())
+
+
+def test_the_default_pair_and_its_rig_are_built_once_and_equal_a_fresh_build():
+    """paper_pair() and DynamicsParams.from_pair(pair) without overrides return one shared
+    (frozen) instance each, equal to what a build with the same values gives; overrides
+    still build anew."""
+    from synth.dynamics import DynamicsParams
+    from synth.params import PAPER_BORE_RADIUS, Gear, GearPair, paper_pair
+
+    kw = {"teeth": 36, "module": 1.5e-3, "face_width": 10e-3, "bore_radius": PAPER_BORE_RADIUS}
+    pair = paper_pair()
+    assert pair is paper_pair() and pair == GearPair(Gear(**kw), Gear(**kw))
+    assert paper_pair(face_width=20e-3).pinion.face_width == 20e-3
+    rig = DynamicsParams.from_pair(pair)
+    assert rig is DynamicsParams.from_pair(pair)
+    assert rig == DynamicsParams(pinion_base_radius=pair.pinion.base_radius,
+                                 gear_base_radius=pair.gear.base_radius, pinion_teeth=36)
+    assert DynamicsParams.from_pair(pair, pinion_mass=1.0).pinion_mass == 1.0
