@@ -298,15 +298,20 @@ def read_times(dataset: Path, limit: int) -> float:
     return (time.process_time() - c0) / n
 
 
-def startup_cpu() -> float:
-    """CPU seconds of one interpreter that imports what a ``gearcm features`` worker needs
-    (the fork server pays it once for all workers)."""
+#: What any reader of the dataset's waveforms must import: numpy and pyarrow's Parquet reader.
+LEAST_MODULES = ("numpy", "pyarrow.parquet")
+
+
+def startup_cpu(modules: tuple[str, ...] | None = None) -> float:
+    """CPU seconds of one interpreter that imports ``modules``, by default what a ``gearcm
+    features`` worker imports (the fork server pays it once for all workers)."""
     import resource
 
-    from features.table import WORKER_MODULES
+    if modules is None:
+        from features.table import WORKER_MODULES as modules
 
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    subprocess.run([sys.executable, "-c", "import " + ", ".join(WORKER_MODULES)], check=True)
+    subprocess.run([sys.executable, "-c", "import " + ", ".join(modules)], check=True)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
@@ -374,6 +379,7 @@ def main() -> None:
                     add(f"feat_{key}", v)
                 add("feat_read", read_times(out, min(n, 200)))
                 add("feat_startup", startup_cpu())
+                add("feat_startup_least", startup_cpu(LEAST_MODULES))
             if "run" not in args.skip:
                 r = run_command(["run", "--out", str(tmp / f"run{k}"), "--workers",
                                  str(args.workers)])
@@ -437,6 +443,7 @@ def main() -> None:
               f"x{fb / fv:.2f}; record_features record by record {1e3 * fr:.3f} ms "
               f"(x{fr / ff:.2f} the per-record floor)")
         rd, su = med(res["feat_read"]), med(res["feat_startup"])
+        least = med(res["feat_startup_least"])
         ceiling = n / (su + n * (rd + ff) / w)
         print(f"   the command's floor: reading a record's two waveforms as float64 "
               f"{1e3 * rd:.3f} ms + the numpy floor {1e3 * ff:.3f} ms per record on {w} "
@@ -444,6 +451,15 @@ def main() -> None:
               f"({su:.2f} s CPU): at most {ceiling:.0f} records/s for {n} records (the "
               f"command: x{ceiling / (n / fw):.1f} below; with its analysis instead of "
               f"the floor: {n / (su + n * (rd + fb) / w):.0f} records/s)")
+        # the same bound for any implementation: the least start-up a reader must pay
+        # (numpy and pyarrow's Parquet reader), and the analysis per record it leaves for
+        # the goal of 1500 records/s
+        budget = (n / 1500.0 - least) * w / n - rd
+        print(f"   for any implementation (its start-up at least an interpreter with "
+              f"{' + '.join(LEAST_MODULES)}, {least:.2f} s CPU): at most "
+              f"{n / (least + n * (rd + ff) / w):.0f} records/s with the numpy floor; 1500 "
+              f"records/s leaves {1e3 * budget:.3f} ms per record for the analysis "
+              f"(x{budget / ff:.2f} the numpy floor; this one: {1e3 * fb:.3f} ms)")
     if "run" not in args.skip:
         runs = ", ".join(f"{v:.1f}" for v in res["run_wall"])
         print(f"\n3. gearcm run (defaults, {w} workers): {med(res['run_wall']):.1f} s wall "
