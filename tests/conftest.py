@@ -60,4 +60,14 @@ def pytest_configure(config):
     """Tests see only the shipped calibration tables: the user's calibration folder is an
     empty one of their own (set before any fixture, so that every scope and every
     subprocess sees it)."""
-    os.environ["GEARCM_CACHE_DIR"] = tempfile.mkdtemp(prefix="gearcm-test-cache-")
+    config._gearcm_cache_dir = tempfile.mkdtemp(prefix="gearcm-test-cache-")
+    os.environ["GEARCM_CACHE_DIR"] = config._gearcm_cache_dir
+
+
+def pytest_unconfigure(config):
+    """The session's calibration folder goes with it (each run made one in the temp dir)."""
+    import shutil
+
+    folder = getattr(config, "_gearcm_cache_dir", None)
+    if folder:
+        shutil.rmtree(folder, ignore_errors=True)
