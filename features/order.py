@@ -693,7 +693,7 @@ def nonsync_lines(spectrum: np.ndarray, n: int, r: int, teeth: int, harmonics: i
     sidelobes fill the bins of its band and raise them) and the search goes on against
     them, :data:`_ROUNDS` times at most.  White noise alone gives no line with
     probability ≥ 1 − α."""
-    pos, amp, _ = _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines)
+    pos, amp, _, _ = _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines)
     return pos, amp
 
 
@@ -701,12 +701,22 @@ def nonsync_lines(spectrum: np.ndarray, n: int, r: int, teeth: int, harmonics: i
 _ROUNDS = 3
 
 
+#: How close to the half-bin limit of :func:`_fit_line` a fitted position counts as pinned
+#: there [bins]: ten times the last grid's step (1/8000 bin over 20 steps each side: a fit
+#: the limit stops ends within a step of it; a free one lands there with odds of ~1e-4).
+_PIN_TOLERANCE = 10 * (1.0 / 8000) / 20
+
+
 def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
-    """(positions, amplitudes, medians without the lines) of :func:`nonsync_lines` (the
-    medians of ``spectrum`` itself when no line is found; None for R < 2)."""
-    positions, amplitudes = [], []
+    """(positions, amplitudes, medians without the lines, pinned orders) of
+    :func:`nonsync_lines` (the medians of ``spectrum`` itself when no line is found; None
+    for R < 2).  A fit that ends at its half-bin limit from a synchronous bin qR (a tone
+    within half a bin of order q: :func:`_fit_line`) is no line: it is not subtracted and
+    q is returned among the pinned orders, whose whole content the caller treats as a
+    line's (:func:`band_noise_and_leak`)."""
+    positions, amplitudes, pinned = [], [], set()
     if r < 2:
-        return np.zeros(0), np.zeros(0, dtype=complex), None
+        return np.zeros(0), np.zeros(0, dtype=complex), None, np.zeros(0, dtype=int)
     power = np.abs(spectrum) ** 2
     bands = _BandMedians.of(power, r, teeth, harmonics)
     y = np.array(spectrum, dtype=complex)
@@ -740,6 +750,13 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
             o, j = divmod(k, r - 1)
             m0, c = _fit_line(y, (o0 + o) * r + j + 1, r, n)
             fits += 1
+            q = int(round(m0 / r))
+            if abs(abs(m0 - q * r) - 0.5) < _PIN_TOLERANCE:
+                # pinned at the half-bin limit: the tone lies closer to order q than the
+                # record resolves, so no fit can tell it from the order's own content
+                ratio.flat[k] = 0.0
+                pinned.add(q)
+                continue
             near = _sidelobe_bins(m0, c, n, floor[o], teeth * r, y.size)
             after = y[near] - c * dirichlet_kernel(m0 - near, n)
             if np.vdot(after, after).real >= np.vdot(y[near], y[near]).real:
@@ -756,7 +773,8 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
         if not found:
             break
         bands = _BandMedians.of(np.abs(y) ** 2, r, teeth, harmonics)
-    return (np.asarray(positions, dtype=float), np.asarray(amplitudes, dtype=complex), bands)
+    return (np.asarray(positions, dtype=float), np.asarray(amplitudes, dtype=complex), bands,
+            np.array(sorted(pinned), dtype=int))
 
 
 #: Relative margin of :func:`_no_bin_can_pass`'s bound below the detection limit: far above
@@ -848,7 +866,12 @@ def band_noise_and_leak(samples: np.ndarray, teeth: int, harmonics: int, points:
         return np.zeros(int(harmonics)), np.zeros(int(points) // 2 + 1, dtype=complex)
     x = np.ascontiguousarray(np.asarray(samples, dtype=float)).ravel()
     spectrum = rfft(x)
-    pos, amp, bands = _find_lines(spectrum, x.size, r, teeth, harmonics, false_alarm,
-                                  MAX_LINES)
+    pos, amp, bands, pinned = _find_lines(spectrum, x.size, r, teeth, harmonics, false_alarm,
+                                          MAX_LINES)
+    leak = line_leak(pos, amp, r, p, points)
+    # a tone the record cannot tell from order q: all of what the average keeps there, X[qR]/R
+    # in the stored average's units, may be the tone's, so it counts as a line's leak
+    q = pinned[pinned < min(leak.size, (x.size // 2) // r + 1)]
+    leak[q] = spectrum[q * r] * (points / (p * r))
     # the noise from the medians without the lines (those of the record when there is none)
-    return bands.noise(p, harmonics, points), line_leak(pos, amp, r, p, points)
+    return bands.noise(p, harmonics, points), leak

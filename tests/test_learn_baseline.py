@@ -292,12 +292,13 @@ def test_the_noise_referenced_residual_as_a_model_input_reads_a_machine_of_other
     np.testing.assert_array_equal(back.predict_proba(test_t, hb), model.predict_proba(test_t, hb))
 
 
-def _tone_table(tone_amp, phases, seed, *, lines=True, r=37, p=512, sigma=1.0):
+def _tone_table(tone_amp, phases, seed, *, lines=True, r=37, p=512, sigma=1.0,
+                tone_order=54.07):
     """Healthy records of one machine and operating point through the feature stage's
     order-domain steps (z = 36, 5 stored harmonics): shaft-locked mesh harmonics and
-    sidebands, white noise σ, and a tone of another source at order 54.07 (0.07 orders from
-    order 54, where band 2 begins) of amplitude ``tone_amp`` and phase ``phases[k]`` in
-    record k; columns ``ord_tsa``, ``ord_tsa_noise``, ``ord_tsa_leak`` as
+    sidebands, white noise σ, and a tone of another source at order ``tone_order``
+    (54.07: 0.07 orders from order 54, where band 2 begins) of amplitude ``tone_amp`` and
+    phase ``phases[k]`` in record k; columns ``ord_tsa``, ``ord_tsa_noise``, ``ord_tsa_leak`` as
     :mod:`features.table` writes them (``lines=False``: the estimate before the lines, the
     noise of :func:`features.order.extrapolated_band_noise` and no ``ord_tsa_leak``)."""
     from features.order import band_limit, band_noise_and_leak, common_band, extrapolated_band_noise
@@ -313,7 +314,7 @@ def _tone_table(tone_amp, phases, seed, *, lines=True, r=37, p=512, sigma=1.0):
     rows = []
     for k, ph in enumerate(phases):
         x = gear + sigma * rng.standard_normal(r * p) \
-            + tone_amp * np.cos(2 * np.pi * 54.07 * theta + ph)
+            + tone_amp * np.cos(2 * np.pi * tone_order * theta + ph)
         samples = x.reshape(r, p)
         row = {"scenario_id": f"h{k}", "seed": k, "machine_id": "m0", "rpm": 1150.0,
                "torque_nm": 6.0, "crack_level_pct": 0.0, "pinion_teeth": z,
@@ -355,6 +356,29 @@ def test_a_tone_near_a_shaft_order_does_not_read_as_a_crack():
     assert clean.mean() == pytest.approx(1.0, abs=0.1)
     locked = _band_snr(_tone_table(10.0, np.full(13, 0.4), 5))
     assert locked.mean() == pytest.approx(1.0, abs=0.1)
+
+
+def test_a_tone_closer_to_an_order_than_the_record_resolves_is_left_out(monkeypatch):
+    """A tone of another source 0.04 bins of the 37-revolution record from order 54 (order
+    54.0011, with its own phase in every record: the held-out test's new machine m1 at 700
+    rpm, README) is within half a bin of the order, where the line fit stops at its limit
+    and cannot tell it from the order's own content.  Such a pinned fit is no line; the
+    order's whole content counts as a line's leak, so the order is left out and the healthy
+    records read ≈ 1 (amplitude 2, σ = 1: measured mean 0.93, 0.77-1.01).  With the fit
+    taken for a line as before (the pin test off) its small amplitude leaves the tone in
+    the residual: measured median 62, max 169.  (A tone too weak for its sidelobes to pass
+    the line threshold, amplitude 0.5, is found by neither and reads up to 12: no single
+    record tells it from the order.)"""
+    import features.order as fo
+
+    rng = np.random.default_rng(12)
+    phases = rng.uniform(0, 2 * np.pi, 13)
+    near = 54 + 0.04 / 37
+    fixed = _band_snr(_tone_table(2.0, phases, 6, tone_order=near))
+    assert fixed.mean() == pytest.approx(1.0, abs=0.1) and fixed.max() < 1.5
+    monkeypatch.setattr(fo, "_PIN_TOLERANCE", -1.0)
+    before = _band_snr(_tone_table(2.0, phases, 6, tone_order=near))
+    assert np.median(before) > 10.0
 
 
 def test_records_without_lines_read_as_before_bit_for_bit():

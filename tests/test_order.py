@@ -343,7 +343,7 @@ def test_the_pre_test_skips_only_searches_that_would_find_nothing(monkeypatch):
     import features.order as fo
 
     def search(spec, n, r):
-        pos, amp, bands = fo._find_lines(spec, n, r, 36, 5, fo.LINE_FALSE_ALARM, fo.MAX_LINES)
+        pos, amp, bands, _ = fo._find_lines(spec, n, r, 36, 5, fo.LINE_FALSE_ALARM, fo.MAX_LINES)
         return pos, amp, bands.m
 
     skipped = {"with": 0, "without": 0}
