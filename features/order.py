@@ -67,6 +67,7 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -381,6 +382,20 @@ def nonsync_band_noise(samples: np.ndarray, teeth: int, harmonics: int, points: 
     return out
 
 
+def _median_of_middle_axis(block: np.ndarray) -> np.ndarray:
+    """``np.median(block, axis=1)`` of a finite (a, c, b) array, the same bits (the middle
+    value, or the mean of the two middle ones as numpy takes it, (u + v) / 2), at half the
+    cost for the band medians: the c values of each median made contiguous first, then
+    partitioned in place (numpy's median partitions along a strided axis)."""
+    c = block.shape[1]
+    rows = np.ascontiguousarray(block.transpose(0, 2, 1))
+    if c % 2:
+        rows.partition(c // 2, axis=-1)
+        return rows[..., c // 2]
+    rows.partition([c // 2 - 1, c // 2], axis=-1)
+    return (rows[..., c // 2 - 1] + rows[..., c // 2]) / 2.0
+
+
 def _column_medians(grid: np.ndarray, lo: np.ndarray, hi: np.ndarray, teeth: int
                     ) -> np.ndarray:
     """Median over the rows lo_k … hi_k − 1 of ``grid`` (orders, R − 1), per column, for every
@@ -390,7 +405,7 @@ def _column_medians(grid: np.ndarray, lo: np.ndarray, hi: np.ndarray, teeth: int
     out = np.empty((lo.size, grid.shape[1]))
     if full:
         block = grid[lo[0]:lo[0] + full * teeth].reshape(full, teeth, grid.shape[1])
-        out[:full] = np.median(block, axis=1)
+        out[:full] = _median_of_middle_axis(block)
     for k in range(full, lo.size):
         out[k] = np.median(grid[lo[k]:hi[k]], axis=0)
     return out
@@ -466,7 +481,7 @@ class _BandMedians:
         out = np.zeros(int(harmonics))
         if self.inside.size:
             r = self.r
-            at_zero = np.linalg.pinv(_fit_basis(r))[0]      # least-squares a_h = at_zero · m
+            at_zero = _fit_terms(r)[1][0]      # least-squares a_h = at_zero · m
             out[self.inside] = np.maximum(self.m @ at_zero, 0.0) / (r * r) * (points / p) ** 2
         return out
 
@@ -482,15 +497,23 @@ class _BandMedians:
         ν_h = (ln 2)² c_h / max_j λ_j."""
         if not self.inside.size:
             return 0, np.zeros((0, self.r - 1)), np.zeros(0)
-        basis = _fit_basis(self.r)
-        hat = np.linalg.pinv(basis)
-        level = (self.m @ hat.T) @ basis.T                          # (bands, R − 1)
-        level = np.maximum(level, self.m.min(axis=1, keepdims=True))
-        counts = self.hi[self.inside] - self.lo[self.inside]
-        leverage = float(np.max(np.sum(basis * hat.T, axis=1)))
-        dof = np.log(2.0) ** 2 * counts / leverage
+        level, dof = self.band_noise()
+        counts = self.counts()
         return (int(self.lo[self.inside[0]]), np.repeat(level, counts, axis=0),
                 np.repeat(dof, counts))
+
+    def counts(self) -> np.ndarray:
+        """Orders of each band that holds orders."""
+        return self.hi[self.inside] - self.lo[self.inside]
+
+    def band_noise(self) -> tuple[np.ndarray, np.ndarray]:
+        """(level, dof): :meth:`local_noise` per band before it is repeated over the band's
+        orders, shapes (bands, R − 1) and (bands,)."""
+        basis, hat, leverage = _fit_terms(self.r)
+        level = (self.m @ hat.T) @ basis.T                          # (bands, R − 1)
+        level = np.maximum(level, self.m.min(axis=1, keepdims=True))
+        dof = np.log(2.0) ** 2 * self.counts() / leverage
+        return level, dof
 
 
 # -- non-synchronous lines and what the average keeps of them ----------------------------------
@@ -525,7 +548,10 @@ def dirichlet_kernel(u: np.ndarray, n: int) -> np.ndarray:
     u = np.asarray(u, dtype=float)
     den = np.sin(np.pi * u / n)
     small = np.abs(den) < 1e-300
-    ratio = np.where(small, float(n), np.sin(np.pi * u) / np.where(small, 1.0, den))
+    if small.any():
+        ratio = np.where(small, float(n), np.sin(np.pi * u) / np.where(small, 1.0, den))
+    else:
+        ratio = np.sin(np.pi * u) / den
     return np.exp(1j * np.pi * u * (n - 1) / n) * ratio
 
 
@@ -590,6 +616,18 @@ def _fit_basis(r: int) -> np.ndarray:
     return np.column_stack([np.ones(r - 1), shape]) if r >= 4 else np.ones((r - 1, 1))
 
 
+@lru_cache(maxsize=64)
+def _fit_terms(r: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """(basis, pseudo-inverse, largest leverage) of the band medians' fit for R revolutions:
+    pure functions of R, computed once (an SVD per call was a tenth of the line search)."""
+    basis = _fit_basis(r)
+    hat = np.linalg.pinv(basis)
+    leverage = float(np.max(np.sum(basis * hat.T, axis=1)))
+    for a in (basis, hat):
+        a.setflags(write=False)
+    return basis, hat, leverage
+
+
 def _fit_line(spec: np.ndarray, peak: int, r: int, n: int) -> tuple[float, complex]:
     """(m0, C): the tone C·K_n(m0 − m) that fits ``spec`` best in least squares over the
     non-synchronous bins within :data:`_FIT_HALF_WIDTH` of ``peak``, m0 in [peak − 1, peak + 1]
@@ -605,18 +643,29 @@ def _fit_line(spec: np.ndarray, peak: int, r: int, n: int) -> tuple[float, compl
     # |Σ a_w s_w|² / Σ s_w² with a_w = (−1)^w e^{iπw(n−1)/n} y_w, s_w = 1 / sin(π(m0 − w)/n)
     # (one sine per grid point and bin instead of the whole kernel).
     a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * y
+    # the synchronous bins m0 may come within half a bin of: the peak's neighbours that are
+    # multiples of R (the grid stays within one bin of the peak, itself not one)
+    sync = [float(q) for q in (peak - 1, peak + 1) if q % r == 0]
+    lo, hi = peak - 1.0, peak + 1.0
     best, half = float(peak), 1.0
     for _ in range(4):
-        grid = np.clip(best + half * _UNIT_GRID, peak - 1.0, peak + 1.0)
+        grid = best + half * _UNIT_GRID
+        # the grid's ends are best ∓ half (the unit grid's are ∓1 exactly): clip only there
+        if best - half < lo or best + half > hi:
+            grid = np.clip(grid, lo, hi)
         den = np.sin(np.pi / n * (grid[:, None] - w[None, :]))
         # scaled by each row's least |sine| (the ratio does not change; no overflow), and
         # m0 on a bin w takes the limit |a_w|²
         small = np.abs(den).min(axis=1, keepdims=True)
         zero = den == 0.0
-        s = np.where(zero, 1.0, small / np.where(zero, 1.0, den))
+        if zero.any():
+            s = np.where(zero, 1.0, small / np.where(zero, 1.0, den))
+        else:
+            s = small / den
         t = s @ a
         captured = (t.real ** 2 + t.imag ** 2) / np.einsum("ij,ij->i", s, s)
-        captured[np.abs(grid - r * np.round(grid / r)) < 0.5] = -np.inf
+        for q in sync:
+            captured[np.abs(grid - q) < 0.5] = -np.inf
         best, half = float(grid[int(np.argmax(captured))]), half / 20.0
     k = dirichlet_kernel(best - w, n)
     return best, complex(np.vdot(k, y) / np.vdot(k, k).real)
@@ -644,7 +693,7 @@ def nonsync_lines(spectrum: np.ndarray, n: int, r: int, teeth: int, harmonics: i
     sidelobes fill the bins of its band and raise them) and the search goes on against
     them, :data:`_ROUNDS` times at most.  White noise alone gives no line with
     probability ≥ 1 − α."""
-    pos, amp, _ = _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines)
+    pos, amp, _, _ = _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines)
     return pos, amp
 
 
@@ -652,21 +701,38 @@ def nonsync_lines(spectrum: np.ndarray, n: int, r: int, teeth: int, harmonics: i
 _ROUNDS = 3
 
 
+#: How close to the half-bin limit of :func:`_fit_line` a fitted position counts as pinned
+#: there [bins]: ten times the last grid's step (1/8000 bin over 20 steps each side: a fit
+#: the limit stops ends within a step of it; a free one lands there with odds of ~1e-4).
+_PIN_TOLERANCE = 10 * (1.0 / 8000) / 20
+
+
 def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
-    """(positions, amplitudes, medians without the lines) of :func:`nonsync_lines` (the
-    medians of ``spectrum`` itself when no line is found; None for R < 2)."""
-    positions, amplitudes = [], []
+    """(positions, amplitudes, medians without the lines, pinned orders) of
+    :func:`nonsync_lines` (the medians of ``spectrum`` itself when no line is found; None
+    for R < 2).  A fit that ends at its half-bin limit from a synchronous bin qR (a tone
+    within half a bin of order q: :func:`_fit_line`) is no line: it is not subtracted and
+    q is returned among the pinned orders, whose whole content the caller treats as a
+    line's (:func:`band_noise_and_leak`)."""
+    positions, amplitudes, pinned = [], [], set()
     if r < 2:
-        return np.zeros(0), np.zeros(0, dtype=complex), None
+        return np.zeros(0), np.zeros(0, dtype=complex), None, np.zeros(0, dtype=int)
     power = np.abs(spectrum) ** 2
     bands = _BandMedians.of(power, r, teeth, harmonics)
     y = np.array(spectrum, dtype=complex)
     least = _rounding_power(power, n)
     fits = 0
     for _ in range(_ROUNDS):
-        o0, mean, dof = bands.local_noise()
-        if not mean.size:
+        if len(positions) >= int(max_lines) or fits >= 2 * int(max_lines):
+            break            # no fit left: the medians of the lines found stand
+        if not bands.inside.size:
             break
+        o0 = int(bands.lo[bands.inside[0]])
+        tested = y[o0 * r:(o0 + int(bands.counts().sum())) * r].reshape(-1, r)[:, 1:]  # a view
+        tested_power = tested.real ** 2 + tested.imag ** 2
+        if _no_bin_can_pass(tested_power, bands, least, false_alarm):
+            break
+        o0, mean, dof = bands.local_noise()
         # no record holds less noise than the rounding of its stored samples
         mean = np.maximum(mean, least)
         # the least noise mean of each tested order's band (a line's sidelobes are taken
@@ -675,9 +741,8 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
         # the power each bin must exceed: its mean times the threshold of that mean's
         # degrees of freedom
         limit = mean * line_threshold(mean.size, false_alarm, dof)[:, None]
-        tested = y[o0 * r:(o0 + mean.shape[0]) * r].reshape(-1, r)[:, 1:]   # a view of y
         found = 0
-        ratio = (tested.real ** 2 + tested.imag ** 2) / limit
+        ratio = tested_power / limit
         while len(positions) < int(max_lines) and fits < 2 * int(max_lines):
             k = int(np.argmax(ratio))
             if ratio.flat[k] <= 1.0:
@@ -685,6 +750,13 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
             o, j = divmod(k, r - 1)
             m0, c = _fit_line(y, (o0 + o) * r + j + 1, r, n)
             fits += 1
+            q = int(round(m0 / r))
+            if abs(abs(m0 - q * r) - 0.5) < _PIN_TOLERANCE:
+                # pinned at the half-bin limit: the tone lies closer to order q than the
+                # record resolves, so no fit can tell it from the order's own content
+                ratio.flat[k] = 0.0
+                pinned.add(q)
+                continue
             near = _sidelobe_bins(m0, c, n, floor[o], teeth * r, y.size)
             after = y[near] - c * dirichlet_kernel(m0 - near, n)
             if np.vdot(after, after).real >= np.vdot(y[near], y[near]).real:
@@ -701,7 +773,31 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
         if not found:
             break
         bands = _BandMedians.of(np.abs(y) ** 2, r, teeth, harmonics)
-    return (np.asarray(positions, dtype=float), np.asarray(amplitudes, dtype=complex), bands)
+    return (np.asarray(positions, dtype=float), np.asarray(amplitudes, dtype=complex), bands,
+            np.array(sorted(pinned), dtype=int))
+
+
+#: Relative margin of :func:`_no_bin_can_pass`'s bound below the detection limit: far above
+#: the few ulps by which the threshold of a band's degrees of freedom, computed once per band,
+#: may differ from the one computed per order, far below any line's excess.
+_PRETEST_MARGIN = 1e-9
+
+
+def _no_bin_can_pass(tested_power: np.ndarray, bands: _BandMedians, least: float,
+                     false_alarm: float) -> bool:
+    """True when no tested bin can exceed its detection limit (so the search has nothing to
+    fit and the per-bin limits need not be built): the limit of bin oR + j, the noise mean
+    max(level_hj, least) of :meth:`_BandMedians.local_noise` times the threshold of band h's
+    degrees of freedom, is the same for every order of the band, so comparing each band's
+    largest power per j with it decides the same as comparing every bin, up to
+    :data:`_PRETEST_MARGIN` (taken on the safe side: when in doubt, the full test runs).
+    ``tested_power``: |X_m|² of the tested bins, (orders, R − 1), as the search reads them."""
+    level, dof = bands.band_noise()
+    counts = bands.counts()
+    t = line_threshold(tested_power.size, false_alarm, dof)
+    bound = np.maximum(level, least) * (np.atleast_1d(t)[:, None] * (1.0 - _PRETEST_MARGIN))
+    peak = np.maximum.reduceat(tested_power, np.r_[0, np.cumsum(counts)[:-1]], axis=0)
+    return bool(np.all(peak <= bound))
 
 
 def _band_floor(mean: np.ndarray, bands: _BandMedians) -> np.ndarray:
@@ -770,7 +866,12 @@ def band_noise_and_leak(samples: np.ndarray, teeth: int, harmonics: int, points:
         return np.zeros(int(harmonics)), np.zeros(int(points) // 2 + 1, dtype=complex)
     x = np.ascontiguousarray(np.asarray(samples, dtype=float)).ravel()
     spectrum = rfft(x)
-    pos, amp, bands = _find_lines(spectrum, x.size, r, teeth, harmonics, false_alarm,
-                                  MAX_LINES)
+    pos, amp, bands, pinned = _find_lines(spectrum, x.size, r, teeth, harmonics, false_alarm,
+                                          MAX_LINES)
+    leak = line_leak(pos, amp, r, p, points)
+    # a tone the record cannot tell from order q: all of what the average keeps there, X[qR]/R
+    # in the stored average's units, may be the tone's, so it counts as a line's leak
+    q = pinned[pinned < min(leak.size, (x.size // 2) // r + 1)]
+    leak[q] = spectrum[q * r] * (points / (p * r))
     # the noise from the medians without the lines (those of the record when there is none)
-    return bands.noise(p, harmonics, points), line_leak(pos, amp, r, p, points)
+    return bands.noise(p, harmonics, points), leak
