@@ -62,7 +62,7 @@ baseline-relative features:
   same operating point, do not scale them, where ``b_resid_energy`` (over the
   baseline's energy, error-dominated on real gears) moves with the machine;
 - ``b_resid_stiffness``, ``b_resid_stiffness_band`` (with ``noise`` and ``stiffness``;
-  not model inputs by default, :data:`STIFFNESS_INPUT`): the residual at the mesh orders
+  model inputs with the feature set ``resid-snr-stiffness`` only): the residual at the mesh orders
   / over each band against the baseline's load-proportional part T·S (fitted on the
   machine's baselines at several loads, :func:`load_slope`), in units of a reference
   crack's change (:func:`crack_profile`, :func:`stiffness_referenced`): the transfer path,
@@ -80,7 +80,6 @@ two never overlap.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -111,13 +110,6 @@ NOISE_FEATURES = ("b_resid_snr", "b_resid_band_snr")
 #: at the mesh orders and over the mesh-harmonic bands (:func:`stiffness_referenced`;
 #: docs/features.md §8).
 STIFFNESS_FEATURES = ("b_resid_stiffness", "b_resid_stiffness_band")
-#: Whether :meth:`HealthyBaseline.reference` (with ``noise``) adds :data:`STIFFNESS_FEATURES`
-#: and :meth:`HealthyBaseline.feature_names` lists them as model inputs (so the feature set
-#: ``core-snr`` of ``gearcm run`` / ``train`` holds them).  Off by default: measured as an
-#: input of ``gearcm run`` on three dataset seeds and not adopted (README, "What limits the
-#: severity model now").  The environment variable GEARCM_STIFFNESS_INPUT=1 turns it on in
-#: every process of a run (the fits run in worker processes that import this module anew).
-STIFFNESS_INPUT = os.environ.get("GEARCM_STIFFNESS_INPUT", "") == "1"
 #: The reference crack of :func:`crack_profile`: level [%], angle [deg], limiting line.
 REFERENCE_CRACK = (30.0, 20.0, "mll")
 #: Mesh harmonics whose healthy compliance harmonic is below this share of the first are
@@ -552,9 +544,9 @@ class HealthyBaseline:
                    frozenset(record_keys(baseline)), machine)
 
     def feature_names(self, *, residual: bool = True, noise: bool = False,
-                      stiffness: bool | None = None) -> list[str]:
+                      stiffness: bool = False) -> list[str]:
         """Names of the baseline-relative features :meth:`reference` returns (``stiffness``:
-        :data:`STIFFNESS_FEATURES` with the noise features; None: :data:`STIFFNESS_INPUT`)."""
+        :data:`STIFFNESS_FEATURES` with the noise features)."""
         positive = self._positive()
         out = [f"bz_{f}" for f in self.features]
         out += [f"br_{f}" for f in self.features if positive[f]]
@@ -562,7 +554,7 @@ class HealthyBaseline:
             out += list(RESIDUAL_FEATURES)
             if noise and NOISE_COLUMN in self.table.columns:
                 out += list(NOISE_FEATURES)
-                if STIFFNESS_INPUT if stiffness is None else stiffness:
+                if stiffness:
                     out += list(STIFFNESS_FEATURES)
         else:
             out.append("b_distance")
@@ -589,7 +581,7 @@ class HealthyBaseline:
         return np.where(s > 0, s, np.maximum(np.abs(X.mean(axis=0)) * 1e-6, 1e-300))
 
     def reference(self, table: pd.DataFrame, *, residual: bool = True,
-                  noise: bool = False, stiffness: bool | None = None) -> pd.DataFrame:
+                  noise: bool = False, stiffness: bool = False) -> pd.DataFrame:
         """Baseline-relative features of every record of ``table`` (same row order).
 
         ``noise``: also the residual against the noise measured in the records
@@ -597,8 +589,8 @@ class HealthyBaseline:
         ``ord_tsa_noise`` column).  Model inputs with the feature set ``core-snr``
         (:func:`learn.models.select_features`; README, Learning).  ``stiffness``: with
         ``noise``, also :data:`STIFFNESS_FEATURES` (:func:`stiffness_referenced`; the slope
-        from the machine's baseline records at the matched point's speed; None:
-        :data:`STIFFNESS_INPUT`).
+        from the machine's baseline records at the matched point's speed; feature set
+        ``resid-snr-stiffness``).
 
         Raises
         ------
@@ -654,7 +646,7 @@ class HealthyBaseline:
             LEAK_COLUMN in table.columns
         leaks = table[LEAK_COLUMN].tolist() if with_leak else None
         snr = np.full((n, len(NOISE_FEATURES)), np.nan)
-        with_stiff = with_noise and (STIFFNESS_INPUT if stiffness is None else stiffness)
+        with_stiff = with_noise and stiffness
         stiff = np.full((n, len(STIFFNESS_FEATURES)), np.nan)
         slopes: dict[tuple, np.ndarray] = {}
         cache: dict[tuple, tuple] = {}

@@ -20,7 +20,9 @@ MODES = ("plain", "baseline")
 #: ``resid-snr`` (baseline mode only): the residual of the record's TSA against the baseline's
 #: and over the noise (the ``b_*`` features of learn.baseline) without the referenced record
 #: statistics (``bz_*``, ``br_*``) of ``core`` (gearcm run's pipeline; README, Learning).
-FEATURE_SETS = ("all", "order", "core", "core-snr", "resid-snr", "raw")
+#: ``resid-snr-stiffness``: ``resid-snr`` and the residual over the baseline's
+#: load-proportional part (learn.baseline.STIFFNESS_FEATURES; measured, not the default).
+FEATURE_SETS = ("all", "order", "core", "core-snr", "resid-snr", "resid-snr-stiffness", "raw")
 #: Nominal crack level of each default severity class [%] (:class:`learn.data.SeverityBins`).
 DEFAULT_LEVELS_PCT: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0)
 #: CLI names of the splits by operating condition (:data:`learn.splits.SPLITS`).

@@ -89,7 +89,9 @@ CORE_FEATURES = ("ord_residual_rms", "ord_difference_rms", "ord_energy_ratio",
                  "energy_ratio", "fm4", "rms", "kurtosis", "crest_factor")
 FEATURE_SETS = choices.FEATURE_SETS
 #: Feature sets that read the residual over the noise measured in the records (baseline mode).
-NOISE_SETS = ("core-snr", "resid-snr")
+NOISE_SETS = ("core-snr", "resid-snr", "resid-snr-stiffness")
+#: Feature sets of the TSA residual alone (:func:`residual_design`; baseline mode).
+RESIDUAL_SETS = ("resid-snr", "resid-snr-stiffness")
 #: Design columns the ``resid-snr`` set leaves out besides the referenced record statistics
 #: (``bz_*``, ``br_*``): the distance to the matched baseline point says where the baseline
 #: was taken, not what the record holds.
@@ -244,7 +246,8 @@ class TrainedModel:
                 raise InputError("this model reads features relative to a healthy baseline: "
                                  "give the machine's baseline records (gearcm predict "
                                  "--baseline, or healthy repeat-0 records in the table)")
-            rel = baseline.reference(table, noise=self.reads_noise)
+            rel = baseline.reference(table, noise=self.reads_noise,
+                                     stiffness=self.reads_stiffness)
             names = [n for n in (self.design_names or []) if n not in self.context]
             missing = [n for n in names if n not in rel.columns]
             if missing:
@@ -270,6 +273,14 @@ class TrainedModel:
         below about half a vote, 1 / (2T), not 0 — the resolution at which a
         probability's log-odds is read (:func:`learn.shift.alarm_threshold`)."""
         return probability_step(self.classifier)
+
+    @property
+    def reads_stiffness(self) -> bool:
+        """Whether the design holds the stiffness-referenced residuals (feature set
+        ``resid-snr-stiffness``)."""
+        from learn.baseline import STIFFNESS_FEATURES
+
+        return any(n in STIFFNESS_FEATURES for n in (self.design_names or []))
 
     @property
     def reads_noise(self) -> bool:
@@ -408,7 +419,7 @@ def select_features(table: pd.DataFrame, feature_set: str = "all",
     if feature_set not in FEATURE_SETS:
         raise InputError(f"feature set {feature_set!r}; allowed: {FEATURE_SETS}")
     cols = feature_columns(table, exclude=exclude, healthy_relative=healthy_relative)
-    if feature_set in ("raw", "core", "core-snr", "resid-snr"):
+    if feature_set in ("raw", "core", "core-snr", *RESIDUAL_SETS):
         want = RAW_FEATURES if feature_set == "raw" else CORE_FEATURES
         missing = [c for c in want if c not in cols]
         if missing:
@@ -666,9 +677,9 @@ def unfitted_model(table: pd.DataFrame, *, kind: str = DEFAULT_KIND,
     """
     if mode not in MODES:
         raise InputError(f"mode {mode!r} is unknown; choose from {MODES}")
-    if feature_set == "resid-snr" and mode != "baseline":
-        raise InputError("feature set 'resid-snr' is the residual against a healthy baseline: "
-                         "train with mode='baseline' (gearcm train --mode baseline)")
+    if feature_set in RESIDUAL_SETS and mode != "baseline":
+        raise InputError(f"feature set {feature_set!r} is the residual against a healthy "
+                         "baseline: train with mode='baseline' (gearcm train --mode baseline)")
     bins = SeverityBins() if bins is None else bins
     names = (select_features(table, feature_set, exclude, healthy_relative=healthy_relative)
              if features is None else list(features))
@@ -678,11 +689,12 @@ def unfitted_model(table: pd.DataFrame, *, kind: str = DEFAULT_KIND,
     design = list(names)
     if mode == "baseline":
         baseline = _as_baseline(baseline, names)
-        design = baseline.feature_names(noise=feature_set in NOISE_SETS)
+        design = baseline.feature_names(noise=feature_set in NOISE_SETS,
+                                        stiffness=feature_set == "resid-snr-stiffness")
         if feature_set in NOISE_SETS and not any(n in design for n in _noise_features()):
             raise InputError(f"feature set {feature_set!r} needs the order-domain TSA and its "
                              "noise (columns ord_tsa, ord_tsa_noise) in the baseline records")
-        if feature_set == "resid-snr":
+        if feature_set in RESIDUAL_SETS:
             design = residual_design(design)
     else:
         baseline = None

@@ -616,6 +616,40 @@ def test_reference_adds_b_resid_stiffness_only_when_asked():
     pd.testing.assert_frame_equal(got.drop(columns=new), default)
 
 
+def test_the_stiffness_feature_set_trains_and_predicts_with_those_columns():
+    """``resid-snr-stiffness``: the ``resid-snr`` design plus the stiffness-referenced
+    residuals, listed by the model and computed again at prediction (the model says it reads
+    them; a model of ``resid-snr`` does not)."""
+    from learn import baseline as bl
+    from learn.models import train
+
+    rng = np.random.default_rng(5)
+    z, h, p = 36, 20, 2048
+    S, E = _stiffness_machine(rng)
+    phi, _, kept = bl.crack_profile(h)
+    cracked = _with_crack(S, 2.0, np.where(kept, phi, 0.0), z, rng)
+    rows = []
+    for i, (T, level, rep) in enumerate([(6.0, 0, 0), (10.0, 0, 0), (14.0, 0, 0)]
+                                        + [(T, lv, 1) for T in (6.0, 10.0, 14.0)
+                                           for lv in (0, 50) for _ in range(3)]):
+        spec = T * (cracked if level else S) + E
+        spec = spec + 1e-3 * (rng.standard_normal(spec.size) + 1j * rng.standard_normal(spec.size))
+        rows.append({"scenario_id": f"r{i}", "seed": i, "repeat": rep, "machine_id": "m0",
+                     "rpm": 1000.0, "torque_nm": T, "crack_level_pct": float(level),
+                     "ord_tsa": np.fft.irfft(spec, n=p), "ord_tsa_noise": np.full(h, 1e-6),
+                     "f0": 1.0})
+    t = pd.DataFrame(rows)
+    base, rest = t[t.repeat == 0], t[t.repeat == 1]
+    plain = train(rest, kind="rf-balanced", search=False, mode="baseline", baseline=base,
+                  features=["f0"], feature_set="resid-snr")
+    stiff = train(rest, kind="rf-balanced", search=False, mode="baseline", baseline=base,
+                  features=["f0"], feature_set="resid-snr-stiffness")
+    assert stiff.design_names == plain.design_names + list(bl.STIFFNESS_FEATURES)
+    assert stiff.reads_stiffness and not plain.reads_stiffness
+    hb = HealthyBaseline.from_table(base, ["f0"])
+    assert (stiff.predict_class(rest, hb) == (rest.crack_level_pct > 0).to_numpy() * 5).all()
+
+
 def test_the_band_version_reads_the_crack_spread_over_its_bands():
     """A crack whose residual spreads over every order of each mesh-harmonic band (random
     phases, energy c β_h |T S_hz|² in band h) through a path that is flat within each band
