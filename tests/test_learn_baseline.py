@@ -583,6 +583,31 @@ def test_the_reference_crack_reads_one_through_the_static_compliance():
                                 profile) == pytest.approx((4.0, 4.0), rel=1e-6)
 
 
+def _stiffness_table(seed, points, jitter, noise):
+    """Records of one machine at 1000 rpm, (torque, crack level, repeat) each: the spectrum
+    T·S + E of :func:`_stiffness_machine` (T·S with a crack of twice the reference crack's
+    profile where the level is above 0), complex white noise of standard deviation
+    ``jitter`` per order, ``ord_tsa_noise`` ``noise`` per band."""
+    from learn import baseline as bl
+
+    rng = np.random.default_rng(seed)
+    z, h, p = 36, 20, 2048
+    S, E = _stiffness_machine(rng)
+    phi, _, kept = bl.crack_profile(h)
+    cracked = _with_crack(S, 2.0, np.where(kept, phi, 0.0), z, rng)
+    rows = []
+    for i, (T, level, rep) in enumerate(points):
+        spec = T * (cracked if level else S) + E
+        if jitter:
+            spec = spec + jitter * (rng.standard_normal(spec.size)
+                                    + 1j * rng.standard_normal(spec.size))
+        rows.append({"scenario_id": f"r{i}", "seed": i, "repeat": rep, "machine_id": "m0",
+                     "rpm": 1000.0, "torque_nm": T, "crack_level_pct": float(level),
+                     "ord_tsa": np.fft.irfft(spec, n=p), "ord_tsa_noise": np.full(h, noise),
+                     "f0": 1.0})
+    return pd.DataFrame(rows)
+
+
 def test_reference_adds_b_resid_stiffness_only_when_asked():
     """A table of one machine at one speed and three loads: with ``stiffness=True`` the
     column equals the function on the matched baseline and the machine's slope, a
@@ -590,20 +615,8 @@ def test_reference_adds_b_resid_stiffness_only_when_asked():
     computed nor listed."""
     from learn import baseline as bl
 
-    rng = np.random.default_rng(4)
-    z, h, p = 36, 20, 2048
-    S, E = _stiffness_machine(rng)
-    phi, _, kept = bl.crack_profile(h)
-    cracked = _with_crack(S, 2.0, np.where(kept, phi, 0.0), z, rng)
-    rows = []
-    for i, (T, level, rep) in enumerate([(6.0, 0, 0), (10.0, 0, 0), (14.0, 0, 0),
-                                         (10.0, 0, 1), (10.0, 40, 1), (14.0, 40, 1)]):
-        spec = T * (cracked if level else S) + E
-        rows.append({"scenario_id": f"r{i}", "seed": i, "repeat": rep, "machine_id": "m0",
-                     "rpm": 1000.0, "torque_nm": T, "crack_level_pct": float(level),
-                     "ord_tsa": np.fft.irfft(spec, n=p), "ord_tsa_noise": np.full(h, 1e-12),
-                     "f0": 1.0})
-    t = pd.DataFrame(rows)
+    t = _stiffness_table(4, [(6.0, 0, 0), (10.0, 0, 0), (14.0, 0, 0),
+                             (10.0, 0, 1), (10.0, 40, 1), (14.0, 40, 1)], 0.0, 1e-12)
     base, rest = t[t.repeat == 0], t[t.repeat == 1]
     hb = HealthyBaseline.from_table(base, ["f0"])
     default = hb.reference(rest, noise=True)
@@ -623,22 +636,9 @@ def test_the_stiffness_feature_set_trains_and_predicts_with_those_columns():
     from learn import baseline as bl
     from learn.models import train
 
-    rng = np.random.default_rng(5)
-    z, h, p = 36, 20, 2048
-    S, E = _stiffness_machine(rng)
-    phi, _, kept = bl.crack_profile(h)
-    cracked = _with_crack(S, 2.0, np.where(kept, phi, 0.0), z, rng)
-    rows = []
-    for i, (T, level, rep) in enumerate([(6.0, 0, 0), (10.0, 0, 0), (14.0, 0, 0)]
-                                        + [(T, lv, 1) for T in (6.0, 10.0, 14.0)
-                                           for lv in (0, 50) for _ in range(3)]):
-        spec = T * (cracked if level else S) + E
-        spec = spec + 1e-3 * (rng.standard_normal(spec.size) + 1j * rng.standard_normal(spec.size))
-        rows.append({"scenario_id": f"r{i}", "seed": i, "repeat": rep, "machine_id": "m0",
-                     "rpm": 1000.0, "torque_nm": T, "crack_level_pct": float(level),
-                     "ord_tsa": np.fft.irfft(spec, n=p), "ord_tsa_noise": np.full(h, 1e-6),
-                     "f0": 1.0})
-    t = pd.DataFrame(rows)
+    points = [(6.0, 0, 0), (10.0, 0, 0), (14.0, 0, 0)] + \
+        [(T, lv, 1) for T in (6.0, 10.0, 14.0) for lv in (0, 50) for _ in range(3)]
+    t = _stiffness_table(5, points, 1e-3, 1e-6)
     base, rest = t[t.repeat == 0], t[t.repeat == 1]
     plain = train(rest, kind="rf-balanced", search=False, mode="baseline", baseline=base,
                   features=["f0"], feature_set="resid-snr")
