@@ -39,7 +39,14 @@ from functools import lru_cache
 import numpy as np
 
 from synth.crack import Crack
-from synth.dynamics import QUANTITIES, UNITS, DynamicsParams, SteadyResponse, batch_member
+from synth.dynamics import (
+    QUANTITIES,
+    UNITS,
+    DynamicsParams,
+    SteadyResponse,
+    batch_member,
+    batch_members,
+)
 from synth.exceptions import InputError
 from synth.params import GearPair, check_range, paper_pair
 from synth.realism import RealismSpec
@@ -292,24 +299,6 @@ def _solve(requests: Sequence[RecordRequest]) -> list[tuple[SteadyResponse, int]
     return [(batch, i) for i in range(len(requests))]
 
 
-def _batch_members(response: SteadyResponse, index: Sequence[int]) -> SteadyResponse:
-    """Scenarios ``index`` of a batch response, as a batch (:func:`batch_member` of several)."""
-    from dataclasses import fields
-
-    if len(index) == 1:
-        return batch_member(response, index[0])
-    size = response.rpm.shape[0]
-    rows = np.asarray(index, dtype=int)
-    changes = {}
-    for f in fields(response):
-        value = getattr(response, f.name)
-        if isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == size:
-            changes[f.name] = value[rows]
-        elif f.name == "curves" and value is not None:
-            changes[f.name] = tuple(value[i] for i in rows)
-    return replace(response, **changes)
-
-
 def _measure(requests: Sequence[RecordRequest], response: SteadyResponse,
              index: Sequence[int]) -> list[ChainOutput]:
     """Steps 4–5: sensor, tachometer and noise of requests that share a batch response
@@ -320,7 +309,7 @@ def _measure(requests: Sequence[RecordRequest], response: SteadyResponse,
     from synth.sensor import add_noise, measure
 
     first = requests[0]
-    meas = measure(_batch_members(response, index), fs=first.fs_hz,
+    meas = measure(batch_members(response, index), fs=first.fs_hz,
                    duration=first.duration_s, quantity=first.quantity)
     out = []
     for k, (request, i) in enumerate(zip(requests, index, strict=True)):

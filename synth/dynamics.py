@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -452,7 +453,19 @@ UNITS = {"pinion_accel": "m/s^2", "gear_accel": "m/s^2", "transmission_error": "
 
 def batch_member(response: SteadyResponse, index: int) -> SteadyResponse:
     """Scenario ``index`` of a batch response (any :class:`SteadyResponse` kind), as a
-    batch of one: every per-scenario array sliced, the rest kept."""
+    batch of one: every per-scenario array sliced (a view), the rest kept."""
+    return _batch_rows(response, slice(index, index + 1), [index])
+
+
+def batch_members(response: SteadyResponse, indices: Sequence[int]) -> SteadyResponse:
+    """Scenarios ``indices`` of a batch response, as a batch (:func:`batch_member` of
+    several: the per-scenario arrays' rows taken in that order)."""
+    if len(indices) == 1:
+        return batch_member(response, indices[0])
+    return _batch_rows(response, np.asarray(indices, dtype=int), list(indices))
+
+
+def _batch_rows(response: SteadyResponse, rows, members: Sequence[int]) -> SteadyResponse:
     from dataclasses import fields, replace
 
     batch = response.rpm.shape[0]
@@ -460,9 +473,9 @@ def batch_member(response: SteadyResponse, index: int) -> SteadyResponse:
     for f in fields(response):
         value = getattr(response, f.name)
         if isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == batch:
-            changes[f.name] = value[index:index + 1]
+            changes[f.name] = value[rows]
         elif f.name == "curves" and value is not None:
-            changes[f.name] = (value[index],)
+            changes[f.name] = tuple(value[i] for i in members)
     return replace(response, **changes)
 
 
