@@ -442,6 +442,20 @@ def _machine(table: pd.DataFrame, cols: Sequence[str]) -> list[tuple]:
     return list(zip(*(_key(table[c].tolist()) for c in cols), strict=True))
 
 
+#: Operating-point distance (:func:`operating_distance`) beyond which a matched baseline
+#: point is another operating point: ln 1.05, a speed or load 5 % away.  A healthy record
+#: read against a baseline 10 % away in speed reads the detection statistic at 10²–10⁴
+#: (README, "The held-out test"): its mesh orders sit at other frequencies of the path.
+OFF_POINT_DISTANCE = float(np.log(1.05))
+
+
+def operating_distance(rpm, torque, baseline_rpm, baseline_torque) -> np.ndarray:
+    """d = |ln(n / n_b)| + |ln(T / T_b)| between operating points (speed n [rpm], torque
+    T [N m]; module docstring), broadcast over the arguments."""
+    return np.abs(np.log(np.asarray(rpm, dtype=float) / baseline_rpm)) + \
+        np.abs(np.log(np.asarray(torque, dtype=float) / baseline_torque))
+
+
 def resolve_selection(table: pd.DataFrame, select: str) -> str:
     """``select`` with ``auto`` resolved (:func:`split_baseline`)."""
     if select != "auto":
@@ -560,6 +574,26 @@ class HealthyBaseline:
             out.append("b_distance")
         return out
 
+    def nearest_distance(self, table: pd.DataFrame) -> np.ndarray:
+        """The operating-point distance of every record of ``table`` to the nearest baseline
+        point of its machine (:func:`operating_distance`; NaN where its machine has none):
+        the point :meth:`reference` reads it against."""
+        machine = tuple(c for c in self.machine_columns if c in table.columns)
+        b_machine = _machine(self.table, machine)
+        rows: dict[tuple, list[int]] = {}
+        for j, m in enumerate(b_machine):
+            rows.setdefault(m, []).append(j)
+        b_rpm = self.table["rpm"].to_numpy(dtype=float)
+        b_tq = self.table["torque_nm"].to_numpy(dtype=float)
+        rpm = table["rpm"].to_numpy(dtype=float)
+        tq = table["torque_nm"].to_numpy(dtype=float)
+        out = np.full(len(table), np.nan)
+        for i, m in enumerate(_machine(table, machine)):
+            if m in rows:
+                at = np.asarray(rows[m])
+                out[i] = float(operating_distance(rpm[i], tq[i], b_rpm[at], b_tq[at]).min())
+        return out
+
     def _positive(self) -> dict[str, bool]:
         return {f: bool((self.table[f].to_numpy(dtype=float) > 0).all()) for f in self.features}
 
@@ -657,7 +691,7 @@ class HealthyBaseline:
                 who = table["scenario_id"].iloc[i] if "scenario_id" in table else i
                 raise ValueError(f"record {who}: no baseline record of its machine / "
                                  f"measurement {what}")
-            d = np.abs(np.log(rpm[i] / b_rpm[rows])) + np.abs(np.log(tq[i] / b_tq[rows]))
+            d = operating_distance(rpm[i], tq[i], b_rpm[rows], b_tq[rows])
             best = rows[np.isclose(d, d.min(), rtol=0, atol=1e-12)]
             # ties between points at equal distance: the lowest speed, then torque
             pts = sorted({(b_rpm[j], b_tq[j]) for j in best})

@@ -687,3 +687,24 @@ def test_the_band_version_reads_the_crack_spread_over_its_bands():
     assert reading(per_band) == pytest.approx(1.5, rel=1e-6)
     inside = per_band * rng.uniform(0.2, 5, o.size)
     assert abs(reading(inside) - 1.5) > 0.05
+
+
+def test_nearest_distance_is_the_operating_point_the_record_is_read_against():
+    """d = |ln(n/n_b)| + |ln(T/T_b)| to the nearest baseline point of the record's own
+    machine (by hand: 1100 rpm between 1000 and 1200 is ln(1200/1100) = 0.087 from the
+    nearer one), NaN for a machine without a baseline; a 5 % step in speed is the limit
+    beyond which ``gearcm predict`` warns."""
+    from learn.baseline import OFF_POINT_DISTANCE
+
+    base = pd.DataFrame({"scenario_id": ["b0", "b1", "b2"], "seed": [0, 1, 2],
+                         "machine_id": ["m0", "m0", "m1"], "rpm": [1000.0, 1200.0, 800.0],
+                         "torque_nm": [10.0, 10.0, 6.0], "crack_level_pct": [0.0] * 3})
+    hb = HealthyBaseline.from_table(base, [])
+    table = pd.DataFrame({"machine_id": ["m0", "m0", "m0", "m1", "m2"],
+                          "rpm": [1000.0, 1100.0, 1200.0, 800.0, 800.0],
+                          "torque_nm": [10.0, 10.0, 14.0, 12.0, 6.0]})
+    d = hb.nearest_distance(table)
+    want = [0.0, np.log(1200 / 1100), np.log(1.4), np.log(2.0), np.nan]
+    np.testing.assert_allclose(d, want, rtol=1e-12, atol=0)
+    assert OFF_POINT_DISTANCE == pytest.approx(np.log(1.05))
+    assert (d[:4] > OFF_POINT_DISTANCE).tolist() == [False, True, True, True]

@@ -68,7 +68,7 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
     """Load, predict, write ``OUT/predictions.parquet``; returns the summary with the records."""
     import numpy as np
 
-    from learn.baseline import HealthyBaseline, split_baseline
+    from learn.baseline import OFF_POINT_DISTANCE, HealthyBaseline, split_baseline
     from learn.evaluate import jsonable
     from learn.persist import load_model
     from synth.files import atomic_write_bytes
@@ -79,7 +79,7 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
         "predictions"
     out.mkdir(parents=True, exist_ok=True)
     table = _table(data, out / "features", workers)
-    hb, n_base = None, 0
+    hb, n_base, off_point = None, 0, 0
     if trained.mode == "baseline":
         if baseline is not None:
             base = _table(Path(baseline), out / "baseline-features", workers)
@@ -91,6 +91,7 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
             base, table = split_baseline(table, "repeat0")
         n_base = len(base)
         hb = HealthyBaseline.from_table(base, trained.feature_names)
+        off_point = int(np.sum(hb.nearest_distance(table) > OFF_POINT_DISTANCE))
     pred = trained.predict_table(table, hb)
     keep = [c for c in KEEP if c in table.columns]
     result = table[keep].join(pred)
@@ -102,6 +103,7 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
     records = jsonable(result.replace({np.nan: None}).to_dict(orient="records"))
     return {"model": str(model), "data": str(data), "predictions": str(path),
             "n_records": int(len(result)), "baseline_records": n_base,
+            "off_baseline_point": off_point,
             "out_of_envelope": int(result["out_of_envelope"].sum()),
             "classes": dict(result["severity_class"].value_counts().sort_index()),
             "records": records}
@@ -113,6 +115,13 @@ def run(args: argparse.Namespace) -> dict:
                                 workers=args.workers)
     except ValueError as exc:
         raise UserError(str(exc)) from None
+    if summary["off_baseline_point"]:
+        # the residual of a record against another operating point's baseline is not a
+        # crack's: say so, whatever the output format (stderr)
+        print(f"warning: {summary['off_baseline_point']} of {summary['n_records']} records "
+              "have no baseline record within 5 % of their speed and load; they are read "
+              "against another operating point, which no crack explains (commission the "
+              "machine at those points)", file=sys.stderr)
     if not args.json:
         print(f"{summary['n_records']} records -> {summary['predictions']}; "
               f"{summary['out_of_envelope']} out of the training envelope", file=sys.stderr)
