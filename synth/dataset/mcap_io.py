@@ -280,7 +280,9 @@ def _record_messages(scenario_id: str, record: Record, channels: Sequence[str], 
         wave, unit = record.waveforms[ch], record.units.get(ch, "")
         ident = {"scenario_id": scenario_id, "channel": ch, "unit": unit}
         prefix = WAVEFORM_BLOCK.encode(dict(ident, fs_hz=fs))
-        raw = np.ascontiguousarray(wave, dtype="<f4").tobytes()
+        # a view of the float32 bytes: a block's slice is joined into its message without
+        # the two copies of ``tobytes`` and of slicing bytes
+        raw = memoryview(np.ascontiguousarray(wave, dtype="<f4")).cast("B")
         topic = f"/{ch}"
         for msgs, first, head in zip(per_block, firsts, wave_heads, strict=True):
             msgs.append((topic, b"".join((prefix, head, raw[4 * first:4 * (first + block)]))))

@@ -148,7 +148,7 @@ def _add_segment(builder, stats, buf, chans: Sequence[int], seqs: Sequence[int],
         index.records.append((t, offset))
     builder.num_messages += len(datas)
     pack, fixed, opcode = _MESSAGE_HEAD.pack, _MESSAGE_FIXED, Opcode.MESSAGE
-    buf.write(b"".join([piece for channel, seq, t, data in zip(chans, seqs, times, datas,
-                                                               strict=True)
-                        for piece in (pack(opcode, fixed + len(data), channel, seq, t, t),
-                                      data)]))
+    # each record's head and data straight into the chunk's buffer (no joined copy first)
+    buf.writelines([piece for channel, seq, t, data in zip(chans, seqs, times, datas,
+                                                           strict=True)
+                    for piece in (pack(opcode, fixed + len(data), channel, seq, t, t), data)])
