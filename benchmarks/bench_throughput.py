@@ -15,7 +15,12 @@ machine's load hits them alike; medians over the rounds):
    beforehand, not timed), zstd of the same waveform bytes for each writer (at
    each writer's level), and the write + fsync of bytes as large as the
    command's output; floor wall = that CPU work spread over the workers.  The
-   sensor step (band-limited sampling, not in the floor) is timed too.
+   sensor step (band-limited sampling, not in the floor) is timed too, and so is
+   what the floor leaves out, itemised: each writer's CPU per record beyond its
+   zstd (both writers on a few shards' records, in this process), and the
+   command's fixed cost (``gearcm generate`` of a 10-record spec of the same grid,
+   2 shards: start-up, imports, the first TVMS, exit); their sum beside the
+   command's wall says where its time goes.
 2. ``gearcm features`` on that dataset (whole command, subprocess): records/s
    wall; and in process, :func:`features.batch.analyse_records` a shard at a
    time (what the command runs) against the numpy floor per record (the five
@@ -199,6 +204,48 @@ def floor_times(shards, out_bytes: int, tmp: Path) -> dict:
             "raw_bytes": (sum(len(b) for b in blobs),) * 2}
 
 
+def writer_times(spec_path: Path, tmp: Path, n_shards: int = 4) -> dict:
+    """CPU seconds per record of each writer on ``n_shards`` shards of the spec (spread over
+    it), and of zstd of the same waveform bytes at that writer's level (what the floor
+    counts for it): {"parquet", "parquet_zstd", "mcap", "mcap_zstd"}."""
+    import zstandard
+
+    from synth.dataset.execute import FORMAT, dataset_identity
+    from synth.dataset.mcap_io import write_mcap_shard
+    from synth.dataset.parquet_io import write_parquet_shard
+    from synth.dataset.simulate import simulate_batch, simulate_scenario
+    from synth.dataset.spec import load_spec
+
+    spec = load_spec(spec_path)
+    scen, per = spec.scenarios(), spec.records_per_shard
+    info = {"format": FORMAT, **dataset_identity(spec, simulate_scenario), "spec": spec.config}
+    starts = sorted({int(k) for k in np.linspace(0, (len(scen) - 1) // per, n_shards)})
+    out = {"parquet": 0.0, "parquet_zstd": 0.0, "mcap": 0.0, "mcap_zstd": 0.0}
+    n = 0
+    slot_ns = (int(max(s.duration_s for s in scen)) + 2) * 10**9
+    for k in starts:
+        shard = scen[k * per:(k + 1) * per]
+        records = simulate_batch(shard)
+        n += len(records)
+        raw = b"".join(np.ascontiguousarray(r.waveforms[ch], "<f4").tobytes()
+                       for ch in spec.channels for r in records)
+        c0 = time.process_time()
+        write_parquet_shard(tmp / "w.parquet", shard, records, spec.channels, info,
+                            spec.parquet_compression)
+        c1 = time.process_time()
+        write_mcap_shard(tmp / "w.mcap", shard, records, spec.channels, info,
+                         spec.mcap_block, slot_ns)
+        out["parquet"] += c1 - c0
+        out["mcap"] += time.process_time() - c1
+        for key, level in (("parquet_zstd", 1), ("mcap_zstd", 3)):
+            c0 = time.process_time()
+            zstandard.ZstdCompressor(level=level).compress(raw)
+            out[key] += time.process_time() - c0
+    (tmp / "w.parquet").unlink()
+    (tmp / "w.mcap").unlink()
+    return {key: v / n for key, v in out.items()}
+
+
 # -- features in process -----------------------------------------------------------
 
 def numpy_floor(x: np.ndarray) -> None:
@@ -342,6 +389,8 @@ def main() -> None:
         tmp = Path(tmpdir)
         spec = tmp / "spec.toml"
         spec.write_text(spec_text(args.records, args.per_shard))
+        tiny = tmp / "tiny.toml"        # the command's fixed cost: 10 records, 2 shards
+        tiny.write_text(SPEC.format(per=5, rpm=[800.0], torque=[6.0, 20.0]))
         shards = _requests(spec) if "floor" not in args.skip else None
         n = sum(len(s) for s in shards) if shards else args.records
         for k in range(args.rounds):
@@ -358,6 +407,13 @@ def main() -> None:
                 f = floor_times(shards, out_bytes, tmp)
                 for key, v in f.items():
                     add(f"floor_{key}", v)
+                for key, v in writer_times(spec, tmp).items():
+                    add(f"writer_{key}", v)
+                fixed = run_command(["generate", str(tiny), str(tmp / f"tiny{k}"), "--workers",
+                                     str(args.workers), "--no-progress"])
+                add("fixed_wall", fixed["wall"])
+                add("fixed_cpu", fixed["cpu"])
+                shutil.rmtree(tmp / f"tiny{k}")
             if "realistic" not in args.skip:
                 from synth.resources import RUN_SPEC, data_path
 
@@ -418,6 +474,22 @@ def main() -> None:
                          for i, g in enumerate(res["gen_cpu"])])
         print(f"   generate / floor: wall x{wall_ratio:.2f}, CPU x{cpu_ratio:.2f} (goal: within "
               f"x2; per round, median)")
+        wr = {k: med(res[f"writer_{k}"]) for k in ("parquet", "parquet_zstd", "mcap",
+                                                    "mcap_zstd")}
+        pq_extra, mc_extra = wr["parquet"] - wr["parquet_zstd"], wr["mcap"] - wr["mcap_zstd"]
+        sensor = part["sensor"][0] / n
+        fixed_wall, fixed_cpu = med(res["fixed_wall"]), med(res["fixed_cpu"])
+        extra = n * (sensor + pq_extra + mc_extra) / w
+        print(f"   not in the floor, per record (CPU, this process): the sensor step "
+              f"{1e3 * sensor:.2f} ms; Parquet {1e3 * wr['parquet']:.2f} ms, "
+              f"{1e3 * pq_extra:.2f} ms beyond its zstd; MCAP {1e3 * wr['mcap']:.2f} ms, "
+              f"{1e3 * mc_extra:.2f} ms beyond its zstd; together {extra:.2f} s wall on {w} "
+              f"workers")
+        print(f"   the command's fixed cost (gearcm generate of 10 records, 2 shards): "
+              f"{fixed_wall:.2f} s wall, {fixed_cpu:.2f} s CPU of the tree; floor + these: "
+              f"{wall_floor + extra + fixed_wall:.2f} s wall against the command's "
+              f"{gen_wall:.2f} s (the rest: the TVMS, message and table building the "
+              f"writers' figures include, first calls, the last shard's wait)")
     print(f"   goal <= 8 s wall: {'met' if gen_wall <= 8 else 'NOT met'} on this machine now")
     if "realistic" not in args.skip:
         rn = res["real_n"][0]
