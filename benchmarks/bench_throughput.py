@@ -363,6 +363,42 @@ def startup_cpu(modules: tuple[str, ...] | None = None) -> float:
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
+# -- bytecode --------------------------------------------------------------------------
+
+PACKAGES = ("synth", "features", "learn")
+
+
+def missing_bytecode() -> tuple[int, int]:
+    """(modules without an up-to-date .pyc, modules) of gearcm's packages.  A wheel install
+    has them (pip compiles); an editable checkout run with PYTHONDONTWRITEBYTECODE set never
+    gets them, and then every process of a command compiles the modules it imports from
+    source (~0.2 s of CPU in ``gearcm generate``'s command and fork server)."""
+    from importlib.util import cache_from_source, find_spec
+
+    missing = total = 0
+    for name in PACKAGES:
+        found = find_spec(name)
+        if found is None or not found.submodule_search_locations:
+            continue
+        for src in Path(next(iter(found.submodule_search_locations))).rglob("*.py"):
+            total += 1
+            pyc = Path(cache_from_source(str(src)))
+            if not pyc.is_file() or pyc.stat().st_mtime < src.stat().st_mtime:
+                missing += 1
+    return missing, total
+
+
+def compile_bytecode() -> None:
+    """Compile gearcm's packages to .pyc (what a wheel install holds), quietly."""
+    import compileall
+    from importlib.util import find_spec
+
+    for name in PACKAGES:
+        found = find_spec(name)
+        if found is not None and found.submodule_search_locations:
+            compileall.compile_dir(next(iter(found.submodule_search_locations)), quiet=2)
+
+
 # -- main ----------------------------------------------------------------------------
 
 def med(values):
@@ -377,9 +413,19 @@ def main() -> None:
     ap.add_argument("--per-shard", type=int, default=50, help="records per shard")
     ap.add_argument("--skip", nargs="*", default=[],
                     choices=["floor", "realistic", "features", "run"])
+    ap.add_argument("--compile-bytecode", action="store_true",
+                    help="compile gearcm's modules to .pyc first (as a wheel install has them)")
     args = ap.parse_args()
+    if args.compile_bytecode:
+        compile_bytecode()
     print(f"cores: {os.cpu_count()}; workers: {args.workers}; load average before: "
           f"{os.getloadavg()[0]:.2f}; {args.rounds} interleaved rounds, medians")
+    missing, total = missing_bytecode()
+    if missing:
+        print(f"note: {missing} of gearcm's {total} modules have no up-to-date .pyc"
+              f"{' (PYTHONDONTWRITEBYTECODE is set)' if sys.flags.dont_write_bytecode else ''}"
+              ": every process compiles those it imports from source; --compile-bytecode "
+              "measures what a wheel install runs")
     res: dict[str, list] = {}
 
     def add(key, value):
