@@ -22,6 +22,14 @@ Workers die with the command: each one starts a watchdog thread
 (:func:`watch_parent`) that ends the process as soon as the command's process
 is gone (SIGKILL, a crash), so no orphan goes on writing shards or sits idle.
 The files it was writing are temporaries, removed by the rerun.
+
+Where the C library is glibc, a worker also sets its allocator to serve blocks
+below 32 MiB from the heap and to keep up to 32 MiB of it free
+(:func:`tune_allocator`): NumPy's temporaries of a record (0.1-0.4 MB) are above
+glibc's starting mmap threshold, and those mapped or trimmed anew were faulted in
+again at every call (``gearcm generate`` of 1000 records: 138-152k minor faults
+-> 83k, system CPU 0.71-0.82 -> 0.51-0.68 s; the largest process's peak
+resident set unchanged, 218 MB).  Values never depend on it.
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ import atexit
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -98,6 +107,37 @@ def watch_parent(parent_pid: int, poll_s: float = PARENT_POLL_S) -> None:
     threading.Thread(target=watch, name="gearcm-parent-watch", daemon=True).start()
 
 
+#: glibc's mallopt parameters (malloc.h) and the workers' values [bytes].
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+MMAP_THRESHOLD = 32 << 20
+TRIM_THRESHOLD = 32 << 20
+
+
+def tune_allocator() -> bool:
+    """Where the C library is glibc: serve allocations below :data:`MMAP_THRESHOLD` from
+    the heap and keep up to :data:`TRIM_THRESHOLD` of it free, instead of glibc's
+    dynamic thresholds (from 128 kB), under which a worker's per-record temporaries
+    were mapped or trimmed and faulted in anew (module docstring).  Returns whether
+    it was set (False elsewhere: musl, macOS, Windows keep their allocator as it is)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        mallopt = ctypes.CDLL("libc.so.6").mallopt
+    except (OSError, AttributeError):    # not glibc
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD)) and \
+        bool(mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD))
+
+
+def init_worker(parent_pid: int) -> None:
+    """The shared pools' worker initializer: :func:`tune_allocator`, then
+    :func:`watch_parent`."""
+    tune_allocator()
+    watch_parent(parent_pid)
+
+
 #: The start method of the workers: a fork server where the platform has one.
 START_METHOD = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() \
     else "spawn"
@@ -121,7 +161,7 @@ def shared_pool(workers: int, modules: Sequence[str] = ()) -> ProcessPoolExecuto
         pool = _POOLS.get(workers)
         if pool is None:
             pool = ProcessPoolExecutor(max_workers=workers, mp_context=_context(modules),
-                                       initializer=watch_parent, initargs=(os.getpid(),))
+                                       initializer=init_worker, initargs=(os.getpid(),))
             _POOLS[workers] = pool
         return pool
 

@@ -102,3 +102,14 @@ def test_dataset_workers_preload_the_realistic_chain_only_for_realism_specs(tmp_
     assert spec_file_has_realism(tmp_path / "deep.toml")
     assert worker_modules(False) == CORE_MODULES
     assert worker_modules(True) == WORKER_MODULES == CORE_MODULES + REALISTIC_MODULES
+
+
+def test_workers_tune_the_allocator_only_where_it_is_glibc():
+    """tune_allocator sets glibc's thresholds (mallopt returns 1) and does nothing elsewhere."""
+    import platform
+    import sys
+
+    from synth.parallel import tune_allocator
+
+    glibc = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
+    assert tune_allocator() is glibc
