@@ -428,15 +428,19 @@ def extrapolated_band_noise(samples: np.ndarray, teeth: int, harmonics: int, poi
     gear signal every third revolution, which the average of R = 6 or 9 revolutions
     cancels, and the healthy TSA residual held 0.15-0.5 of the all-j median there.  (The
     difference of the even and the odd revolutions' averages, j = R/2, read higher still.)
-    Here, per band h (orders ⌈(h − ½)z⌉ ≤ o < ⌈(h + ½)z⌉), m_j = median_o |X_{oR+j}|² / ln 2
-    for every j is fitted by least squares with the lowest-order even shape in j,
+    Here, per band h (orders ⌈(h − ½)z⌉ ≤ o < ⌈(h + ½)z⌉, c_h of them),
+    m_j = median_o |X_{oR+j}|² / μ(c_h) for every j (μ(c): :func:`exponential_median`, the
+    mean of the median of c exponential variables, ln 2 in the limit) is fitted by least
+    squares with the lowest-order even shape in j,
 
     .. math:: m_j \\approx a_h + b_h \\left(1 - \\cos\\frac{2\\pi j}{R}\\right),
               \\qquad n_h = \\frac{\\max(a_h, 0)}{R^2}\\left(\\frac{P_s}{P}\\right)^2
 
     (scaled as in :func:`nonsync_band_noise`; a_h is the fit's value at j = 0; for white
-    noise b_h = 0 and a_h is the mean of the m_j, so the estimate is unbiased as the
-    all-j median is; a smooth rise or fall towards j = 0, as slow wander gives, is
+    noise b_h = 0 and a_h is the mean of the m_j, so the estimate is unbiased, as the m_j
+    are: over ln 2 instead of μ(c_h) they read white noise +2.0 % high in a band of 36
+    orders and +4.6 % in one of 15, a band the record's Nyquist order cuts, measured as
+    such, ``tests/test_order.py``; a smooth rise or fall towards j = 0, as slow wander gives, is
     followed.  R < 4 leaves one value of the
     shape: the mean of the m_j.)  The fit's weights vanish at j = R/3 and 2R/3 and are
     negative near j = R/2: a line there pulls a_h down (a noise read too low raises the
@@ -456,6 +460,26 @@ def extrapolated_band_noise(samples: np.ndarray, teeth: int, harmonics: int, poi
     return bands.noise(p, harmonics, points)
 
 
+def exponential_median(counts) -> np.ndarray:
+    """E[median of c independent exponential variables of mean 1], per count c (numpy's
+    median: the middle value, or the mean of the two middle ones for an even c).
+
+    The k-th smallest of c has mean H_c − H_{c−k} (H_n = 1 + ½ + … + 1/n, Rényi's
+    representation of exponential order statistics: H. A. David, H. N. Nagaraja, Order
+    Statistics, 3rd ed., Wiley 2003, §2.5), so the median's mean is H_c − H_{(c−1)/2} for an
+    odd c and H_c − (H_{c/2} + H_{c/2−1}) / 2 for an even one: above its limit ln 2 by about
+    1/(2c) relative (+2.0 % for the 36 orders of a band of z = 36, +4.6 % for 15, +13 % for
+    5).  A median of c bins' |X|² over ln 2 reads the noise that much too high; divided by
+    this it reads it without bias.  0 for c = 0."""
+    c = np.asarray(counts, dtype=int)
+    if np.any(c < 0):
+        raise ValueError("counts must be non-negative")
+    harmonic = np.concatenate([[0.0], np.cumsum(1.0 / np.arange(1, int(c.max(initial=0)) + 1))])
+    odd = harmonic[c] - harmonic[np.maximum(c - 1, 0) // 2]
+    even = harmonic[c] - (harmonic[c // 2] + harmonic[np.maximum(c // 2 - 1, 0)]) / 2.0
+    return np.where(c == 0, 0.0, np.where(c % 2 == 1, odd, even))
+
+
 @dataclass(frozen=True)
 class _BandMedians:
     """m_j of every mesh-harmonic band that holds orders (``inside``, orders lo … hi − 1):
@@ -473,7 +497,9 @@ class _BandMedians:
         m = np.zeros((0, r - 1))
         if inside.size:
             grid = power[:orders * r].reshape(orders, r)[:, 1:]  # (order, j = 1 … R − 1)
-            m = _column_medians(grid, lo[inside], hi[inside], teeth) / np.log(2.0)
+            # the mean of each median of c exponential variables, not its limit ln 2
+            m = _column_medians(grid, lo[inside], hi[inside], teeth) / exponential_median(
+                hi[inside] - lo[inside])[:, None]
         return cls(r, lo, hi, inside, m)
 
     def noise(self, p: int, harmonics: int, points: int) -> np.ndarray:

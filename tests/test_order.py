@@ -232,10 +232,64 @@ def test_extrapolated_band_noise_is_the_fit_of_each_band_s_medians():
                 lo = int(np.ceil((h - 0.5) * z))
                 hi = min(int(np.ceil((h + 0.5) * z)), orders)
                 if hi > lo:
-                    m = np.median(grid[lo:hi], axis=0) / np.log(2.0)
+                    m = np.median(grid[lo:hi], axis=0) / _median_of_exponentials(hi - lo)
                     expected[h - 1] = max(m @ w, 0.0) / (r * r) * (points / p) ** 2
         np.testing.assert_allclose(extrapolated_band_noise(x, z, harmonics, points), expected,
                                    rtol=1e-12, atol=0)
+
+
+def _median_of_exponentials(c: int) -> float:
+    """E[median of c unit exponentials] by the direct sum of the order statistics' means
+    E[X_(k)] = Σ_{i=c−k+1}^{c} 1/i (independent of features.order's harmonic numbers)."""
+    def kth(k):
+        return sum(1.0 / i for i in range(c - k + 1, c + 1))
+    return kth((c + 1) // 2) if c % 2 else (kth(c // 2) + kth(c // 2 + 1)) / 2
+
+
+def test_exponential_median_is_the_mean_of_the_sample_median():
+    """μ(c) against the direct sum of order-statistic means and against the median of
+    200 000 simulated samples of c exponentials (c = 1, 2, 5, 15, 36): 1, 1 and 5/6 for
+    c = 1, 2, 3 in closed form (the mean of one, of two, 1/3 + 1/2), ln 2 in the limit
+    (c = 10⁶ within 1/c)."""
+    from features.order import exponential_median
+
+    c = np.array([0, 1, 2, 3, 5, 15, 36, 37])
+    want = np.array([0.0] + [_median_of_exponentials(int(k)) for k in c[1:]])
+    np.testing.assert_allclose(exponential_median(c), want, rtol=1e-13)
+    assert exponential_median([1, 2, 3]).tolist() == pytest.approx([1.0, 1.0, 5 / 6], rel=1e-14)
+    assert exponential_median([10 ** 6])[0] == pytest.approx(np.log(2.0), rel=1e-6)
+    rng = np.random.default_rng(0)
+    for k in (1, 2, 5, 15, 36):
+        sim = np.median(rng.exponential(size=(200_000, k)), axis=1).mean()
+        assert sim == pytest.approx(exponential_median([k])[0], rel=0.005), k
+    with pytest.raises(ValueError, match="non-negative"):
+        exponential_median([-1])
+
+
+def test_extrapolated_band_noise_reads_a_known_noise_level_without_bias():
+    """White noise of variance σ² alone, R = 20 revolutions of P = 916 points, z = 36: every
+    band's estimate is the closed form P_s²σ²/(P·R) in the mean over 1000 records: the 12
+    full bands (36 orders) within 0.5 % together and 1.5 % each, the band the Nyquist order
+    cuts (orders 450-457, 8 of them) within 3 %.  A median over ln 2, the estimate before,
+    reads them +2.0 % and +9.6 % high (the mean of a median of c exponentials, not its
+    limit) and fails both; the standard errors of these means are 0.09 % (the full bands
+    together), 0.3 % (one of them) and 0.6 % (the cut band), measured."""
+    from features.order import exponential_median, extrapolated_band_noise
+
+    rng = np.random.default_rng(11)
+    r, p, z, harmonics, p_s, sigma = 20, 916, 36, 14, 2048, 0.7
+    want = p_s ** 2 * sigma ** 2 / (p * r)
+    est = np.mean([extrapolated_band_noise(sigma * rng.standard_normal((r, p)), z, harmonics,
+                                           p_s) for _ in range(1000)], axis=0) / want
+    full, cut = est[:12], est[12]          # band 13: orders 450 … 457, cut at order 458
+    assert est[13] == 0                    # band 14 lies beyond the Nyquist order
+    assert full.mean() == pytest.approx(1.0, abs=0.005)
+    np.testing.assert_allclose(full, 1.0, atol=0.015)
+    assert cut == pytest.approx(1.0, abs=0.03)
+    # the bias the estimate had: the same medians over ln 2
+    old = exponential_median([36, 8]) / np.log(2.0)
+    assert old[0] > 1.018 and old[1] > 1.09
+    assert abs(full.mean() * old[0] - 1.0) > 0.015 and abs(cut * old[1] - 1.0) > 0.06
 
 
 def test_dirichlet_kernel_is_the_dft_of_a_tone():
