@@ -24,7 +24,15 @@ baseline-relative features:
 - ``bz_<f>``: z-score (f − m_b) / s_f of feature f against the mean m_b of the
   matched baseline records, s_f the pooled within-operating-point standard
   deviation of f over the whole baseline of that machine (where some point
-  has two records or more; else the standard deviation over its points);
+  has two records or more; else the standard deviation over its points).  A
+  model carries the scale of its training baseline (:class:`FeatureScale`) and
+  applies it to any machine's baseline: s_f = c_f |m_f|, m_f the feature's mean
+  over that machine's baseline records and c_f the median over the training
+  machines of s_f / |m_f| (features positive throughout the baseline; for the
+  others s_f itself, the median over the machines), so that a machine
+  commissioned at one or two points reads its z-scores on the training's scale
+  (with one record per point a baseline's own spread is the spread over its
+  points, none for a single point: README, "The held-out test");
 - ``br_<f>``: log-ratio ln(f / m_b), for features positive throughout the baseline;
 - ``b_resid_energy``, ``b_resid_kurtosis``, ``b_resid_crest``: the residual
   r = a − ā_b of the record's order-domain TSA a (column ``ord_tsa``) against
@@ -81,7 +89,7 @@ two never overlap.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -518,6 +526,32 @@ def split_baseline(table: pd.DataFrame, select: str = "auto",
     return (table.loc[mask].reset_index(drop=True), table.loc[~mask].reset_index(drop=True))
 
 
+@dataclass(frozen=True)
+class FeatureScale:
+    """The scale of the ``bz_*`` z-scores a model carries from its training baseline.
+
+    ``relative``: c_f, the median over the training machines of s_f / |m_f| (s_f the
+    machine's own spread, :meth:`HealthyBaseline.own_spread`; m_f its baseline mean), for
+    the features positive throughout the baseline; a machine's scale is then c_f |m_f| of
+    its own baseline mean (the spread of a ratio-scale feature grows with its level, which
+    the transfer path and the gear errors set per machine).  ``absolute``: s_f itself, the
+    median over the machines, for the features that change sign (|m_f| may be near 0).
+    A feature in neither (no training machine had a spread) keeps each machine's own."""
+
+    relative: dict[str, float]
+    absolute: dict[str, float]
+
+    def to_dict(self) -> dict:
+        """Plain builtins (what a model file stores)."""
+        return {"relative": {k: float(v) for k, v in self.relative.items()},
+                "absolute": {k: float(v) for k, v in self.absolute.items()}}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> FeatureScale:
+        return cls({str(k): float(v) for k, v in dict(d.get("relative", {})).items()},
+                   {str(k): float(v) for k, v in dict(d.get("absolute", {})).items()})
+
+
 @dataclass
 class HealthyBaseline:
     """The healthy baseline of one or more machines (see the module docstring).
@@ -525,7 +559,9 @@ class HealthyBaseline:
     Build it with :meth:`from_table`.  Attributes: ``table`` (the baseline
     records' labels, referenced features and ``ord_tsa``), ``features`` (the
     referenced feature names), ``keys`` (record identities), ``machine_columns``
-    (the machine / measurement columns of the baseline).
+    (the machine / measurement columns of the baseline), ``scale`` (the z-scores'
+    :class:`FeatureScale`, a model's: :meth:`with_scale`; None, each machine's own
+    spread).
     """
 
     table: pd.DataFrame
@@ -534,6 +570,7 @@ class HealthyBaseline:
     machine_columns: tuple[str, ...]
     #: :data:`LINE_NOISE_RATIO` of the noise-referenced residual (:func:`noise_referenced`)
     line_noise_ratio: float = LINE_NOISE_RATIO
+    scale: FeatureScale | None = None
 
     @classmethod
     def from_table(cls, baseline: pd.DataFrame, features: Sequence[str]) -> HealthyBaseline:
@@ -597,8 +634,14 @@ class HealthyBaseline:
     def _positive(self) -> dict[str, bool]:
         return {f: bool((self.table[f].to_numpy(dtype=float) > 0).all()) for f in self.features}
 
-    def _scales(self, rows: np.ndarray) -> np.ndarray:
-        """Pooled within-operating-point std of every feature over the baseline rows."""
+    def with_scale(self, scale: FeatureScale | None) -> HealthyBaseline:
+        """This baseline with its z-scores on ``scale`` (a model's, :class:`FeatureScale`)."""
+        return self if scale == self.scale else replace(self, scale=scale)
+
+    def own_spread(self, rows: np.ndarray) -> np.ndarray:
+        """s_f of the baseline rows (one machine): the pooled within-operating-point standard
+        deviation of every feature where some point has two records or more, else the
+        standard deviation over the points; 0 where there is none (a single record)."""
         t = self.table.iloc[rows]
         X = t[self.features].to_numpy(dtype=float)
         op = list(zip(t["rpm"].astype(float), t["torque_nm"].astype(float), strict=True))
@@ -611,8 +654,44 @@ class HealthyBaseline:
                 g = X[idx]
                 dev += ((g - g.mean(axis=0)) ** 2).sum(axis=0)
                 dof += len(idx) - 1
-        s = np.sqrt(dev / dof) if dof else X.std(axis=0)
-        return np.where(s > 0, s, np.maximum(np.abs(X.mean(axis=0)) * 1e-6, 1e-300))
+        return np.sqrt(dev / dof) if dof else X.std(axis=0)
+
+    def own_scale(self) -> FeatureScale:
+        """The :class:`FeatureScale` of this baseline's machines (what a model trained on it
+        carries): per feature the median over the machines with a spread (s_f > 0) of
+        s_f / |m_f| (positive features) or of s_f (the others)."""
+        positive = self._positive()
+        ratios: dict[str, list[float]] = {f: [] for f in self.features}
+        for rows in self._machine_rows().values():
+            s = self.own_spread(rows)
+            m = np.abs(self.table[self.features].to_numpy(dtype=float)[rows].mean(axis=0))
+            for j, f in enumerate(self.features):
+                if s[j] > 0 and np.isfinite(s[j]) and (m[j] > 0 or not positive[f]):
+                    ratios[f].append(float(s[j] / m[j]) if positive[f] else float(s[j]))
+        rel = {f: float(np.median(v)) for f, v in ratios.items() if v and positive[f]}
+        absolute = {f: float(np.median(v)) for f, v in ratios.items() if v and not positive[f]}
+        return FeatureScale(rel, absolute)
+
+    def _machine_rows(self) -> dict[tuple, np.ndarray]:
+        """The baseline's row indices of each machine / measurement (:data:`MACHINE_COLUMNS`)."""
+        out: dict[tuple, list[int]] = {}
+        for i, m in enumerate(_machine(self.table, self.machine_columns)):
+            out.setdefault(m, []).append(i)
+        return {m: np.asarray(v) for m, v in out.items()}
+
+    def _scales(self, rows: np.ndarray) -> np.ndarray:
+        """s_f of the z-scores of one machine's baseline rows: the :attr:`scale` where it
+        has the feature (c_f |m_f| or s_f), else the rows' own spread (:meth:`own_spread`;
+        10⁻⁶ |m_f| where it is 0: a single record)."""
+        s = self.own_spread(rows)
+        mean = np.abs(self.table[self.features].to_numpy(dtype=float)[rows].mean(axis=0))
+        if self.scale is not None:
+            for j, f in enumerate(self.features):
+                if f in self.scale.relative and mean[j] > 0:
+                    s[j] = self.scale.relative[f] * mean[j]
+                elif f in self.scale.absolute:
+                    s[j] = self.scale.absolute[f]
+        return np.where(s > 0, s, np.maximum(mean * 1e-6, 1e-300))
 
     def reference(self, table: pd.DataFrame, *, residual: bool = True,
                   noise: bool = False, stiffness: bool = False) -> pd.DataFrame:

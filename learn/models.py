@@ -224,6 +224,9 @@ class TrainedModel:
     design_names : the columns of the design matrix (feature names, or baseline-
         relative names, then the context columns)
     envelope : out-of-envelope detector fitted on the training design matrix
+    baseline_scale : baseline mode: the ``bz_*`` z-scores' scale of the training baseline
+        (:meth:`learn.baseline.FeatureScale.to_dict`), applied to every baseline the model
+        reads against (None: models saved before it, each baseline's own spread)
     """
 
     classifier: Pipeline
@@ -236,6 +239,7 @@ class TrainedModel:
     context: tuple[str, ...] = ()
     design_names: list[str] | None = None
     envelope: EnvelopeDetector | None = None
+    baseline_scale: dict | None = None
 
     def design_matrix(self, table: pd.DataFrame, baseline=None) -> np.ndarray:
         """The classifier's input for a feature table (``baseline``: a
@@ -246,6 +250,10 @@ class TrainedModel:
                 raise InputError("this model reads features relative to a healthy baseline: "
                                  "give the machine's baseline records (gearcm predict "
                                  "--baseline, or healthy repeat-0 records in the table)")
+            if self.baseline_scale is not None:   # the training's scale, whatever baseline
+                from learn.baseline import FeatureScale
+
+                baseline = baseline.with_scale(FeatureScale.from_dict(self.baseline_scale))
             rel = baseline.reference(table, noise=self.reads_noise,
                                      stiffness=self.reads_stiffness)
             names = [n for n in (self.design_names or []) if n not in self.context]
@@ -377,7 +385,7 @@ class TrainedModel:
                 "kind": self.kind, "info": self.info, "mode": self.mode,
                 "context": list(self.context),
                 "design_names": None if self.design_names is None else list(self.design_names),
-                "envelope": self.envelope}
+                "envelope": self.envelope, "baseline_scale": self.baseline_scale}
 
     @classmethod
     def from_dict(cls, d: dict) -> TrainedModel:
@@ -395,7 +403,9 @@ class TrainedModel:
                    kind=str(d["kind"]), info=dict(d["info"]), mode=mode,
                    context=tuple(d.get("context", ())),
                    design_names=None if d.get("design_names") is None else
-                   list(d["design_names"]), envelope=d.get("envelope"))
+                   list(d["design_names"]), envelope=d.get("envelope"),
+                   baseline_scale=None if d.get("baseline_scale") is None else
+                   dict(d["baseline_scale"]))
 
 
 def context_matrix(table: pd.DataFrame, columns) -> np.ndarray:
@@ -689,6 +699,9 @@ def unfitted_model(table: pd.DataFrame, *, kind: str = DEFAULT_KIND,
     design = list(names)
     if mode == "baseline":
         baseline = _as_baseline(baseline, names)
+        if baseline.scale is None:   # the z-scores' scale the model will carry (FeatureScale)
+            baseline = baseline.with_scale(baseline.own_scale())
+        scale = baseline.scale.to_dict()
         design = baseline.feature_names(noise=feature_set in NOISE_SETS,
                                         stiffness=feature_set == "resid-snr-stiffness")
         if feature_set in NOISE_SETS and not any(n in design for n in _noise_features()):
@@ -697,9 +710,9 @@ def unfitted_model(table: pd.DataFrame, *, kind: str = DEFAULT_KIND,
         if feature_set in RESIDUAL_SETS:
             design = residual_design(design)
     else:
-        baseline = None
+        baseline, scale = None, None
     return (TrainedModel(None, None, names, bins, kind, {"dropped_nan_features": dropped},
-                         mode, ctx, design + list(ctx)), baseline)
+                         mode, ctx, design + list(ctx), baseline_scale=scale), baseline)
 
 
 def residual_design(names: Sequence[str]) -> list[str]:

@@ -1,5 +1,7 @@
 """Baseline-referenced diagnostics (learn.baseline) and the models and reports built on them."""
 
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -708,3 +710,79 @@ def test_nearest_distance_is_the_operating_point_the_record_is_read_against():
     np.testing.assert_allclose(d, want, rtol=1e-12, atol=0)
     assert OFF_POINT_DISTANCE == pytest.approx(np.log(1.05))
     assert (d[:4] > OFF_POINT_DISTANCE).tolist() == [False, True, True, True]
+
+
+def _machines_table(gains, seeds, repeats=1):
+    """feature_table per machine (speed-dependent healthy level), its features scaled by
+    the machine's gain (a transfer path), plus a feature that changes sign."""
+    parts = []
+    for k, (g, s) in enumerate(zip(gains, seeds, strict=True)):
+        t = feature_table(rpm=(800, 1000, 1200, 1500), torque_nm=(6.0, 10.0, 14.0),
+                          repeats=repeats, nuisance=2.0, offset=1.0, seed=s, n_noise=0)
+        t = t.drop(columns=["speed_hz", "load"])
+        t["sev_a"] *= g
+        t["sev_b"] *= g
+        t["signed"] = t["sev_a"] - 1.3 * g
+        parts.append(t.assign(machine_id=f"m{k}", scenario_index=t.scenario_index + 10 ** 4 * k))
+    return pd.concat(parts, ignore_index=True)
+
+
+def test_the_z_scores_travel_on_the_training_scale_to_a_baseline_of_one_or_two_points(
+        tmp_path):
+    """A model carries its training baseline's z-score scale (issue #18): c_f, the median
+    over the machines of s_f / |m_f| (positive features; s_f their spread over the 12
+    commissioned points, m_f their mean), or s_f (a feature that changes sign), by hand;
+    through skops unchanged.  A new machine commissioned at one point reads
+    bz = (f − m_b) / (c_f |m_f|): O(1) for its healthy records, where its own spread (none at
+    one point) gave 10⁻⁶ |m_f| and |bz| > 10³ (the behaviour before, as a model without the
+    scale still reads); at two points the same formula with the two points' mean, where
+    their own spread (half their difference) was another scale than the training's."""
+    from learn.baseline import FeatureScale
+    from learn.persist import load_model, save_model
+
+    train_table = _machines_table([1.0, 2.0, 4.0], [1, 2, 3])
+    base, rest = split_baseline(train_table, "one")
+    model = train(rest, kind="logreg", search=False, mode="baseline", baseline=base)
+    ratio, spread = [], []
+    for m in ("m0", "m1", "m2"):
+        b = base[base.machine_id == m]
+        assert len(b) == 12                                # one record a point
+        ratio.append(b.sev_a.std(ddof=0) / abs(b.sev_a.mean()))
+        spread.append(b.signed.std(ddof=0))
+    scale = FeatureScale.from_dict(model.baseline_scale)
+    assert scale.relative["sev_a"] == pytest.approx(np.median(ratio), rel=1e-12)
+    assert scale.absolute["signed"] == pytest.approx(np.median(spread), rel=1e-12)
+    assert "signed" not in scale.relative and "sev_a" not in scale.absolute
+    save_model(model, tmp_path / "m.skops")
+    loaded = load_model(tmp_path / "m.skops")
+    assert loaded.baseline_scale == model.baseline_scale
+
+    new = _machines_table([7.0], [9], repeats=2).assign(machine_id="m9")
+    names = loaded.design_names
+    j, k = names.index("bz_sev_a"), names.index("bz_signed")
+    for points in ([(1000.0, 10.0)], [(1000.0, 10.0), (1200.0, 10.0)]):
+        nb, scored = split_baseline(new, "one", operating_points=points)
+        at = scored[[(r, t) in points for r, t in zip(scored.rpm, scored.torque_nm,
+                                                        strict=True)]]
+        hb = HealthyBaseline.from_table(nb, loaded.feature_names)
+        X = loaded.design_matrix(at, hb)
+        match = nb.set_index(["rpm", "torque_nm"]).loc[list(zip(at.rpm, at.torque_nm,
+                                                                strict=True))]
+        want = (at.sev_a.to_numpy() - match.sev_a.to_numpy()) / (
+            scale.relative["sev_a"] * abs(nb.sev_a.mean()))
+        np.testing.assert_allclose(X[:, j], want, rtol=1e-12)
+        np.testing.assert_allclose(
+            X[:, k], (at.signed.to_numpy() - match.signed.to_numpy()) / scale.absolute["signed"],
+            rtol=1e-12)
+        healthy = at.crack_level_pct.to_numpy() == 0
+        assert np.abs(X[healthy, j]).max() < 10
+        # without the carried scale, the machine's own spread over its one or two points
+        old = replace(loaded, baseline_scale=None).design_matrix(at, hb)
+        own = nb.sev_a.std(ddof=0)
+        np.testing.assert_allclose(old[:, j], (at.sev_a.to_numpy() - match.sev_a.to_numpy())
+                                   / (own if own > 0 else 1e-6 * abs(nb.sev_a.mean())),
+                                   rtol=1e-12)
+        if len(points) == 1:
+            assert np.abs(old[healthy, j]).max() > 1e3
+        else:   # another scale than the training's: by the ratio of the two spreads
+            assert abs(np.log(own / (scale.relative["sev_a"] * abs(nb.sev_a.mean())))) > 0.3
