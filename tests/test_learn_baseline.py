@@ -786,3 +786,55 @@ def test_the_z_scores_travel_on_the_training_scale_to_a_baseline_of_one_or_two_p
             assert np.abs(old[healthy, j]).max() > 1e3
         else:   # another scale than the training's: by the ratio of the two spreads
             assert abs(np.log(own / (scale.relative["sev_a"] * abs(nb.sev_a.mean())))) > 0.3
+
+
+def test_a_tone_no_record_resolves_from_a_whole_order_is_left_out(monkeypatch):
+    """A tone 0.0003 orders from order 21 (245.003 Hz at 700 rpm, 2 s: 0.007 bins), its phase
+    each record's, on a gear signal with white noise (as machine m0 of dataset seed
+    20261219 at 700 rpm, README "The held-out test"): the line search sees nothing of it
+    and order 21 of a healthy pair's residual holds 10³-10⁴ times its noise.  Left out as
+    an isolated order, the healthy pair reads ≈ 1 (mean of 6 pairs within 0.15) where it read
+    > 20; a crack (10 % modulation of the mesh signal at one tooth: sidebands on both sides
+    of every mesh harmonic) on the same records still reads above every healthy pair; and
+    without the tone no order is isolated: the values are the same bits with the rule and
+    without it."""
+    import learn.baseline as lb
+    from features.order import angular_resample, band_limit, band_noise_and_leak, common_band
+    from learn.baseline import line_spectrum, noise_referenced
+
+    fs, z, rpm, duration = 25600.0, 36, 700.0, 2.0
+    k, p = common_band(z, 20)
+    f_r = rpm / 60
+    t = np.arange(int(fs * duration)) / fs
+    phase = f_r * t
+    gear = sum(np.cos(2 * np.pi * h * z * phase + h) / h for h in range(1, 12))
+    tooth = np.exp(-0.5 * ((np.mod(phase, 1.0) - 0.5) * z / 1.5) ** 2)
+    pulses = np.arange(1, int(f_r * t[-1]) + 1) / f_r
+
+    def record(seed, crack, tone, phi):
+        rng = np.random.default_rng(seed)
+        x = gear * (1 + crack * tooth) + 0.3 * rng.standard_normal(t.size) + \
+            tone * np.cos(2 * np.pi * 245.003 * t + phi)
+        ang = angular_resample(x, fs, pulses)
+        noise, leak = band_noise_and_leak(ang.samples, z, 20, p)
+        return band_limit(ang.average(), min(k, ang.samples.shape[1] // 2 - 1), p), noise, leak
+
+    def values(crack, tone):
+        out = []
+        for s in range(6):
+            # the tone's phase each record's: a quarter turn between record and baseline
+            (a, na, la), (b, nb, lbb) = (record(s, crack, tone, s * np.pi / 3),
+                                         record(s + 100, 0.0, tone, s * np.pi / 3 + np.pi / 2))
+            lines = (line_spectrum(np.column_stack([la.real, la.imag]).ravel()),
+                     line_spectrum(np.column_stack([lbb.real, lbb.imag]).ravel()))
+            out.append(noise_referenced(a, b, z, na + nb, lines))
+        return np.array(out)
+
+    healthy, cracked = values(0.0, 0.3), values(0.1, 0.3)
+    assert healthy.mean(axis=0) == pytest.approx([1.0, 1.0], abs=0.15)
+    assert cracked[:, 1].min() > healthy[:, 1].max()
+    clean, clean_crack = values(0.0, 0.0), values(0.1, 0.0)
+    monkeypatch.setattr(lb, "ISOLATED_RATIO", np.inf)     # the rule off: the estimate before
+    assert values(0.0, 0.3)[:, 1].min() > 20
+    assert np.array_equal(values(0.0, 0.0), clean)
+    assert np.array_equal(values(0.1, 0.0), clean_crack)
