@@ -338,7 +338,7 @@ def _band_snr(table):
     return rel["b_resid_band_snr"].to_numpy()
 
 
-def test_a_tone_near_a_shaft_order_does_not_read_as_a_crack():
+def test_a_tone_near_a_shaft_order_does_not_read_as_a_crack(monkeypatch):
     """The detection statistic of healthy records with a tone 0.07 orders from order 54 that
     keeps its own phase in every record (another stage's tone, as on the six-machine
     design's machine m4, README): the 37-revolution average keeps |sinc(37 · 0.07)|² =
@@ -348,11 +348,19 @@ def test_a_tone_near_a_shaft_order_does_not_read_as_a_crack():
     (the residual read without them, the noise taken without them), ≈ 1 (measured
     0.90-1.11, mean 1.00), as the same records without a tone (0.93-1.14, mean 1.03).  A
     tone whose phase repeats in every record (a sideband of the other gear's rotation)
-    cancels against the baseline: ≈ 1 with the lines too."""
+    cancels against the baseline: ≈ 1 with the lines too.  (Without the lines, the
+    isolated-order rule alone, learn.baseline.ISOLATED_RATIO, reads them 0.89-1.71, median
+    1.23, measured; "before" is without both.)"""
+    import learn.baseline as lb
+
     rng = np.random.default_rng(11)
     phases = rng.uniform(0, 2 * np.pi, 13)
     fixed = _band_snr(_tone_table(10.0, phases, 5))
-    before = _band_snr(_tone_table(10.0, phases, 5, lines=False))
+    isolated_only = _band_snr(_tone_table(10.0, phases, 5, lines=False))
+    assert np.median(isolated_only) < 1.5
+    with monkeypatch.context() as m:
+        m.setattr(lb, "ISOLATED_RATIO", np.inf)
+        before = _band_snr(_tone_table(10.0, phases, 5, lines=False))
     assert np.median(before) > 10.0
     assert fixed.mean() == pytest.approx(1.0, abs=0.1) and fixed.max() < 1.5
     clean = _band_snr(_tone_table(0.0, phases, 5))
@@ -379,7 +387,10 @@ def test_a_tone_closer_to_an_order_than_the_record_resolves_is_left_out(monkeypa
     near = 54 + 0.04 / 37
     fixed = _band_snr(_tone_table(2.0, phases, 6, tone_order=near))
     assert fixed.mean() == pytest.approx(1.0, abs=0.1) and fixed.max() < 1.5
+    import learn.baseline as lb
+
     monkeypatch.setattr(fo, "_PIN_TOLERANCE", -1.0)
+    monkeypatch.setattr(lb, "ISOLATED_RATIO", np.inf)   # before both rules
     before = _band_snr(_tone_table(2.0, phases, 6, tone_order=near))
     assert np.median(before) > 10.0
 
