@@ -102,16 +102,26 @@ MAX_CORNER_STEP = 0.15
 #: excitation even at a ratio of 1.15, docs/realism.md §5.2); the ratio is small so that
 #: the stencil's outer nodes stay near the record's torques: at 1.15 they reach 0.76 T,
 #: where a field record's contact set at 1200 rpm no longer settles.
-TORQUE_RATIO = 1.05
+TORQUE_RATIO = 1.04
 #: The contact-loss part changes faster with speed than the linear excitation (4-point
 #: Lagrange at :data:`NODE_RATIO`: 6.5 % error in a steady 800 rpm record of the field
 #: preset between nodes): its speed nodes are NODE_RATIO^(m / CONTACT_SUBDIVISION).
 CONTACT_SUBDIVISION = 4
+#: which contact-grid nodes a record solves (:func:`stencil_nodes`): ``"range"`` the nodes
+#: that bracket its speeds and torques, the 4-point stencil sliding inwards at the ends;
+#: ``"centred"`` every sample's centred stencil (two nodes more per axis)
+CONTACT_STENCIL = "range"
 #: Operator applications allowed to a separated node solve retried from the linear solution
 #: (:func:`separated_node_excitation`): near a resonance with much of the span out of contact
 #: the linear solves converge slowly (400, the first attempt's budget, ended at residuals of
 #: 1e-5 on the field benchmark's 1500 rpm records), but they do converge
 RETRY_MATVECS = 1500
+#: Operator applications allowed to a separated node solve started from its neighbours'
+#: orbits: over the field benchmark's first 32 records those that settle take at most 157
+#: (median 17); those that do not (a contact set wandering into another branch near a
+#: resonance) ran to the general budget of 400 before the retry from the linear solution,
+#: which does not depend on how long the first attempt ran (so the same records, sooner)
+NEIGHBOUR_MATVECS = 200
 #: every ANCHOR_SPACING-th contact-grid speed node starts its reference-torque orbit from the
 #: linear solution, the others continue from their neighbours towards it (:class:`_NodeSolver`)
 ANCHOR_SPACING = CONTACT_SUBDIVISION
@@ -124,7 +134,7 @@ EXTRAPOLATION_POINTS = 3
 #: −12 % CPU per field record; it moves the records by ≤ 1.8e-4 rms (8 field records),
 #: ~7× below the contact part's own interpolation error (speed nodes 4 → 8 per linear node:
 #: ≤ 1.2e-3) and 1e-2 of its error against SDIRK2 (docs/realism.md §5.2)
-SEPARATED_TOL_FACTOR = 10.0
+SEPARATED_TOL_FACTOR = 30.0
 #: the separated node solves' linear systems by the fixed-point iteration while it
 #: contracts, GMRES after (:func:`synth.contact_balance.separated_balance`'s
 #: ``fixed_point``)
@@ -493,7 +503,8 @@ class _NodeSolver:
             # the tolerance
             sol = separated_balance(self.params, self.curve, grid.rpm, T, start=start,
                                     **kw, **({"max_matvecs": RETRY_MATVECS} if linear
-                                             else {"loose_first": False}))
+                                             else {"loose_first": False,
+                                                   "max_matvecs": NEIGHBOUR_MATVECS}))
             retried = False
             if not sol.converged and not linear:
                 # near a resonance two orbits may coexist, and from its neighbours' orbit the
@@ -1228,6 +1239,30 @@ def _synthesise(params: DynamicsParams, r: _Record, coefs: list, outputs: tuple,
     return out, chans, status, linear_force
 
 
+def stencil_nodes(lo: float, hi: float) -> np.ndarray:
+    """Node indices (a run of whole numbers) whose 4-point Lagrange stencils cover the grid
+    positions [lo, hi] (docs/realism.md §5.2).
+
+    With :data:`CONTACT_STENCIL` ``"range"``: the nodes floor(lo) … ceil(hi) that bracket
+    the range, widened to four (one below, then one above, alternately, from the side the
+    range is nearer) — the stencil slides inwards at the ends (off-centre cubics in the
+    outermost intervals) instead of reaching a node beyond them; ``"centred"``: every
+    sample's centred stencil, floor(lo) − 1 … floor(hi) + 2 (two nodes more per axis
+    when the range spans an interval or more)."""
+    if CONTACT_STENCIL == "centred":
+        return np.arange(int(math.floor(lo)) - 1, int(math.floor(hi)) + 3)
+    a, b = int(math.floor(lo)), int(math.ceil(hi))
+    b = max(b, a + 1)
+    below = (lo - a) <= (b - hi)            # the range nearer its lower node: widen below
+    while b - a < 3:
+        if below:
+            a -= 1
+        else:
+            b += 1
+        below = not below
+    return np.arange(a, b + 1)
+
+
 def _contact_tables(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray,
                     speed: np.ndarray):
     """(torque node indices, per speed node the contact-loss parts c_j = W_j − (T_j w^T +
@@ -1241,11 +1276,11 @@ def _contact_tables(params: DynamicsParams, r: _Record, coefs: list, tau: np.nda
         return None, "its torque equivalent is not positive throughout"
     lo, hi = float(inner.min()), float(inner.max())
     x = np.log(np.array([lo, hi]) / T) / math.log(TORQUE_RATIO)
-    tidx = np.arange(int(math.floor(float(x.min()))) - 1, int(math.floor(float(x.max()))) + 3)
+    tidx = stencil_nodes(float(x.min()), float(x.max()))
     # the contact grid's nodes over the record's speeds (the coarse nodes' span)
     sub = CONTACT_SUBDIVISION
     xs = node_position(speed * 60 / (2 * math.pi)) * sub
-    fine = np.arange(int(math.floor(float(xs.min()))) - 1, int(math.floor(float(xs.max()))) + 3)
+    fine = stencil_nodes(float(xs.min()), float(xs.max()))
     W, ok = separated_node_excitation(
         params, r.curve, fine, T, tidx,
         lambda m: contact_node_order(params, r.curve, m, r.band), r.tol)

@@ -261,6 +261,7 @@ def test_a_node_whose_neighbours_orbit_stalls_is_solved_again_from_the_linear_on
     from synth.harmonic_balance import excitation_harmonics
     from synth.quasi_steady import (
         FIXED_POINT,
+        NEIGHBOUR_MATVECS,
         SEPARATED_TOL_FACTOR,
         clear_node_cache,
         contact_node_order,
@@ -291,7 +292,8 @@ def test_a_node_whose_neighbours_orbit_stalls_is_solved_again_from_the_linear_on
         cb.separated_balance = solve
         clear_node_cache()
     assert ok
-    assert (round(rpm, 1), 400, False) in tries        # continued: it did not settle
+    # continued: it did not settle within the neighbour start's budget
+    assert (round(rpm, 1), NEIGHBOUR_MATVECS, False) in tries
     assert tries[-1] == (round(rpm, 1), 1500, True)    # from the linear solution it did
     grid = speed_grid(dyn, curve, rpm, order=K)
     ex = excitation_harmonics(dyn, [curve], [rpm], order=K, tol=1e-6)
@@ -369,3 +371,49 @@ def test_linear_deflection_is_the_harmonic_balance():
                               T * ex.torque[0] + ex.error[0])
         assert np.linalg.norm(d - ref) <= 1e-9 * np.linalg.norm(ref)
         assert abs(d[0] - ref[0]) <= 1e-9 * abs(ref[0])
+
+
+@pytest.mark.parametrize("lo, hi", [(0.43, 0.67), (-0.36, 0.47), (-1.25, 1.11), (2.0, 2.0),
+                                    (13.17, 15.87), (-19.71, -17.45)])
+def test_stencil_nodes_bracket_the_range_with_at_least_four(lo, hi):
+    """The range stencil's nodes bracket [lo, hi] (no sample extrapolates), are at least
+    the 4 of one cubic, never more than every sample's centred stencil needs, and reach
+    beyond the range by no more than the widening to four takes."""
+    from synth.quasi_steady import stencil_nodes
+
+    nodes = stencil_nodes(lo, hi)
+    assert np.array_equal(nodes, np.arange(nodes[0], nodes[-1] + 1))
+    assert nodes[0] <= lo and nodes[-1] >= hi and nodes.size >= 4
+    centred = np.arange(math.floor(lo) - 1, math.floor(hi) + 3)
+    assert nodes.size <= centred.size
+    assert nodes.size == max(4, math.ceil(hi) - math.floor(lo) + 1) or hi == lo
+
+
+def test_the_sliding_stencil_reproduces_a_cubic_in_speed_and_torque():
+    """_contact_part with the range stencil (the 4-point cubic sliding inwards at the ends
+    of the node range) reproduces a contact part that is a cubic polynomial in ln Ω and
+    ln τ to float32 rounding everywhere in the range, the outermost intervals included
+    (an independent closed form: Lagrange interpolation of degree 3 is exact for cubics)."""
+    import synth.quasi_steady as qs
+
+    L, n = 64, 4001
+    t = np.linspace(0.0, 1.0, n)
+    rpm = 1000.0 * qs.NODE_RATIO ** ((0.2 + 2.3 * t) / qs.CONTACT_SUBDIVISION)
+    speed = rpm * 2 * math.pi / 60
+    T = 10.0
+    tau = T * qs.TORQUE_RATIO ** (-1.3 + 2.9 * np.sin(7 * t) ** 2)
+    x = node_position(rpm) * qs.CONTACT_SUBDIVISION
+    xt = np.log(tau / T) / math.log(qs.TORQUE_RATIO)
+    fine = qs.stencil_nodes(float(x.min()), float(x.max()))
+    tidx = qs.stencil_nodes(float(xt.min()), float(xt.max()))
+
+    def cubic(a, b):
+        return 0.3 + 0.2 * a - 0.05 * a**2 + 0.01 * a**3 + 0.1 * b - 0.02 * b**3 + 0.03 * a * b**2
+
+    # the contact part's mean harmonic alone: a constant in angle, the cubic across nodes
+    parts = np.zeros((fine.size, tidx.size, 3), dtype=complex)
+    parts[:, :, 0] = cubic(fine[:, None].astype(float), tidx[None, :].astype(float))
+    ta = qs.lagrange_weights(np.zeros(n)).astype(np.float32)
+    got = qs._contact_part((tidx, fine, parts, tau), L, np.zeros(n, dtype=np.int64), ta,
+                           speed, T)
+    np.testing.assert_allclose(got, cubic(x, xt), rtol=0, atol=2e-6)
