@@ -481,8 +481,8 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
                       samples: int | None = None, tol: float = 1e-9,
                       max_sets: int = MAX_SETS, grid: SpeedGrid | None = None,
                       max_matvecs: int = MAX_MATVECS, band_products: bool = False,
-                      loose_first: bool = True, fixed_point: bool = False
-                      ) -> SeparatedBalance:
+                      loose_first: bool = True, fixed_point: bool = False,
+                      loose_tol: float = LOOSE_TOL) -> SeparatedBalance:
     """Steady orbit with tooth separation by the active-set harmonic balance (module docstring).
 
     Parameters
@@ -513,6 +513,8 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
     fixed_point : the linear solves by the fixed-point iteration while it contracts, GMRES
         after (:func:`_fixed_point_then_gmres`): the same tolerance, less time per
         operator application
+    loose_tol : the relative residual of the solves while the contact set still changes
+        (with ``loose_first``)
     """
     rpm = float(rpm)
     torque = float(torque)
@@ -592,7 +594,7 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
         scale = float(_norm(b))
         solve = _fixed_point_then_gmres if fixed_point else _gmres
         y, rnorm, count = solve(_single_matvec(op), b, pack(delta[None])[0],
-                                atol=(LOOSE_TOL if loose else tol) * scale,
+                                atol=(float(loose_tol) if loose else tol) * scale,
                                 max_matvecs=max(1, int(max_matvecs) - matvecs))
         matvecs += count
         sets += 1

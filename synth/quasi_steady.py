@@ -122,6 +122,12 @@ RETRY_MATVECS = 1500
 #: resonance) ran to the general budget of 400 before the retry from the linear solution,
 #: which does not depend on how long the first attempt ran (so the same records, sooner)
 NEIGHBOUR_MATVECS = 200
+#: the relative residual of a node solve started from the linear solution (an anchor, a
+#: retry) while its contact set still changes, then to the node tolerance: a contact set
+#: taken from a 1e-3 solve is as near the answer as one from 1e-5 (the same 5-6 active-set
+#: iterations), for 10 % fewer operator applications in a field record; the records move
+#: by <= 1e-4 rms (the bench's 16, record 10's branches 3.3e-4; at 1e-4: 6 %, 5e-5)
+LINEAR_START_LOOSE_TOL = 1e-3
 #: every ANCHOR_SPACING-th contact-grid speed node starts its reference-torque orbit from the
 #: linear solution, the others continue from their neighbours towards it (:class:`_NodeSolver`)
 ANCHOR_SPACING = CONTACT_SUBDIVISION
@@ -502,7 +508,8 @@ class _NodeSolver:
             # budget; from a neighbour's orbit the contact set is nearly right: straight to
             # the tolerance
             sol = separated_balance(self.params, self.curve, grid.rpm, T, start=start,
-                                    **kw, **({"max_matvecs": RETRY_MATVECS} if linear
+                                    **kw, **({"max_matvecs": RETRY_MATVECS,
+                                              "loose_tol": LINEAR_START_LOOSE_TOL} if linear
                                              else {"loose_first": False,
                                                    "max_matvecs": NEIGHBOUR_MATVECS}))
             retried = False
@@ -513,7 +520,8 @@ class _NodeSolver:
                 # from the linear solution it settles on the other (15 %)
                 sol = separated_balance(self.params, self.curve, grid.rpm, T,
                                         start=self.linear_start(m, j),
-                                        max_matvecs=RETRY_MATVECS, **kw)
+                                        max_matvecs=RETRY_MATVECS,
+                                        loose_tol=LINEAR_START_LOOSE_TOL, **kw)
                 retried = True
             if sol.converged:
                 # einsum, not BLAS: under load a threaded zgemv costs milliseconds here

@@ -261,6 +261,7 @@ def test_a_node_whose_neighbours_orbit_stalls_is_solved_again_from_the_linear_on
     from synth.harmonic_balance import excitation_harmonics
     from synth.quasi_steady import (
         FIXED_POINT,
+        LINEAR_START_LOOSE_TOL,
         NEIGHBOUR_MATVECS,
         SEPARATED_TOL_FACTOR,
         clear_node_cache,
@@ -300,7 +301,8 @@ def test_a_node_whose_neighbours_orbit_stalls_is_solved_again_from_the_linear_on
     start = linear_deflection(dyn, grid, 10.0, 10.0 * ex.torque[0] + ex.error[0])
     # the node solves' tolerance (hb_tol 1e-6 × SEPARATED_TOL_FACTOR) and linear solver
     direct = solve(dyn, curve, rpm, 10.0, order=K, start=start, tol=1e-6 * SEPARATED_TOL_FACTOR,
-                   max_matvecs=1500, band_products=True, fixed_point=FIXED_POINT)
+                   max_matvecs=1500, band_products=True, fixed_point=FIXED_POINT,
+                   loose_tol=LINEAR_START_LOOSE_TOL)
     assert direct.converged
     np.testing.assert_array_equal(W[0, 0], direct.excitation)
 
