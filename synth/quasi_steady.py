@@ -101,7 +101,10 @@ MAX_CORNER_STEP = 0.15
 #: gears at 800 rpm and 10 N m its 4-point interpolation is within 0.23 % of the whole
 #: excitation even at a ratio of 1.15, docs/realism.md §5.2); the ratio is small so that
 #: the stencil's outer nodes stay near the record's torques: at 1.15 they reach 0.76 T,
-#: where a field record's contact set at 1200 rpm no longer settles.
+#: where a field record's contact set at 1200 rpm no longer settles.  With the nodes that
+#: bracket the record (:data:`CONTACT_STENCIL`) the torque nodes limit the accuracy against a
+#: dense reference (16 field records: 1.05 → 3.6e-3 rms, 1.04 → 2.0e-3, the centred stencils
+#: at 1.05 2.8e-3; docs/realism.md §5.2): 1.04.
 TORQUE_RATIO = 1.04
 #: The contact-loss part changes faster with speed than the linear excitation (4-point
 #: Lagrange at :data:`NODE_RATIO`: 6.5 % error in a steady 800 rpm record of the field
@@ -109,7 +112,7 @@ TORQUE_RATIO = 1.04
 CONTACT_SUBDIVISION = 4
 #: which contact-grid nodes a record solves (:func:`stencil_nodes`): ``"range"`` the nodes
 #: that bracket its speeds and torques, the 4-point stencil sliding inwards at the ends;
-#: ``"centred"`` every sample's centred stencil (two nodes more per axis)
+#: ``"centred"`` every sample's centred stencil (one or two nodes more per axis)
 CONTACT_STENCIL = "range"
 #: Operator applications allowed to a separated node solve retried from the linear solution
 #: (:func:`separated_node_excitation`): near a resonance with much of the span out of contact
@@ -139,7 +142,8 @@ EXTRAPOLATION_POINTS = 3
 #: 1e-6, the active set's own LOOSE_TOL): a decade of GMRES less per active-set iteration,
 #: −12 % CPU per field record; it moves the records by ≤ 1.8e-4 rms (8 field records),
 #: ~7× below the contact part's own interpolation error (speed nodes 4 → 8 per linear node:
-#: ≤ 1.2e-3) and 1e-2 of its error against SDIRK2 (docs/realism.md §5.2)
+#: ≤ 1.2e-3) and 1e-2 of its error against SDIRK2 (docs/realism.md §5.2); 30 (3e-5) moves
+#: the bench's 16 records by ≤ 2.9e-4 rms against 10, for 10 % fewer operator applications
 SEPARATED_TOL_FACTOR = 30.0
 #: the separated node solves' linear systems by the fixed-point iteration while it
 #: contracts, GMRES after (:func:`synth.contact_balance.separated_balance`'s
@@ -1255,8 +1259,8 @@ def stencil_nodes(lo: float, hi: float) -> np.ndarray:
     the range, widened to four (one below, then one above, alternately, from the side the
     range is nearer) — the stencil slides inwards at the ends (off-centre cubics in the
     outermost intervals) instead of reaching a node beyond them; ``"centred"``: every
-    sample's centred stencil, floor(lo) − 1 … floor(hi) + 2 (two nodes more per axis
-    when the range spans an interval or more)."""
+    sample's centred stencil, floor(lo) − 1 … floor(hi) + 2 (one or two nodes more per
+    axis once the range crosses a node)."""
     if CONTACT_STENCIL == "centred":
         return np.arange(int(math.floor(lo)) - 1, int(math.floor(hi)) + 3)
     a, b = int(math.floor(lo)), int(math.ceil(hi))
