@@ -38,7 +38,10 @@ import numpy as np
 import pandas as pd
 
 FEATURES = ("b_resid_band_snr", "b_resid_snr", "b_resid_band_energy", "b_resid_tooth_peak",
-            "b_resid_tooth_contrast", "b_resid_stiffness", "b_resid_stiffness_band")
+            "b_resid_tooth_contrast", "b_resid_stiffness", "b_resid_stiffness_band",
+            "b_resid_twin", "b_resid_twin_band")
+#: Crack levels of the level-step figures (a healthy or 10 % median can be ≤ 0).
+STEP_LEVELS = (20.0, 30.0, 40.0, 50.0)
 
 
 def read_table(folder: Path) -> pd.DataFrame:
@@ -50,20 +53,48 @@ def read_table(folder: Path) -> pd.DataFrame:
     raise SystemExit(f"no feature table under {folder}")
 
 
-def invariance(table: pd.DataFrame) -> pd.DataFrame:
-    """The figures of ``--table`` (module docstring), one row per feature."""
+def level_steps(x: np.ndarray, level: np.ndarray, cells: np.ndarray) -> float:
+    """The within-level spread of the cells' medians in units of the between-level step:
+    per level L of :data:`STEP_LEVELS` the standard deviation over the cells of
+    ln(median of x in the cell at L), averaged over the levels, over the mean step of the
+    cells' mean ln median from one level to the next.  NaN where a cell's median is ≤ 0."""
+    cs = np.unique(cells)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m = np.array([[np.log(np.median(x[(cells == c) & (level == L)]))
+                       if ((cells == c) & (level == L)).any() else np.nan for c in cs]
+                      for L in STEP_LEVELS])
+    if not np.isfinite(m).all():
+        return np.nan
+    step = float(np.mean(np.diff(m.mean(axis=1))))
+    return float(np.mean(m.std(axis=1))) / step
+
+
+def invariance(table: pd.DataFrame, twin_spec: Path | None = None) -> pd.DataFrame:
+    """The figures of ``--table`` (module docstring), one row per feature; ``twin_spec``:
+    the table's spec, to add the twin columns (:mod:`learn.twin`) and read the twin
+    features too."""
     from scipy.stats import spearmanr
 
     from learn.baseline import HealthyBaseline, split_baseline
 
     base, rest = split_baseline(table, "auto")
-    ref = HealthyBaseline.from_table(base, []).reference(rest, noise=True, stiffness=True)
+    twin = twin_spec is not None
+    if twin:
+        from learn.twin import TwinDescription, add_twin_columns
+        from synth.dataset.spec import load_spec
+
+        rest = add_twin_columns(rest, base, TwinDescription.from_spec(load_spec(twin_spec)))
+    ref = HealthyBaseline.from_table(base, []).reference(rest, noise=True, stiffness=True,
+                                                         twin=twin)
     lev = rest["crack_level_pct"].to_numpy(float)
     mach = rest["machine_id"].to_numpy()
     at20 = rest["crack_angle_deg"].to_numpy(float) == 20
     machines = sorted(np.unique(mach))
     rows = []
+    rpm = rest["rpm"].to_numpy(float)
     for f in FEATURES:
+        if f not in ref.columns:
+            continue
         x = ref[f].to_numpy(float)
         med = {L: np.array([np.median(x[at20 & (mach == m) & (lev == L)]) for m in machines])
                for L in (20, 30, 40, 50)}
@@ -82,6 +113,13 @@ def invariance(table: pd.DataFrame) -> pd.DataFrame:
                for L in (20, 30, 50)},
             "machine_steps_50": np.log(med[50].max() / med[50].min()) / step,
             "op_steps_50": ops,
+            # within-level spread over the cells / between-level step (STEP_LEVELS, 20°)
+            "steps_machine_speed": level_steps(
+                x[at20], lev[at20], np.char.add(mach[at20].astype(str),
+                                                rpm[at20].astype(int).astype(str))),
+            "steps_machine": level_steps(x[at20], lev[at20], mach[at20].astype(str)),
+            "steps_speed": np.mean([level_steps(x[at20 & (mach == m)], lev[at20 & (mach == m)],
+                                                rpm[at20 & (mach == m)]) for m in machines]),
             "medians_50": " / ".join(f"{v:.3g}" for v in med[50])})
     return pd.DataFrame(rows)
 
@@ -162,13 +200,15 @@ def main() -> None:
     ap.add_argument("--table", type=Path, help="gearcm run output folder")
     ap.add_argument("--spec", type=Path, default=Path("data/run_spec.toml"))
     ap.add_argument("--noise-free", action="store_true")
+    ap.add_argument("--twin", action="store_true",
+                    help="also the twin-referenced features (learn.twin) of --spec's gearbox")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     result: dict = {}
     if args.table:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            inv = invariance(read_table(args.table))
+            inv = invariance(read_table(args.table), args.spec if args.twin else None)
         with pd.option_context("display.width", 200, "display.precision", 3):
             print(inv.to_string(index=False))
         result["invariance"] = inv.to_dict(orient="records")

@@ -68,6 +68,11 @@ baseline-relative features:
   crack's change (:func:`crack_profile`, :func:`stiffness_referenced`): the transfer path,
   the load and the gear errors' part cancel at a mesh order; what does not cancel (a
   machine's own crack sensitivity): README, "What limits the severity model now";
+- ``b_resid_twin``, ``b_resid_twin_band`` (with ``noise`` and ``twin``; feature set
+  ``resid-snr-twin``): the same two scales with the reference crack's profile of a
+  simulated twin of the gearbox at the record's operating point (perfect gears, no
+  path: :mod:`learn.twin`, the table's ``twin_profile`` column) in place of the static
+  one, so that each harmonic is read against its own dynamic factor;
 - ``b_distance``: the operating-point distance d to the matched baseline.
 
 **Leak rule.** A record is never referenced to a baseline that holds it:
@@ -110,6 +115,9 @@ NOISE_FEATURES = ("b_resid_snr", "b_resid_band_snr")
 #: at the mesh orders and over the mesh-harmonic bands (:func:`stiffness_referenced`;
 #: docs/features.md §8).
 STIFFNESS_FEATURES = ("b_resid_stiffness", "b_resid_stiffness_band")
+#: The same against a simulated twin's dynamic profile at the record's operating point
+#: instead of the static one (:mod:`learn.twin`, column ``twin_profile``).
+TWIN_FEATURES = ("b_resid_twin", "b_resid_twin_band")
 #: The reference crack of :func:`crack_profile`: level [%], angle [deg], limiting line.
 REFERENCE_CRACK = (30.0, 20.0, "mll")
 #: Mesh harmonics whose healthy compliance harmonic is below this share of the first are
@@ -426,6 +434,26 @@ def _least_squares_scale(excess: np.ndarray, template: np.ndarray, variance: np.
     return float(np.sum(w * excess[keep]) / den) if den > 0 else np.nan
 
 
+def _twin_values(table: pd.DataFrame) -> list:
+    from learn.twin import TWIN_COLUMN
+
+    if TWIN_COLUMN not in table.columns:
+        raise ValueError(f"the table has no {TWIN_COLUMN!r} column for the twin-referenced "
+                         "residual: add it with learn.twin.add_twin_columns (gearcm run "
+                         "--feature-set resid-snr-twin does)")
+    return table[TWIN_COLUMN].tolist()
+
+
+def _twin_profile(value, harmonics: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(φ^dyn, β^dyn, kept) of a record's twin profile: the static profile's kept harmonics
+    (:data:`PROFILE_FLOOR`) where the twin resolves them."""
+    from learn.twin import twin_profile_of
+
+    phi, beta = twin_profile_of(value, harmonics)
+    kept = crack_profile(harmonics)[2][:phi.size] & np.isfinite(phi) & np.isfinite(beta)
+    return np.where(kept, phi, 0.0), np.where(kept, beta, 0.0), kept
+
+
 class BaselineLeakError(ValueError):
     """A record would be compared with a baseline that contains it."""
 
@@ -558,9 +586,10 @@ class HealthyBaseline:
                    frozenset(record_keys(baseline)), machine)
 
     def feature_names(self, *, residual: bool = True, noise: bool = False,
-                      stiffness: bool = False) -> list[str]:
+                      stiffness: bool = False, twin: bool = False) -> list[str]:
         """Names of the baseline-relative features :meth:`reference` returns (``stiffness``:
-        :data:`STIFFNESS_FEATURES` with the noise features)."""
+        :data:`STIFFNESS_FEATURES` with the noise features; ``twin``: :data:`TWIN_FEATURES`
+        with them)."""
         positive = self._positive()
         out = [f"bz_{f}" for f in self.features]
         out += [f"br_{f}" for f in self.features if positive[f]]
@@ -570,6 +599,8 @@ class HealthyBaseline:
                 out += list(NOISE_FEATURES)
                 if stiffness:
                     out += list(STIFFNESS_FEATURES)
+                if twin:
+                    out += list(TWIN_FEATURES)
         else:
             out.append("b_distance")
         return out
@@ -615,7 +646,8 @@ class HealthyBaseline:
         return np.where(s > 0, s, np.maximum(np.abs(X.mean(axis=0)) * 1e-6, 1e-300))
 
     def reference(self, table: pd.DataFrame, *, residual: bool = True,
-                  noise: bool = False, stiffness: bool = False) -> pd.DataFrame:
+                  noise: bool = False, stiffness: bool = False,
+                  twin: bool = False) -> pd.DataFrame:
         """Baseline-relative features of every record of ``table`` (same row order).
 
         ``noise``: also the residual against the noise measured in the records
@@ -624,7 +656,9 @@ class HealthyBaseline:
         (:func:`learn.models.select_features`; README, Learning).  ``stiffness``: with
         ``noise``, also :data:`STIFFNESS_FEATURES` (:func:`stiffness_referenced`; the slope
         from the machine's baseline records at the matched point's speed; feature set
-        ``resid-snr-stiffness``).
+        ``resid-snr-stiffness``).  ``twin``: with ``noise``, also :data:`TWIN_FEATURES`
+        (the same with each record's twin profile, column :data:`learn.twin.TWIN_COLUMN`
+        of ``table``: :func:`learn.twin.add_twin_columns`; feature set ``resid-snr-twin``).
 
         Raises
         ------
@@ -682,6 +716,9 @@ class HealthyBaseline:
         snr = np.full((n, len(NOISE_FEATURES)), np.nan)
         with_stiff = with_noise and stiffness
         stiff = np.full((n, len(STIFFNESS_FEATURES)), np.nan)
+        with_twin = with_noise and twin
+        twins = _twin_values(table) if with_twin else None
+        tw = np.full((n, len(TWIN_FEATURES)), np.nan)
         slopes: dict[tuple, np.ndarray] = {}
         cache: dict[tuple, tuple] = {}
         for i in range(n):
@@ -736,14 +773,19 @@ class HealthyBaseline:
                     ratio = getattr(self, "line_noise_ratio", LINE_NOISE_RATIO)
                     snr[i] = noise_referenced(a, avg, int(teeth[i]), nz + b_noise, lines,
                                               ratio)
-                    if with_stiff:
+                    if with_stiff or with_twin:
                         sk = (t_machine[i], pts[0][0], int(teeth[i]))
                         if sk not in slopes:
                             slopes[sk] = self._slope(rows, pts[0][0], int(teeth[i]),
                                                      nz.size)
+                    if with_stiff:
                         stiff[i] = stiffness_referenced(
                             a, avg, slopes[sk], tq[i], int(teeth[i]), nz + b_noise,
                             crack_profile(nz.size), lines, ratio)
+                    if with_twin:
+                        tw[i] = stiffness_referenced(
+                            a, avg, slopes[sk], tq[i], int(teeth[i]), nz + b_noise,
+                            _twin_profile(twins[i], nz.size), lines, ratio)
         out = {f"bz_{f}": z[:, j] for j, f in enumerate(self.features)}
         out.update({f"br_{self.features[j]}": lr[:, k] for k, j in enumerate(pos_idx)})
         if with_avg:
@@ -752,9 +794,11 @@ class HealthyBaseline:
                 out.update({f: snr[:, j] for j, f in enumerate(NOISE_FEATURES)})
             if with_stiff:
                 out.update({f: stiff[:, j] for j, f in enumerate(STIFFNESS_FEATURES)})
+            if with_twin:
+                out.update({f: tw[:, j] for j, f in enumerate(TWIN_FEATURES)})
         out["b_distance"] = dist
         return pd.DataFrame(out, index=table.index)[self.feature_names(
-            residual=residual, noise=noise, stiffness=with_stiff)]
+            residual=residual, noise=noise, stiffness=with_stiff, twin=with_twin)]
 
     def _slope(self, rows: np.ndarray, rpm: float, teeth: int, harmonics: int) -> np.ndarray:
         """:func:`load_slope` at the mesh orders of the baseline records ``rows`` at ``rpm``."""

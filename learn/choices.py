@@ -22,7 +22,11 @@ MODES = ("plain", "baseline")
 #: statistics (``bz_*``, ``br_*``) of ``core`` (gearcm run's pipeline; README, Learning).
 #: ``resid-snr-stiffness``: ``resid-snr`` and the residual over the baseline's
 #: load-proportional part (learn.baseline.STIFFNESS_FEATURES; measured, not the default).
-FEATURE_SETS = ("all", "order", "core", "core-snr", "resid-snr", "resid-snr-stiffness", "raw")
+#: ``resid-snr-twin``: ``resid-snr`` and the same residual against a simulated twin's
+#: dynamic profile per harmonic (learn.baseline.TWIN_FEATURES, learn.twin; the table needs
+#: the ``twin_profile`` column: gearcm run --feature-set resid-snr-twin; not the default).
+FEATURE_SETS = ("all", "order", "core", "core-snr", "resid-snr", "resid-snr-stiffness",
+                "resid-snr-twin", "raw")
 #: Nominal crack level of each default severity class [%] (:class:`learn.data.SeverityBins`).
 DEFAULT_LEVELS_PCT: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0)
 #: CLI names of the splits by operating condition (:data:`learn.splits.SPLITS`).

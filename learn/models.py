@@ -89,9 +89,9 @@ CORE_FEATURES = ("ord_residual_rms", "ord_difference_rms", "ord_energy_ratio",
                  "energy_ratio", "fm4", "rms", "kurtosis", "crest_factor")
 FEATURE_SETS = choices.FEATURE_SETS
 #: Feature sets that read the residual over the noise measured in the records (baseline mode).
-NOISE_SETS = ("core-snr", "resid-snr", "resid-snr-stiffness")
+NOISE_SETS = ("core-snr", "resid-snr", "resid-snr-stiffness", "resid-snr-twin")
 #: Feature sets of the TSA residual alone (:func:`residual_design`; baseline mode).
-RESIDUAL_SETS = ("resid-snr", "resid-snr-stiffness")
+RESIDUAL_SETS = ("resid-snr", "resid-snr-stiffness", "resid-snr-twin")
 #: Design columns the ``resid-snr`` set leaves out besides the referenced record statistics
 #: (``bz_*``, ``br_*``): the distance to the matched baseline point says where the baseline
 #: was taken, not what the record holds.
@@ -246,8 +246,14 @@ class TrainedModel:
                 raise InputError("this model reads features relative to a healthy baseline: "
                                  "give the machine's baseline records (gearcm predict "
                                  "--baseline, or healthy repeat-0 records in the table)")
-            rel = baseline.reference(table, noise=self.reads_noise,
-                                     stiffness=self.reads_stiffness)
+            try:
+                rel = baseline.reference(table, noise=self.reads_noise,
+                                         stiffness=self.reads_stiffness,
+                                         twin=self.reads_twin)
+            except ValueError as exc:
+                if not self.reads_twin or "twin_profile" not in str(exc):
+                    raise
+                raise InputError(str(exc)) from None
             names = [n for n in (self.design_names or []) if n not in self.context]
             missing = [n for n in names if n not in rel.columns]
             if missing:
@@ -281,6 +287,14 @@ class TrainedModel:
         from learn.baseline import STIFFNESS_FEATURES
 
         return any(n in STIFFNESS_FEATURES for n in (self.design_names or []))
+
+    @property
+    def reads_twin(self) -> bool:
+        """Whether the design holds the twin-referenced residuals (feature set
+        ``resid-snr-twin``; the table must carry learn.twin.TWIN_COLUMN)."""
+        from learn.baseline import TWIN_FEATURES
+
+        return any(n in TWIN_FEATURES for n in (self.design_names or []))
 
     @property
     def reads_noise(self) -> bool:
@@ -690,7 +704,8 @@ def unfitted_model(table: pd.DataFrame, *, kind: str = DEFAULT_KIND,
     if mode == "baseline":
         baseline = _as_baseline(baseline, names)
         design = baseline.feature_names(noise=feature_set in NOISE_SETS,
-                                        stiffness=feature_set == "resid-snr-stiffness")
+                                        stiffness=feature_set == "resid-snr-stiffness",
+                                        twin=feature_set == "resid-snr-twin")
         if feature_set in NOISE_SETS and not any(n in design for n in _noise_features()):
             raise InputError(f"feature set {feature_set!r} needs the order-domain TSA and its "
                              "noise (columns ord_tsa, ord_tsa_noise) in the baseline records")

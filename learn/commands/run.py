@@ -47,6 +47,9 @@ DEFAULT_KIND = "rf-balanced"
 #: out).  Against ``rf`` on ``core-snr`` (the pipeline before), three dataset seeds, every
 #: split better on average and pooled better on each seed (README, Learning).
 FEATURE_SET = "resid-snr"
+#: Feature sets ``--feature-set`` offers (opt-in variants of the pipeline's residual design;
+#: ``resid-snr-twin`` adds each record's simulated-twin profile to the table, learn.twin).
+RUN_FEATURE_SETS = ("resid-snr", "resid-snr-stiffness", "resid-snr-twin")
 GOAL_F1 = 0.9
 GOAL_OVER_RF = 0.03
 GOAL_AUC_20 = 0.95
@@ -90,6 +93,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "default: the spec's)")
     parser.add_argument("--no-detectability", action="store_true",
                         help="leave out the detectability map")
+    parser.add_argument("--feature-set", choices=RUN_FEATURE_SETS, default=FEATURE_SET,
+                        help="the pipeline's feature set (default %(default)s; "
+                             "resid-snr-twin: with the residual read against a simulated "
+                             "twin of the spec's gearbox per mesh harmonic, README)")
 
 
 def run_spec(spec: Path, *, gearbox: str | None = None, limiting_line: str | None = None,
@@ -135,7 +142,8 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
              kind: str = DEFAULT_KIND,
              overwrite: bool = False, progress: bool = True, gearbox: str | None = None,
              limiting_line: str | None = None, realism: str | None = None,
-             quick: bool = False, detectability: bool = True) -> dict:
+             quick: bool = False, detectability: bool = True,
+             feature_set: str = FEATURE_SET) -> dict:
     """Run the whole chain; returns the summary (also written to ``report.json``)."""
     from features.table import FeatureOptions, extract_features
     from learn.baseline import split_baseline
@@ -170,9 +178,12 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     shutdown_pools()
     t = time.perf_counter()
     table = read_feature_table(out / "features")
+    if feature_set == "resid-snr-twin":
+        table = _with_twin(table, spec_obj)
+        times["twin_s"] = time.perf_counter() - t
     baseline, scored = split_baseline(table, BASELINE_SELECT)
     model = train(scored, kind=kind, search=False, mode="baseline", baseline=baseline,
-                  feature_set=FEATURE_SET,
+                  feature_set=feature_set,
                   progress=progress_bar("gearcm train", enabled=progress, unit="fit"))
     model_path = save_model(model, out / "model.skops")
     times["train_s"] = time.perf_counter() - t
@@ -190,12 +201,22 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
                "realism": spec_obj.config.get("realism", {"ideal": True}),
                "records": data["scenarios"], "baseline_records": report["n_baseline"],
                "scored_records": report["n_scored"], "features": feats["features"],
-               "model_kind": kind, "goal": {"macro_f1": GOAL_F1, "snr_db": DEFAULT_SNR_DB,
-                                             "pipeline_over_rf": GOAL_OVER_RF,
-                                             "auc_20pct": GOAL_AUC_20},
+               "model_kind": kind, "feature_set": feature_set,
+               "goal": {"macro_f1": GOAL_F1, "snr_db": DEFAULT_SNR_DB,
+                        "pipeline_over_rf": GOAL_OVER_RF, "auc_20pct": GOAL_AUC_20},
                "scores": headline(report), "times_s": times, "files": files}
     summary["files"]["report"] = str(_write_summary(summary, report, out))
     return summary
+
+
+def _with_twin(table, spec_obj):
+    """The table with each record's twin profile (learn.twin.add_twin_columns) at its
+    stated speed and load, its load slope over the loads of the run's baseline."""
+    from learn.baseline import split_baseline
+    from learn.twin import TwinDescription, add_twin_columns
+
+    base, _ = split_baseline(table, BASELINE_SELECT)
+    return add_twin_columns(table, base, TwinDescription.from_spec(spec_obj))
 
 
 def headline(report: dict) -> dict:
@@ -249,7 +270,8 @@ def _write_summary(summary: dict, report: dict, out: Path) -> Path:
              f"`{summary['model_kind']}` on the residual of each record's TSA against the "
              "machine's baseline, over the baseline's energy and over the noise measured in "
              "each record "
-             f"(`gearcm train --mode baseline --feature-set {FEATURE_SET}`), refitted on each "
+             "(`gearcm train --mode baseline --feature-set "
+             f"{summary.get('feature_set', FEATURE_SET)}`), refitted on each "
              "training "
              "fold and scored on the held-out condition only, beside a plain RandomForest on "
              "the same table and a raw-statistics RandomForest.", "",
@@ -353,7 +375,8 @@ def run(args: argparse.Namespace) -> dict:
                        overwrite=args.overwrite, progress=not (args.json or args.no_progress),
                        gearbox=args.gearbox, limiting_line=args.limiting_line,
                        realism=args.realism, quick=args.quick,
-                       detectability=not args.no_detectability)
+                       detectability=not args.no_detectability,
+                       feature_set=args.feature_set)
     if not args.json:
         print("\n".join(console_summary(summary)))
         if args.quick:

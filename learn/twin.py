@@ -1,0 +1,213 @@
+"""A simulated twin of a machine's mesh: the dynamic factor of each mesh harmonic (issue #18).
+
+The stiffness-referenced residual (:func:`learn.baseline.stiffness_referenced`) reads a
+crack's change of each mesh harmonic against the baseline's load-proportional part T·S_o.
+At a mesh order both pass through the same transfer path, so their ratio is free of it;
+but the gear dynamics make the ratio differ from the static compliance profile φ_h of
+:func:`learn.baseline.crack_profile` by a factor that depends on the harmonic and the
+speed (0.1–3 and more, README "Why one crack level reads differently on each machine"),
+and a machine's path weights those factors.  The twin replaces the static profile by the
+dynamic one of the machine's *description*, at the record's operating point:
+
+.. math:: φ^{dyn}_h = \\frac{|ΔF_{hz}|^2}{|T S^{tw}_{hz}|^2}, \\qquad
+          β^{dyn}_h = \\frac{\\sum_{o \\in h} |ΔF_o|^2}{|T S^{tw}_{hz}|^2}
+
+with F_o the pinion bearing force harmonic of pinion order o (the input of the housing
+path, :func:`synth.realistic._steady_channels`: (k_b + iωc_b) y_1) of the steady response
+(harmonic balance, :func:`synth.harmonic_balance.simulate_harmonic`, seed paper Eqs.
+(30)–(35)) of the rig with perfect gears, ΔF = F(reference crack, T) − F(healthy, T),
+S^tw the least-squares load slope of the healthy F over the loads of the machine's
+baseline at that speed (the same fit as :func:`learn.baseline.load_slope` makes on the
+records), h = 1 … H and o ∈ h the orders (h − ½)z ≤ o < (h + ½)z.  Quasi-statically
+F_o ∝ ω_o² δ_o with δ the static transmission error T/(r k(θ)) (inertial forces), so
+φ^dyn_h → |ΔC_hz|² / |C_hz|², the static profile (with a load-independent Hertz term;
+the test's limiting case).
+
+What the twin knows is what a user knows: the gear pair, the rig's dynamics, the mesh
+model (:class:`TwinDescription`, from the spec of ``gearcm run``), the record's speed and
+stated load and the loads of its commissioning baseline.  Never the realised gear errors,
+transfer path or noise of a machine, nor a label: its gears are perfect and its output is
+the bearing force, before any path.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from functools import lru_cache
+
+import numpy as np
+import pandas as pd
+
+#: Per-record column of the twin's profiles: (φ^dyn_1 … φ^dyn_H, β^dyn_1 … β^dyn_H).
+TWIN_COLUMN = "twin_profile"
+#: Mesh harmonics of the twin's profile (those of ``ord_tsa_noise``, features.table).
+TWIN_HARMONICS = 20
+
+
+@dataclass(frozen=True)
+class TwinDescription:
+    """What the twin simulates: the machine's gearbox as its user describes it.
+
+    ``pair`` (:class:`synth.params.GearPair`), ``dynamics``
+    (:class:`synth.dynamics.DynamicsParams`), ``mesh_model`` (:class:`synth.tvms.MeshModel`),
+    ``positions_per_period`` (TVMS positions per mesh period) and ``band_hz`` (the highest
+    frequency resolved: the records' fs / 2).
+    """
+
+    pair: object
+    dynamics: object
+    mesh_model: object
+    positions_per_period: int
+    band_hz: float
+
+    @classmethod
+    def from_request(cls, request) -> TwinDescription:
+        """The description of a :class:`synth.chain.RecordRequest` (its rig, pair and mesh
+        model; none of its realism draws)."""
+        return cls(request.pair, request.dynamics, request.mesh_model,
+                   int(request.positions_per_period), float(request.fs_hz) / 2)
+
+    @classmethod
+    def from_spec(cls, spec) -> TwinDescription:
+        """The description of a dataset spec's scenarios (one rig, pair, model and rate)."""
+        from synth.dataset.simulate import request_for
+
+        found = {cls.from_request(request_for(sc)) for sc in spec.scenarios()}
+        if len(found) != 1:
+            raise ValueError(f"the spec describes {len(found)} gearboxes / sampling rates; "
+                             "the twin columns are made for one")
+        return found.pop()
+
+
+def _stiffness(desc: TwinDescription, crack, torque: float):
+    from synth.mesh_input import PeriodicStiffness
+    from synth.realistic import mesh_curve
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        curve = mesh_curve(desc.pair, crack, desc.mesh_model, float(torque),
+                           desc.positions_per_period)
+    return PeriodicStiffness.from_curve(curve)
+
+
+def bearing_force_spectra(desc: TwinDescription, rpm: float, cracks: Sequence,
+                          torques: Sequence[float]) -> tuple[np.ndarray, int]:
+    """(F (B, K+1) complex pinion bearing force per span harmonic, revolutions P of the
+    span) of the steady responses of perfect gears with ``cracks[b]`` at ``torques[b]``
+    (one harmonic-balance batch; span harmonic q is pinion order q / P)."""
+    from synth.harmonic_balance import simulate_harmonic
+
+    stiff = [_stiffness(desc, c, t) for c, t in zip(cracks, torques, strict=True)]
+    res = simulate_harmonic(desc.dynamics, stiff, np.full(len(stiff), float(rpm)),
+                            np.asarray(torques, dtype=float), band=desc.band_hz)
+    X = res.coefficients                                              # (B, K+1, 6)
+    w = 2 * np.pi * np.arange(X.shape[1]) / float(res.span[0])
+    dyn = desc.dynamics
+    return (dyn.bearing_stiffness + 1j * w * dyn.bearing_damping) * X[:, :, 0], \
+        int(res.revolutions)
+
+
+@lru_cache(maxsize=256)
+def dynamic_profile(desc: TwinDescription, rpm: float, torque: float,
+                    loads: tuple[float, ...], harmonics: int = TWIN_HARMONICS,
+                    crack=None) -> tuple[np.ndarray, np.ndarray]:
+    """(φ^dyn_h, β^dyn_h), h = 1 … ``harmonics`` (module docstring), of the twin at
+    ``rpm`` and ``torque`` with its load slope fitted over ``loads`` (two or more distinct
+    loads); NaN for harmonics whose band reaches above ``desc.band_hz``.  ``crack``: the
+    reference crack (default :data:`learn.baseline.REFERENCE_CRACK`).  Cached per
+    operating point (a few harmonic-balance solves, ~0.03 s of CPU each)."""
+    from learn.baseline import REFERENCE_CRACK
+    from synth.crack import Crack
+
+    loads = tuple(sorted({float(t) for t in loads}))
+    if len(loads) < 2:
+        raise ValueError(f"the twin's load slope needs two loads or more, got {loads}")
+    if crack is None:
+        level, angle, line = REFERENCE_CRACK
+        crack = Crack(level_percent=level, angle_deg=angle, limiting_line=line)
+    torque = float(torque)
+    healthy_t = [*loads] + ([] if torque in loads else [torque])
+    F, P = bearing_force_spectra(desc, rpm, [None] * len(healthy_t) + [crack],
+                                 [*healthy_t, torque])
+    z = int(desc.pair.pinion.teeth)
+    K = F.shape[1] - 1
+    h = np.arange(1, harmonics + 1)
+    top = (h + 0.5) * z * P                    # a band must lie below the twin's K
+    mesh = np.minimum(h * z * P, K)
+    T = np.asarray(loads)
+    tc = T - T.mean()
+    Fl = F[:len(loads)][:, mesh]
+    slope = (tc @ (Fl - Fl.mean(axis=0))) / float(tc @ tc)
+    delta = F[-1] - F[healthy_t.index(torque)]
+    power = np.abs(torque * slope) ** 2
+    # pinion orders o (span harmonics o·P) of each band (h − ½)z ≤ o < (h + ½)z
+    o = np.arange(K // P + 1)
+    band = np.floor(o / z + 0.5).astype(int) - 1
+    inband = (o >= np.ceil(z / 2)) & (band < harmonics)
+    spread = np.bincount(band[inband], np.abs(delta[o[inband] * P]) ** 2,
+                         minlength=harmonics)[:harmonics]
+    # bands above the description's band (the records' fs / 2) are not measured
+    ok = (top <= K) & ((h + 0.5) * z * float(rpm) / 60 <= desc.band_hz) & (power > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        phi = np.where(ok, np.abs(delta[mesh]) ** 2 / power, np.nan)
+        beta = np.where(ok, spread / power, np.nan)
+    return phi, beta
+
+
+def baseline_loads(table: pd.DataFrame, baseline: pd.DataFrame) -> list[tuple[float, ...]]:
+    """Per record of ``table``: the loads of its machine's baseline at the baseline speed
+    nearest its own (the loads :meth:`learn.baseline.HealthyBaseline.reference` fits the
+    measured slope over)."""
+    mach = table["machine_id"].astype(str).to_numpy() if "machine_id" in table.columns \
+        else np.zeros(len(table), dtype=str)
+    bmach = baseline["machine_id"].astype(str).to_numpy() if "machine_id" in baseline.columns \
+        else np.zeros(len(baseline), dtype=str)
+    b_rpm = baseline["rpm"].to_numpy(dtype=float)
+    b_tq = baseline["torque_nm"].to_numpy(dtype=float)
+    out = []
+    for m, n in zip(mach, table["rpm"].to_numpy(dtype=float), strict=True):
+        own = bmach == m
+        if not own.any():
+            raise ValueError(f"machine {m!r}: no baseline record for the twin's load slope")
+        speeds = b_rpm[own]
+        near = speeds[np.argmin(np.abs(np.log(speeds / n)))]
+        out.append(tuple(sorted(set(b_tq[own & (b_rpm == near)].tolist()))))
+    return out
+
+
+def add_twin_columns(table: pd.DataFrame, baseline: pd.DataFrame, desc: TwinDescription,
+                     harmonics: int = TWIN_HARMONICS) -> pd.DataFrame:
+    """``table`` with :data:`TWIN_COLUMN`: each record's twin profile at its stated speed
+    and load (columns ``rpm``, ``torque_nm``), its slope over its baseline's loads
+    (:func:`baseline_loads`); the feature set ``resid-snr-twin`` reads it.  A record whose
+    baseline has one load at that speed gets NaN (no slope)."""
+    loads = baseline_loads(table, baseline)
+    rows = []
+    for n, t, ld in zip(table["rpm"].to_numpy(dtype=float),
+                        table["torque_nm"].to_numpy(dtype=float), loads, strict=True):
+        if len(ld) < 2:
+            rows.append(np.full(2 * harmonics, np.nan))
+            continue
+        phi, beta = dynamic_profile(desc, float(n), float(t), ld, harmonics)
+        rows.append(np.concatenate([phi, beta]))
+    out = table.copy()
+    out[TWIN_COLUMN] = rows
+    return out
+
+
+def twin_profile_of(value, harmonics: int) -> tuple[np.ndarray, np.ndarray]:
+    """(φ^dyn, β^dyn) of one record's :data:`TWIN_COLUMN` value, cut to ``harmonics``."""
+    v = np.asarray(value, dtype=float)
+    if v.ndim != 1 or v.size % 2:
+        raise ValueError(f"{TWIN_COLUMN}: {v.shape} values, expected 2 H")
+    half = v.size // 2
+    h = min(harmonics, half)
+    return v[:h], v[half:half + h]
+
+
+def with_constant_hertz(desc: TwinDescription) -> TwinDescription:
+    """The same description with a load-independent Hertz term (the static limit of the
+    module docstring holds exactly only then)."""
+    return replace(desc, mesh_model=replace(desc.mesh_model, hertz="constant"))

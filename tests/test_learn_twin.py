@@ -1,0 +1,159 @@
+"""The simulated twin's dynamic profile (learn.twin) and the twin-referenced residual."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from learn.baseline import HealthyBaseline, crack_profile
+from learn.twin import TwinDescription, add_twin_columns, bearing_force_spectra, dynamic_profile
+
+
+def _description(hertz: str = "load-dependent", band_hz: float = 12800.0) -> TwinDescription:
+    from synth.chain import RecordRequest
+    from synth.tvms import MeshModel
+
+    req = RecordRequest(mesh_model=MeshModel(body="rigid", hertz=hertz))
+    return replace(TwinDescription.from_request(req), band_hz=band_hz)
+
+
+def _static_profile(desc: TwinDescription, harmonics: int) -> tuple[np.ndarray, np.ndarray]:
+    """|ΔC_hz|² / |C_hz|² of the static compliance 1/k(θ) (the curve resampled on 2^16
+    points of a revolution: its piecewise-linear shape, no dynamics), and which harmonics
+    the static profile keeps."""
+    from learn.baseline import REFERENCE_CRACK
+    from synth.crack import Crack
+    from synth.tvms import mesh_stiffness
+
+    level, angle, line = REFERENCE_CRACK
+    grid = np.arange(2 ** 16) * 2 * np.pi / 2 ** 16
+    spectra = []
+    for crack in (None, Crack(level_percent=level, angle_deg=angle, limiting_line=line)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            c = mesh_stiffness(desc.pair, crack, torque=10.0,
+                               positions_per_period=desc.positions_per_period,
+                               model=desc.mesh_model)
+        spectra.append(np.fft.rfft(1.0 / np.interp(grid, c.pinion_angle, c.stiffness,
+                                                   period=2 * np.pi)))
+    o = int(desc.pair.pinion.teeth) * np.arange(1, harmonics + 1)
+    return np.abs(spectra[1][o] - spectra[0][o]) ** 2 / np.abs(spectra[0][o]) ** 2, \
+        crack_profile(harmonics)[2]
+
+
+def test_the_dynamic_profile_is_the_static_compliance_profile_at_low_speed():
+    """At 5 rpm (mesh frequency 3 Hz, the 12th harmonic 36 Hz, far below the rig's modes:
+    dynamic terms ~(36 Hz / f_mode)² < 1e-3) the bearing force is the inertial image of the
+    static transmission error, harmonic by harmonic, so φ^dyn_h = |ΔC_hz|²/|C_hz|² of the
+    static compliance (a load-independent Hertz term: then the load slope is C itself).
+    Tolerance 1 %: what remains is the harmonic balance's truncation of the stiffness's
+    jumps (measured: 2-4 % with a 100 Hz band, ≤ 0.4 % with 200 Hz).  At 1200 rpm the
+    factors are the dynamics', not 1."""
+    desc = _description("constant", band_hz=200.0)
+    static, kept = _static_profile(desc, 12)
+    kept = kept[:12]
+    phi, beta = dynamic_profile(desc, 5.0, 10.0, (6.0, 14.0), 12)
+    assert phi[kept] / static[kept] == pytest.approx(np.ones(kept.sum()), rel=0.01)
+    assert np.all(beta[kept] >= phi[kept])          # the band holds its mesh order
+    fast, _ = dynamic_profile(_description("constant"), 1200.0, 10.0, (6.0, 14.0), 12)
+    assert np.max(np.abs(np.log(fast[kept] / static[kept]))) > np.log(2)
+
+
+def test_the_profile_is_nan_above_the_band_and_needs_two_loads():
+    desc = _description(band_hz=2000.0)             # 1000 rpm: mesh 600 Hz, 3 bands
+    phi, beta = dynamic_profile(desc, 1000.0, 10.0, (6.0, 14.0), 6)
+    assert np.isfinite(phi[:2]).all() and np.isnan(phi[3:]).all() and np.isnan(beta[3:]).all()
+    with pytest.raises(ValueError, match="two loads"):
+        dynamic_profile(desc, 1000.0, 10.0, (10.0,), 6)
+
+
+def _twin_table(desc, gain_of_order, errors, p=2048, h=20):
+    """Records of one machine at 1000 rpm made of the twin's own pinion bearing force
+    (perfect gears) through a transfer path ``gain_of_order`` (complex gain per order) plus
+    a load-independent error spectrum: healthy at 6 / 10 / 14 N m (repeat 0, the baseline),
+    healthy and with the reference crack at 10 N m (repeat 1)."""
+    from learn.baseline import REFERENCE_CRACK
+    from synth.crack import Crack
+
+    level, angle, line = REFERENCE_CRACK
+    crack = Crack(level_percent=level, angle_deg=angle, limiting_line=line)
+    cases = [(6.0, None, 0), (10.0, None, 0), (14.0, None, 0), (10.0, None, 1), (10.0, crack, 1)]
+    F, P = bearing_force_spectra(desc, 1000.0, [c for _, c, _ in cases],
+                                 [t for t, _, _ in cases])
+    assert P == 1
+    size = p // 2 + 1
+    rows = []
+    for i, (T, c, rep) in enumerate(cases):
+        spec = np.zeros(size, dtype=complex)
+        m = min(size, F.shape[1])
+        spec[:m] = F[i, :m]
+        spec = gain_of_order * spec + errors
+        rows.append({"scenario_id": f"r{i}", "seed": i, "repeat": rep, "machine_id": "m0",
+                     "rpm": 1000.0, "torque_nm": T, "crack_level_pct": 0.0 if c is None else 30.0,
+                     "ord_tsa": np.fft.irfft(spec, n=p), "ord_tsa_noise": np.full(h, 1e-30),
+                     "f0": 1.0})
+    return pd.DataFrame(rows)
+
+
+def test_the_twin_feature_reads_one_for_the_twin_whatever_the_path():
+    """Records that are the twin's own response seen through two transfer paths (a random
+    gain per order; the second hardly passes the third harmonic, whose resonance at 1000 rpm
+    dominates the static version's least-squares weights on the first) with gear-error
+    lines: ``b_resid_twin`` reads the reference crack as 1 and a healthy record as 0 on
+    both (path and errors cancel at each mesh order, the dynamic factor is the twin's),
+    where the static profile's ``b_resid_stiffness`` reads another value on each path.
+    With a path flat within each band (one gain per band) the band version reads 1 too."""
+    desc = _description()
+    rng = np.random.default_rng(3)
+    size, z = 1025, 36
+    o = np.arange(size)
+    errors = 1e-3 * (rng.standard_normal(size) + 1j * rng.standard_normal(size))
+    errors[0] = 0
+    readings = []
+    for seed in (1, 2):
+        g = np.random.default_rng(seed)
+        per_order = g.lognormal(0, 1, size) * np.exp(2j * np.pi * g.random(size))
+        if seed == 2:           # a path that hardly passes the third mesh harmonic
+            per_order[(o >= 2.5 * z) & (o < 3.5 * z)] *= 1e-3
+        t = _twin_table(desc, per_order, errors * per_order)
+        base, rest = t[t.repeat == 0], t[t.repeat == 1]
+        rest = add_twin_columns(rest, base, desc)
+        got = HealthyBaseline.from_table(base, ["f0"]).reference(rest, noise=True,
+                                                                  stiffness=True, twin=True)
+        assert got["b_resid_twin"].to_numpy() == pytest.approx([0.0, 1.0], abs=1e-6)
+        readings.append(got["b_resid_stiffness"].iloc[1])
+        per_band = g.lognormal(0, 1, 30)[np.floor(o / z + 0.5).astype(int)]
+        t = _twin_table(desc, per_band, errors * per_band)
+        base, rest = t[t.repeat == 0], t[t.repeat == 1]
+        got = HealthyBaseline.from_table(base, ["f0"]).reference(
+            add_twin_columns(rest, base, desc), noise=True, twin=True)
+        assert got["b_resid_twin_band"].to_numpy() == pytest.approx([0.0, 1.0], abs=1e-6)
+    assert abs(np.log(readings[0] / readings[1])) > 0.1
+
+
+def test_the_twin_feature_set_trains_and_says_what_it_needs():
+    """``resid-snr-twin``: the ``resid-snr`` design plus the twin features; a table without
+    the twin column gets a clear error, not a traceback."""
+    from learn import baseline as bl
+    from learn.models import train
+    from synth.exceptions import InputError
+
+    desc = _description()
+    t = _twin_table(desc, np.ones(1025), np.zeros(1025))
+    t = pd.concat([t, t.iloc[3:].assign(repeat=2, seed=[7, 8], scenario_id=["a", "b"])],
+                  ignore_index=True)
+    rng = np.random.default_rng(0)          # a residual of healthy records that is not 0
+    t["ord_tsa"] = [a + 1e-9 * rng.standard_normal(a.size) for a in t["ord_tsa"]]
+    base, rest = t[t.repeat == 0], t[t.repeat > 0]
+    rest_t = add_twin_columns(rest, base, desc)
+    model = train(rest_t, kind="rf-balanced", search=False, mode="baseline", baseline=base,
+                  features=["f0"], feature_set="resid-snr-twin")
+    assert model.reads_twin and model.design_names[-2:] == list(bl.TWIN_FEATURES)
+    hb = HealthyBaseline.from_table(base, ["f0"])
+    assert model.predict_class(rest_t, hb).shape == (len(rest_t),)
+    with pytest.raises(InputError, match="twin_profile"):
+        model.predict_class(rest, hb)
