@@ -145,6 +145,23 @@ def _groups(table: pd.DataFrame, prefix: str = "") -> np.ndarray:
     return (prefix + g).to_numpy()
 
 
+def with_twin(model, table: pd.DataFrame, baseline: pd.DataFrame | None, raw: dict,
+              base_dir: Path) -> pd.DataFrame:
+    """``table`` with each record's twin profile (:func:`learn.twin.add_twin_columns`, the
+    set's gearbox, the loads of ``baseline`` or, for None, of the baseline commissioned from
+    the table) when the model reads the twin features (``gearcm run --feature-set
+    resid-snr-twin``); else ``table`` itself."""
+    if not getattr(model, "reads_twin", False):
+        return table
+    from learn.baseline import split_baseline
+    from learn.twin import TwinDescription, add_twin_columns
+    from synth.dataset.spec import parse_spec
+
+    if baseline is None:
+        baseline, _ = split_baseline(table, "one")
+    return add_twin_columns(table, baseline, TwinDescription.from_spec(parse_spec(raw, base_dir)))
+
+
 def predictions(model, plain, table: pd.DataFrame, baseline: pd.DataFrame | None) -> dict:
     """The model's and the plain RandomForest's predictions on a held-out table.
 
@@ -280,9 +297,10 @@ def study(run: Path, *, spec: Path, sets_file: Path = SETS, quick: bool = False,
     collected: dict[str, list] = {variant_label(*v): [] for v in VARIANTS}
     t0 = time.perf_counter()
     for s in sets:
-        tables = {}
+        tables, raws = {}, {}
         for draw, seed in draws.items():
             raw = set_spec(base, s["parameters"], name=f"held-out-{s['name']}", seed=seed)
+            raws[draw] = raw
             say(f"held-out {s['name']} ({draw} machines): generate, features")
             tables[draw] = feature_table(raw, base_dir, work / draw / s["name"], workers)
             results["records"][f"{s['name']}/{draw}"] = int(len(tables[draw]))
@@ -299,8 +317,10 @@ def study(run: Path, *, spec: Path, sets_file: Path = SETS, quick: bool = False,
                     row[label] = {"skipped": "the run's baseline has no record at this "
                                              + " / ".join(other)}
                     continue
+                table = with_twin(model, table, run_base, raws[draw], base_dir)
                 pred = predictions(model, plain, table, run_base)
             else:
+                table = with_twin(model, table, None, raws[draw], base_dir)
                 pred = predictions(model, plain, table, None)
                 warn = check_against_evaluate(model, table, pred)
                 if warn:

@@ -18,7 +18,9 @@ the load-proportional part of each machine's healthy records, q = Σ_h |r_hz|² 
 |T S_hz|² (:func:`learn.baseline.load_slope`, :func:`learn.baseline.crack_profile`; 1 for
 the reference crack, 30 % at 20°, on a machine that follows the linear model): the
 transfer path cancels order by order, so machines that differ here differ in how their
-mesh turns a crack into vibration.  Beside it the same ratio of the loaded static
+mesh turns a crack into vibration (and the same ratio over the simulated twin's dynamic
+profile instead of φ_h, :mod:`learn.twin`: 1 on a machine the twin describes).  Beside it
+the same ratio of the loaded static
 transmission error with each machine's drawn gear errors (:mod:`synth.static_te`, no
 dynamics).
 
@@ -125,11 +127,15 @@ def invariance(table: pd.DataFrame, twin_spec: Path | None = None) -> pd.DataFra
 
 
 def _mesh_order_ratio(healthy: dict, cracked: np.ndarray, torque: float, teeth: int,
-                      harmonics: int) -> float:
-    """Σ|r_hz|² / Σ φ_h |T S_hz|² over the kept harmonics (healthy: torque -> average)."""
+                      harmonics: int, phi: np.ndarray | None = None) -> float:
+    """Σ|r_hz|² / Σ φ_h |T S_hz|² over the kept harmonics (healthy: torque -> average);
+    ``phi``: another profile than the static one (the twin's), NaN where not kept."""
     from learn.baseline import crack_profile, load_slope
 
-    phi, _, kept = crack_profile(harmonics)
+    static, _, kept = crack_profile(harmonics)
+    if phi is None:
+        phi = static
+    kept = kept & np.isfinite(phi)
     orders = teeth * np.arange(1, harmonics + 1)
     loads = sorted(healthy)
     slope = load_slope([healthy[t] for t in loads], loads, orders)
@@ -142,6 +148,7 @@ def noise_free(spec_path: Path, harmonics: int = 20) -> dict:
     """The figures of ``--noise-free`` (module docstring)."""
     from ideal_bound import records_of
 
+    from learn.twin import TwinDescription, dynamic_profile
     from synth.crack import Crack
     from synth.dataset.simulate import request_for
     from synth.dataset.spec import load_spec
@@ -151,10 +158,12 @@ def noise_free(spec_path: Path, harmonics: int = 20) -> dict:
     t0 = time.process_time()
     labels, tsa, _ = records_of(spec_path, noise=False)
     teeth = int(labels["teeth"].iloc[0])
-    out: dict = {"records": {}, "static": {}}
+    desc = TwinDescription.from_spec(load_spec(spec_path))
+    out: dict = {"records": {}, "twin": {}, "static": {}}
     at20 = labels[labels["crack_angle_deg"] == 20]
     for m, g in at20.groupby("machine_id"):
         per_level: dict = {}
+        per_level_twin: dict = {}
         for (rpm, tq), cell in g.groupby(["rpm", "torque_nm"]):
             healthy = {float(t): tsa[i] for t, i in zip(
                 labels.loc[(labels.machine_id == m) & (labels.rpm == rpm)
@@ -163,10 +172,15 @@ def noise_free(spec_path: Path, harmonics: int = 20) -> dict:
                 labels.index[(labels.machine_id == m) & (labels.rpm == rpm)
                              & (labels.crack_level_pct == 0)
                              & (labels.crack_angle_deg == 20)], strict=True)}
+            phi_twin, _ = dynamic_profile(desc, float(rpm), float(tq), tuple(healthy),
+                                          harmonics)
             for i, row in cell[cell.crack_level_pct > 0].iterrows():
                 per_level.setdefault(float(row.crack_level_pct), []).append(
                     _mesh_order_ratio(healthy, tsa[i], float(tq), teeth, harmonics))
+                per_level_twin.setdefault(float(row.crack_level_pct), []).append(
+                    _mesh_order_ratio(healthy, tsa[i], float(tq), teeth, harmonics, phi_twin))
         out["records"][m] = {lv: float(np.median(v)) for lv, v in sorted(per_level.items())}
+        out["twin"][m] = {lv: float(np.median(v)) for lv, v in sorted(per_level_twin.items())}
     # the loaded static transmission error of each machine's pair with its drawn errors
     first = {}
     for sc in load_spec(spec_path).scenarios():
@@ -217,6 +231,9 @@ def main() -> None:
         print("noise-free records, mesh-order ratio over the reference crack's (20 deg, "
               "median over operating points):")
         for m, v in nf["records"].items():
+            print(f"  {m}: " + "  ".join(f"{lv:g} %: {q:.3g}" for lv, q in v.items()))
+        print("the same over the twin's dynamic profile at the record's operating point:")
+        for m, v in nf["twin"].items():
             print(f"  {m}: " + "  ".join(f"{lv:g} %: {q:.3g}" for lv, q in v.items()))
         print("loaded static transmission error with the machine's errors (10 N m):")
         for m, v in nf["static"].items():
