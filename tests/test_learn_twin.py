@@ -157,3 +157,15 @@ def test_the_twin_feature_set_trains_and_says_what_it_needs():
     assert model.predict_class(rest_t, hb).shape == (len(rest_t),)
     with pytest.raises(InputError, match="twin_profile"):
         model.predict_class(rest, hb)
+
+
+def test_gearcm_run_refuses_the_twin_set_on_a_one_load_baseline():
+    """The quick spec has one load: the twin's slope cannot be fitted, and the run says so
+    before training instead of failing on NaN features."""
+    from learn.commands.run import _with_twin
+    from synth.app.cli import UserError
+
+    t = _twin_table(_description(), np.ones(1025), np.zeros(1025))
+    one_load = t[t.torque_nm == 10.0]
+    with pytest.raises(UserError, match="two loads"):
+        _with_twin(one_load, None)

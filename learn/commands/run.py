@@ -213,9 +213,13 @@ def _with_twin(table, spec_obj):
     """The table with each record's twin profile (learn.twin.add_twin_columns) at its
     stated speed and load, its load slope over the loads of the run's baseline."""
     from learn.baseline import split_baseline
-    from learn.twin import TwinDescription, add_twin_columns
+    from learn.twin import TwinDescription, add_twin_columns, baseline_loads
 
     base, _ = split_baseline(table, BASELINE_SELECT)
+    if min(len(ld) for ld in baseline_loads(table, base)) < 2:
+        # the load slope the twin feature is read against needs two loads at a speed
+        raise UserError("--feature-set resid-snr-twin needs the baseline at two loads or "
+                        "more at every speed of the spec (torque_nm); this spec has one")
     return add_twin_columns(table, base, TwinDescription.from_spec(spec_obj))
 
 
