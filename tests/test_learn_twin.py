@@ -135,6 +135,8 @@ def test_the_twin_feature_reads_one_for_the_twin_whatever_the_path():
     assert abs(np.log(readings[0] / readings[1])) > 0.1
 
 
+# sklearn's univariate F-test divides by a zero within-class variance on this tiny table
+@pytest.mark.filterwarnings("ignore:divide by zero:RuntimeWarning")
 def test_the_twin_feature_set_trains_and_says_what_it_needs():
     """``resid-snr-twin``: the ``resid-snr`` design plus the twin features; a table without
     the twin column gets a clear error, not a traceback."""
