@@ -118,6 +118,9 @@ STIFFNESS_FEATURES = ("b_resid_stiffness", "b_resid_stiffness_band")
 #: The same against a simulated twin's dynamic profile at the record's operating point
 #: instead of the static one (:mod:`learn.twin`, column ``twin_profile``).
 TWIN_FEATURES = ("b_resid_twin", "b_resid_twin_band")
+#: Per-record column of the twin's profiles (φ^dyn_1 … φ^dyn_H, β^dyn_1 … β^dyn_H), written
+#: by :func:`learn.twin.add_twin_columns`.
+TWIN_COLUMN = "twin_profile"
 #: The reference crack of :func:`crack_profile`: level [%], angle [deg], limiting line.
 REFERENCE_CRACK = (30.0, 20.0, "mll")
 #: Mesh harmonics whose healthy compliance harmonic is below this share of the first are
@@ -435,8 +438,6 @@ def _least_squares_scale(excess: np.ndarray, template: np.ndarray, variance: np.
 
 
 def _twin_values(table: pd.DataFrame) -> list:
-    from learn.twin import TWIN_COLUMN
-
     if TWIN_COLUMN not in table.columns:
         raise ValueError(f"the table has no {TWIN_COLUMN!r} column for the twin-referenced "
                          "residual: add it with learn.twin.add_twin_columns (gearcm run "
@@ -447,9 +448,11 @@ def _twin_values(table: pd.DataFrame) -> list:
 def _twin_profile(value, harmonics: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(φ^dyn, β^dyn, kept) of a record's twin profile: the static profile's kept harmonics
     (:data:`PROFILE_FLOOR`) where the twin resolves them."""
-    from learn.twin import twin_profile_of
-
-    phi, beta = twin_profile_of(value, harmonics)
+    v = np.asarray(value, dtype=float)
+    if v.ndim != 1 or v.size % 2:
+        raise ValueError(f"{TWIN_COLUMN}: {v.shape} values, expected 2 H")
+    half = v.size // 2
+    phi, beta = v[:min(harmonics, half)], v[half:half + min(harmonics, half)]
     kept = crack_profile(harmonics)[2][:phi.size] & np.isfinite(phi) & np.isfinite(beta)
     return np.where(kept, phi, 0.0), np.where(kept, beta, 0.0), kept
 
@@ -657,7 +660,7 @@ class HealthyBaseline:
         ``noise``, also :data:`STIFFNESS_FEATURES` (:func:`stiffness_referenced`; the slope
         from the machine's baseline records at the matched point's speed; feature set
         ``resid-snr-stiffness``).  ``twin``: with ``noise``, also :data:`TWIN_FEATURES`
-        (the same with each record's twin profile, column :data:`learn.twin.TWIN_COLUMN`
+        (the same with each record's twin profile, column :data:`TWIN_COLUMN`
         of ``table``: :func:`learn.twin.add_twin_columns`; feature set ``resid-snr-twin``).
 
         Raises

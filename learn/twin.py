@@ -34,14 +34,14 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 import pandas as pd
 
-#: Per-record column of the twin's profiles: (φ^dyn_1 … φ^dyn_H, β^dyn_1 … β^dyn_H).
-TWIN_COLUMN = "twin_profile"
+from learn.baseline import REFERENCE_CRACK, TWIN_COLUMN
+
 #: Mesh harmonics of the twin's profile (those of ``ord_tsa_noise``, features.table).
 TWIN_HARMONICS = 20
 
@@ -118,7 +118,6 @@ def dynamic_profile(desc: TwinDescription, rpm: float, torque: float,
     loads); NaN for harmonics whose band reaches above ``desc.band_hz``.  ``crack``: the
     reference crack (default :data:`learn.baseline.REFERENCE_CRACK`).  Cached per
     operating point (a few harmonic-balance solves, ~0.03 s of CPU each)."""
-    from learn.baseline import REFERENCE_CRACK
     from synth.crack import Crack
 
     loads = tuple(sorted({float(t) for t in loads}))
@@ -196,18 +195,3 @@ def add_twin_columns(table: pd.DataFrame, baseline: pd.DataFrame, desc: TwinDesc
     out[TWIN_COLUMN] = rows
     return out
 
-
-def twin_profile_of(value, harmonics: int) -> tuple[np.ndarray, np.ndarray]:
-    """(φ^dyn, β^dyn) of one record's :data:`TWIN_COLUMN` value, cut to ``harmonics``."""
-    v = np.asarray(value, dtype=float)
-    if v.ndim != 1 or v.size % 2:
-        raise ValueError(f"{TWIN_COLUMN}: {v.shape} values, expected 2 H")
-    half = v.size // 2
-    h = min(harmonics, half)
-    return v[:h], v[half:half + h]
-
-
-def with_constant_hertz(desc: TwinDescription) -> TwinDescription:
-    """The same description with a load-independent Hertz term (the static limit of the
-    module docstring holds exactly only then)."""
-    return replace(desc, mesh_model=replace(desc.mesh_model, hertz="constant"))
