@@ -62,6 +62,8 @@ SETS = HERE / "held_out.toml"
 SET_KEYS = ("crack_level_pct", "crack_angle_deg", "limiting_line", "rpm", "torque_nm",
             "snr_db", "duration_s", "fs_hz")
 LEVEL_20 = 20.0
+#: Why a set is not scored by a model of the twin features (learn.twin).
+TWIN_ONE_LOAD = "the twin features need a baseline at two loads or more at each speed"
 
 
 # ------------------------------------------------------------------------------------------
@@ -146,19 +148,22 @@ def _groups(table: pd.DataFrame, prefix: str = "") -> np.ndarray:
 
 
 def with_twin(model, table: pd.DataFrame, baseline: pd.DataFrame | None, raw: dict,
-              base_dir: Path) -> pd.DataFrame:
+              base_dir: Path) -> pd.DataFrame | None:
     """``table`` with each record's twin profile (:func:`learn.twin.add_twin_columns`, the
     set's gearbox, the loads of ``baseline`` or, for None, of the baseline commissioned from
     the table) when the model reads the twin features (``gearcm run --feature-set
-    resid-snr-twin``); else ``table`` itself."""
+    resid-snr-twin``); else ``table`` itself.  None where the baseline has one load at some
+    speed (the twin's load slope needs two)."""
     if not getattr(model, "reads_twin", False):
         return table
     from learn.baseline import split_baseline
-    from learn.twin import TwinDescription, add_twin_columns
+    from learn.twin import TwinDescription, add_twin_columns, baseline_loads
     from synth.dataset.spec import parse_spec
 
     if baseline is None:
         baseline, _ = split_baseline(table, "one")
+    if min(len(ld) for ld in baseline_loads(table, baseline)) < 2:
+        return None
     return add_twin_columns(table, baseline, TwinDescription.from_spec(parse_spec(raw, base_dir)))
 
 
@@ -318,9 +323,15 @@ def study(run: Path, *, spec: Path, sets_file: Path = SETS, quick: bool = False,
                                              + " / ".join(other)}
                     continue
                 table = with_twin(model, table, run_base, raws[draw], base_dir)
+                if table is None:
+                    row[label] = {"skipped": TWIN_ONE_LOAD}
+                    continue
                 pred = predictions(model, plain, table, run_base)
             else:
                 table = with_twin(model, table, None, raws[draw], base_dir)
+                if table is None:
+                    row[label] = {"skipped": TWIN_ONE_LOAD}
+                    continue
                 pred = predictions(model, plain, table, None)
                 warn = check_against_evaluate(model, table, pred)
                 if warn:
