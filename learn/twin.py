@@ -152,6 +152,7 @@ def dynamic_profile(desc: TwinDescription, rpm: float, torque: float,
     with np.errstate(divide="ignore", invalid="ignore"):
         phi = np.where(ok, np.abs(delta[mesh]) ** 2 / power, np.nan)
         beta = np.where(ok, spread / power, np.nan)
+    phi.flags.writeable = beta.flags.writeable = False     # shared by the cache
     return phi, beta
 
 
