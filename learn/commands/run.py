@@ -179,8 +179,9 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     t = time.perf_counter()
     table = read_feature_table(out / "features")
     if feature_set == "resid-snr-twin":
+        t_twin = time.perf_counter()
         table = _with_twin(table, spec_obj)
-        times["twin_s"] = time.perf_counter() - t
+        times["twin_s"] = time.perf_counter() - t_twin
     baseline, scored = split_baseline(table, BASELINE_SELECT)
     model = train(scored, kind=kind, search=False, mode="baseline", baseline=baseline,
                   feature_set=feature_set,
