@@ -41,7 +41,9 @@ import pandas as pd
 
 FEATURES = ("b_resid_band_snr", "b_resid_snr", "b_resid_band_energy", "b_resid_tooth_peak",
             "b_resid_tooth_contrast", "b_resid_stiffness", "b_resid_stiffness_band",
-            "b_resid_twin", "b_resid_twin_band")
+            "b_resid_twin", "b_resid_twin_band", "twin_level")
+#: Levels of the twin's own reading g(level) that ``twin_level`` inverts.
+TWIN_LEVELS = (10.0, 20.0, 30.0, 40.0, 50.0)
 #: Crack levels of the level-step figures (a healthy or 10 % median can be ≤ 0).
 STEP_LEVELS = (20.0, 30.0, 40.0, 50.0)
 
@@ -71,6 +73,34 @@ def level_steps(x: np.ndarray, level: np.ndarray, cells: np.ndarray) -> float:
     return float(np.mean(m.std(axis=1))) / step
 
 
+def twin_level(rest: pd.DataFrame, base: pd.DataFrame, desc, g: np.ndarray,
+               harmonics: int = 20) -> np.ndarray:
+    """``b_resid_twin`` read as a crack level [%]: at each record's operating point the
+    twin's own reading of the levels :data:`TWIN_LEVELS` (20°), g_L = Σ φ_ref φ_L / Σ φ_ref²
+    over the kept harmonics (its dynamic profiles, :func:`learn.twin.dynamic_profile`),
+    and ln g interpolated on ln g_L → ln level (the brief's "the twin's healthy-to-crack
+    scale as the reference"; an offline reading, not a model input)."""
+    from learn.baseline import crack_profile
+    from learn.twin import baseline_loads, dynamic_profile
+    from synth.crack import Crack
+
+    out = np.full(len(rest), np.nan)
+    maps: dict = {}
+    for i, (n, t, ld) in enumerate(zip(rest["rpm"].astype(float), rest["torque_nm"].astype(float),
+                                       baseline_loads(rest, base), strict=True)):
+        if (n, t, ld) not in maps:
+            ref, _ = dynamic_profile(desc, n, t, ld, harmonics)
+            kept = crack_profile(harmonics)[2] & np.isfinite(ref)
+            gl = [np.sum(ref[kept] * dynamic_profile(
+                desc, n, t, ld, harmonics, Crack(level_percent=lv, angle_deg=20.0,
+                                                 limiting_line="mll"))[0][kept])
+                  / np.sum(ref[kept] ** 2) for lv in TWIN_LEVELS]
+            maps[(n, t, ld)] = np.log(gl)
+        out[i] = np.exp(np.interp(np.log(max(g[i], 1e-9)), maps[(n, t, ld)],
+                                  np.log(TWIN_LEVELS)))
+    return out
+
+
 def invariance(table: pd.DataFrame, twin_spec: Path | None = None) -> pd.DataFrame:
     """The figures of ``--table`` (module docstring), one row per feature; ``twin_spec``:
     the table's spec, to add the twin columns (:mod:`learn.twin`) and read the twin
@@ -85,9 +115,12 @@ def invariance(table: pd.DataFrame, twin_spec: Path | None = None) -> pd.DataFra
         from learn.twin import TwinDescription, add_twin_columns
         from synth.dataset.spec import load_spec
 
-        rest = add_twin_columns(rest, base, TwinDescription.from_spec(load_spec(twin_spec)))
+        desc = TwinDescription.from_spec(load_spec(twin_spec))
+        rest = add_twin_columns(rest, base, desc)
     ref = HealthyBaseline.from_table(base, []).reference(rest, noise=True, stiffness=True,
                                                          twin=twin)
+    if twin:
+        ref["twin_level"] = twin_level(rest, base, desc, ref["b_resid_twin"].to_numpy(float))
     lev = rest["crack_level_pct"].to_numpy(float)
     mach = rest["machine_id"].to_numpy()
     at20 = rest["crack_angle_deg"].to_numpy(float) == 20
