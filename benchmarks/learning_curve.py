@@ -13,6 +13,9 @@ records are scored at every ``k``, so the curve is paired.
 
     python benchmarks/learning_curve.py OUT/features [--train 2 5 8] [--draws 3]
         [--json FILE] [--workers 2]
+
+(On a 9-machine run: 40 s of user CPU, 79 s wall at load ≈ 10; figures in the README,
+"What limits the severity classes".)
 """
 
 from __future__ import annotations
@@ -91,9 +94,10 @@ def main() -> None:
               f"{np.mean(pooled):.3f} [{min(pooled):.3f}, {max(pooled):.3f}] over "
               f"{args.draws} draws; per machine "
               + " ".join(f"{m} {np.mean(v):.2f}" for m, v in per_machine.items()))
-    out["cpu_s"] = time.process_time() - t0
-    print(f"CPU (this process; the fits run on {args.workers} workers) "
-          f"{out['cpu_s']:.1f} s")
+    # the fits run in worker processes, which this process's clock does not see
+    out["cpu_s_this_process"] = time.process_time() - t0
+    print(f"CPU of this process (the fits' workers not counted) "
+          f"{out['cpu_s_this_process']:.1f} s")
     if args.json:
         args.json.write_text(json.dumps(out, indent=1, default=float))
 
