@@ -18,7 +18,9 @@ the load-proportional part of each machine's healthy records, q = Σ_h |r_hz|² 
 |T S_hz|² (:func:`learn.baseline.load_slope`, :func:`learn.baseline.crack_profile`; 1 for
 the reference crack, 30 % at 20°, on a machine that follows the linear model): the
 transfer path cancels order by order, so machines that differ here differ in how their
-mesh turns a crack into vibration.  Beside it the same ratio of the loaded static
+mesh turns a crack into vibration (and the same ratio over the simulated twin's dynamic
+profile instead of φ_h, :mod:`learn.twin`: 1 on a machine the twin describes).  Beside it
+the same ratio of the loaded static
 transmission error with each machine's drawn gear errors (:mod:`synth.static_te`, no
 dynamics).
 
@@ -38,7 +40,12 @@ import numpy as np
 import pandas as pd
 
 FEATURES = ("b_resid_band_snr", "b_resid_snr", "b_resid_band_energy", "b_resid_tooth_peak",
-            "b_resid_tooth_contrast", "b_resid_stiffness", "b_resid_stiffness_band")
+            "b_resid_tooth_contrast", "b_resid_stiffness", "b_resid_stiffness_band",
+            "b_resid_twin", "b_resid_twin_band", "twin_level")
+#: Levels of the twin's own reading g(level) that ``twin_level`` inverts.
+TWIN_LEVELS = (10.0, 20.0, 30.0, 40.0, 50.0)
+#: Crack levels of the level-step figures (a healthy or 10 % median can be ≤ 0).
+STEP_LEVELS = (20.0, 30.0, 40.0, 50.0)
 
 
 def read_table(folder: Path) -> pd.DataFrame:
@@ -50,20 +57,79 @@ def read_table(folder: Path) -> pd.DataFrame:
     raise SystemExit(f"no feature table under {folder}")
 
 
-def invariance(table: pd.DataFrame) -> pd.DataFrame:
-    """The figures of ``--table`` (module docstring), one row per feature."""
+def level_steps(x: np.ndarray, level: np.ndarray, cells: np.ndarray) -> float:
+    """The within-level spread of the cells' medians in units of the between-level step:
+    per level L of :data:`STEP_LEVELS` the standard deviation over the cells of
+    ln(median of x in the cell at L), averaged over the levels, over the mean step of the
+    cells' mean ln median from one level to the next.  NaN where a cell's median is ≤ 0."""
+    cs = np.unique(cells)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m = np.array([[np.log(np.median(x[(cells == c) & (level == L)]))
+                       if ((cells == c) & (level == L)).any() else np.nan for c in cs]
+                      for L in STEP_LEVELS])
+    if not np.isfinite(m).all():
+        return np.nan
+    step = float(np.mean(np.diff(m.mean(axis=1))))
+    return float(np.mean(m.std(axis=1))) / step
+
+
+def twin_level(rest: pd.DataFrame, base: pd.DataFrame, desc, g: np.ndarray,
+               harmonics: int = 20) -> np.ndarray:
+    """``b_resid_twin`` read as a crack level [%]: at each record's operating point the
+    twin's own reading of the levels :data:`TWIN_LEVELS` (20°), g_L = Σ φ_ref φ_L / Σ φ_ref²
+    over the kept harmonics (its dynamic profiles, :func:`learn.twin.dynamic_profile`),
+    and ln g interpolated on ln g_L → ln level (the brief's "the twin's healthy-to-crack
+    scale as the reference"; an offline reading, not a model input)."""
+    from learn.baseline import crack_profile
+    from learn.twin import baseline_loads, dynamic_profile
+    from synth.crack import Crack
+
+    out = np.full(len(rest), np.nan)
+    maps: dict = {}
+    for i, (n, t, ld) in enumerate(zip(rest["rpm"].astype(float), rest["torque_nm"].astype(float),
+                                       baseline_loads(rest, base), strict=True)):
+        if (n, t, ld) not in maps:
+            ref, _ = dynamic_profile(desc, n, t, ld, harmonics)
+            kept = crack_profile(harmonics)[2] & np.isfinite(ref)
+            gl = [np.sum(ref[kept] * dynamic_profile(
+                desc, n, t, ld, harmonics, Crack(level_percent=lv, angle_deg=20.0,
+                                                 limiting_line="mll"))[0][kept])
+                  / np.sum(ref[kept] ** 2) for lv in TWIN_LEVELS]
+            maps[(n, t, ld)] = np.log(gl)
+        out[i] = np.exp(np.interp(np.log(max(g[i], 1e-9)), maps[(n, t, ld)],
+                                  np.log(TWIN_LEVELS)))
+    return out
+
+
+def invariance(table: pd.DataFrame, twin_spec: Path | None = None) -> pd.DataFrame:
+    """The figures of ``--table`` (module docstring), one row per feature; ``twin_spec``:
+    the table's spec, to add the twin columns (:mod:`learn.twin`) and read the twin
+    features too."""
     from scipy.stats import spearmanr
 
     from learn.baseline import HealthyBaseline, split_baseline
 
     base, rest = split_baseline(table, "auto")
-    ref = HealthyBaseline.from_table(base, []).reference(rest, noise=True, stiffness=True)
+    twin = twin_spec is not None
+    if twin:
+        from learn.twin import TwinDescription, add_twin_columns
+        from synth.dataset.spec import load_spec
+
+        desc = TwinDescription.from_spec(load_spec(twin_spec))
+        rest = add_twin_columns(rest, base, desc)
+    ref = HealthyBaseline.from_table(base, []).reference(rest, noise=True, stiffness=True,
+                                                         twin=twin)
+    if twin:
+        ref["twin_level"] = twin_level(rest, base, desc, ref["b_resid_twin"].to_numpy(float))
     lev = rest["crack_level_pct"].to_numpy(float)
     mach = rest["machine_id"].to_numpy()
     at20 = rest["crack_angle_deg"].to_numpy(float) == 20
     machines = sorted(np.unique(mach))
     rows = []
+    rpm = rest["rpm"].to_numpy(float)
     for f in FEATURES:
+        if f not in ref.columns:
+            continue
         x = ref[f].to_numpy(float)
         med = {L: np.array([np.median(x[at20 & (mach == m) & (lev == L)]) for m in machines])
                for L in (20, 30, 40, 50)}
@@ -82,16 +148,27 @@ def invariance(table: pd.DataFrame) -> pd.DataFrame:
                for L in (20, 30, 50)},
             "machine_steps_50": np.log(med[50].max() / med[50].min()) / step,
             "op_steps_50": ops,
+            # within-level spread over the cells / between-level step (STEP_LEVELS, 20°)
+            "steps_machine_speed": level_steps(
+                x[at20], lev[at20], np.char.add(mach[at20].astype(str),
+                                                rpm[at20].astype(int).astype(str))),
+            "steps_machine": level_steps(x[at20], lev[at20], mach[at20].astype(str)),
+            "steps_speed": np.mean([level_steps(x[at20 & (mach == m)], lev[at20 & (mach == m)],
+                                                rpm[at20 & (mach == m)]) for m in machines]),
             "medians_50": " / ".join(f"{v:.3g}" for v in med[50])})
     return pd.DataFrame(rows)
 
 
 def _mesh_order_ratio(healthy: dict, cracked: np.ndarray, torque: float, teeth: int,
-                      harmonics: int) -> float:
-    """Σ|r_hz|² / Σ φ_h |T S_hz|² over the kept harmonics (healthy: torque -> average)."""
+                      harmonics: int, phi: np.ndarray | None = None) -> float:
+    """Σ|r_hz|² / Σ φ_h |T S_hz|² over the kept harmonics (healthy: torque -> average);
+    ``phi``: another profile than the static one (the twin's), NaN where not kept."""
     from learn.baseline import crack_profile, load_slope
 
-    phi, _, kept = crack_profile(harmonics)
+    static, _, kept = crack_profile(harmonics)
+    if phi is None:
+        phi = static
+    kept = kept & np.isfinite(phi)
     orders = teeth * np.arange(1, harmonics + 1)
     loads = sorted(healthy)
     slope = load_slope([healthy[t] for t in loads], loads, orders)
@@ -104,6 +181,7 @@ def noise_free(spec_path: Path, harmonics: int = 20) -> dict:
     """The figures of ``--noise-free`` (module docstring)."""
     from ideal_bound import records_of
 
+    from learn.twin import TwinDescription, dynamic_profile
     from synth.crack import Crack
     from synth.dataset.simulate import request_for
     from synth.dataset.spec import load_spec
@@ -113,10 +191,12 @@ def noise_free(spec_path: Path, harmonics: int = 20) -> dict:
     t0 = time.process_time()
     labels, tsa, _ = records_of(spec_path, noise=False)
     teeth = int(labels["teeth"].iloc[0])
-    out: dict = {"records": {}, "static": {}}
+    desc = TwinDescription.from_spec(load_spec(spec_path))
+    out: dict = {"records": {}, "twin": {}, "static": {}}
     at20 = labels[labels["crack_angle_deg"] == 20]
     for m, g in at20.groupby("machine_id"):
         per_level: dict = {}
+        per_level_twin: dict = {}
         for (rpm, tq), cell in g.groupby(["rpm", "torque_nm"]):
             healthy = {float(t): tsa[i] for t, i in zip(
                 labels.loc[(labels.machine_id == m) & (labels.rpm == rpm)
@@ -125,10 +205,15 @@ def noise_free(spec_path: Path, harmonics: int = 20) -> dict:
                 labels.index[(labels.machine_id == m) & (labels.rpm == rpm)
                              & (labels.crack_level_pct == 0)
                              & (labels.crack_angle_deg == 20)], strict=True)}
+            phi_twin, _ = dynamic_profile(desc, float(rpm), float(tq), tuple(healthy),
+                                          harmonics)
             for i, row in cell[cell.crack_level_pct > 0].iterrows():
                 per_level.setdefault(float(row.crack_level_pct), []).append(
                     _mesh_order_ratio(healthy, tsa[i], float(tq), teeth, harmonics))
+                per_level_twin.setdefault(float(row.crack_level_pct), []).append(
+                    _mesh_order_ratio(healthy, tsa[i], float(tq), teeth, harmonics, phi_twin))
         out["records"][m] = {lv: float(np.median(v)) for lv, v in sorted(per_level.items())}
+        out["twin"][m] = {lv: float(np.median(v)) for lv, v in sorted(per_level_twin.items())}
     # the loaded static transmission error of each machine's pair with its drawn errors
     first = {}
     for sc in load_spec(spec_path).scenarios():
@@ -162,13 +247,15 @@ def main() -> None:
     ap.add_argument("--table", type=Path, help="gearcm run output folder")
     ap.add_argument("--spec", type=Path, default=Path("data/run_spec.toml"))
     ap.add_argument("--noise-free", action="store_true")
+    ap.add_argument("--twin", action="store_true",
+                    help="also the twin-referenced features (learn.twin) of --spec's gearbox")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     result: dict = {}
     if args.table:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            inv = invariance(read_table(args.table))
+            inv = invariance(read_table(args.table), args.spec if args.twin else None)
         with pd.option_context("display.width", 200, "display.precision", 3):
             print(inv.to_string(index=False))
         result["invariance"] = inv.to_dict(orient="records")
@@ -177,6 +264,9 @@ def main() -> None:
         print("noise-free records, mesh-order ratio over the reference crack's (20 deg, "
               "median over operating points):")
         for m, v in nf["records"].items():
+            print(f"  {m}: " + "  ".join(f"{lv:g} %: {q:.3g}" for lv, q in v.items()))
+        print("the same over the twin's dynamic profile at the record's operating point:")
+        for m, v in nf["twin"].items():
             print(f"  {m}: " + "  ".join(f"{lv:g} %: {q:.3g}" for lv, q in v.items()))
         print("loaded static transmission error with the machine's errors (10 N m):")
         for m, v in nf["static"].items():
