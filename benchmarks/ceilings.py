@@ -174,7 +174,9 @@ def angle_mixed_observer(labels: pd.DataFrame, bins: np.ndarray, noise_h: np.nda
     operating point, with the templates of the record's own angle only (``known``) and with
     both angles' templates, the angle not told (``mixed``: both angles in training, as on
     every split but the angle split).  If mixed ≈ known, the signal itself (magnitude and
-    shape) tells the angle where it matters."""
+    shape) tells the angle where it matters.  ``other angle``: only the other angle's
+    templates (the angle split's training side: its ceiling for any classifier of the
+    mesh-band TSA, the machine and operating point known)."""
     from learn.bound import nearest_template_confusion
 
     harmonics = noise_h.shape[1]
@@ -184,14 +186,15 @@ def angle_mixed_observer(labels: pd.DataFrame, bins: np.ndarray, noise_h: np.nda
     ang = labels["crack_angle_deg"].to_numpy()
     var_all = bin_variance(noise_h, teeth, harmonics)
     rng = np.random.default_rng(seed)
-    conf = {"known": {}, "mixed": {}}
+    conf = {"known": {}, "mixed": {}, "other angle": {}}
     for _, idx in labels.groupby(OP, sort=True).indices.items():
         v = np.median(var_all[idx], axis=0)
         live = v > 0
         t = bins[idx][:, live]
         for a in np.unique(ang[idx]):
             own = ang[idx] == a
-            for name, hyp in (("known", own), ("mixed", np.ones_like(own))):
+            for name, hyp in (("known", own), ("mixed", np.ones_like(own)),
+                              ("other angle", ~own)):
                 c = nearest_template_confusion(t[own], t[hyp], lev[idx][hyp], v[live], L,
                                                draws, rng)
                 store = conf[name].setdefault(a, np.zeros((L, L)))
@@ -290,7 +293,7 @@ def main() -> None:
     obs = angle_mixed_observer(labels, cb, noise_h, weight, z, args.draws)
     out["observer"] = obs
     for name, r in obs.items():
-        print(f"ideal observer, angle {'told' if name == 'known' else 'not told'} ({name}): "
+        print(f"ideal observer ({name}): "
               + "  ".join(f"{k} {v:.3f}" for k, v in r.items() if k != "confusion"))
     for lab, res in (("noise-free", res_clean), ("noisy records, noisy baseline", res_noisy)):
         for name, b in (("complex", None), ("band profile", band)):
