@@ -24,7 +24,15 @@ baseline-relative features:
 - ``bz_<f>``: z-score (f − m_b) / s_f of feature f against the mean m_b of the
   matched baseline records, s_f the pooled within-operating-point standard
   deviation of f over the whole baseline of that machine (where some point
-  has two records or more; else the standard deviation over its points);
+  has two records or more; else the standard deviation over its points).  A
+  model carries the scale of its training baseline (:class:`FeatureScale`) and
+  applies it to any machine's baseline: s_f = c_f |m_f|, m_f the feature's mean
+  over that machine's baseline records and c_f the median over the training
+  machines of s_f / |m_f| (features positive throughout the baseline; for the
+  others s_f itself, the median over the machines), so that a machine
+  commissioned at one or two points reads its z-scores on the training's scale
+  (with one record per point a baseline's own spread is the spread over its
+  points, none for a single point: README, "The held-out test");
 - ``br_<f>``: log-ratio ln(f / m_b), for features positive throughout the baseline;
 - ``b_resid_energy``, ``b_resid_kurtosis``, ``b_resid_crest``: the residual
   r = a − ā_b of the record's order-domain TSA a (column ``ord_tsa``) against
@@ -86,7 +94,7 @@ two never overlap.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -203,9 +211,33 @@ def noise_referenced(average: np.ndarray, baseline: np.ndarray, teeth: int,
     error ε of the fitted line would leave ε² |Λ|² of it, more than the noise for ε above
     1/√ratio, and the band keeps its other orders.  Without lines (None or all zero) the
     values are those of the estimate without them, bit for bit.
+
+    **An order no record resolves from a tone.**  A tone of another source within a small
+    fraction of a bin of a whole order q (245.003 Hz at 700 rpm is order 21.0003, 0.007
+    bins of a 23-revolution record) puts nearly all of itself in the synchronous bin qR and
+    almost nothing where the line search looks, so no line is found; its phase is each
+    record's, so no baseline cancels it, and order q of the residual holds
+    10⁴ times its noise in every record, healthy or not (README, "The held-out test").  A
+    crack does not leave one order alone: it modulates the mesh force, and its residual
+    comes as sidebands on both sides of the mesh harmonics.  So an order o of a band that
+    is not a mesh order (o ≠ hz), whose residual power exceeds ``ratio`` times its noise
+    and :data:`ISOLATED_RATIO` times that of every other order of its band, is left out as
+    a line's order is (of R_h, N_h, B_h and c_h).  With noise alone the largest of a band's
+    36 orders is within a few times the second (their gap is one exponential variable);
+    with a crack, measured on the scored records of ``gearcm run`` (three dataset seeds)
+    and of the held-out sets (seed 20261219), the largest non-mesh order of a band above
+    20 times its noise was at most 12 times the second but where the tone above sits
+    (8.3 at most on the run's own records), so that on ``gearcm run``'s records no order
+    is left out and the statistic is the same bits (three seeds).
     """
     rb, bb, nn, _ = residual_bands(average, baseline, teeth, noise, lines, ratio)
     return _residual_over_noise(rb, bb, nn)
+
+
+#: An order the residual holds alone: more than this many times the power of every other
+#: order of its band (and more than the line ratio times its noise), not a mesh order; left
+#: out of the noise-referenced residual (:func:`noise_referenced`).
+ISOLATED_RATIO = 30.0
 
 
 def residual_bands(average: np.ndarray, baseline: np.ndarray, teeth: int,
@@ -214,12 +246,20 @@ def residual_bands(average: np.ndarray, baseline: np.ndarray, teeth: int,
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(R_h, B_h, N_h, c_h) per mesh-harmonic band: the mesh-band residual's energy, the
     baseline's, the noise energy N_h = c_h n_h and the order bins c_h counted, the lines'
-    orders left out (:func:`noise_referenced`, whose docstring defines them)."""
-    if lines is not None and any(np.any(np.asarray(v) != 0) for v in lines):
-        return _with_lines(np.asarray(average, dtype=float), np.asarray(baseline, dtype=float),
-                           teeth, np.asarray(noise, dtype=float),
-                           (np.asarray(lines[0]), np.asarray(lines[1])), ratio)
-    r = mesh_band(np.asarray(average, dtype=float) - baseline, teeth)
+    orders and an isolated order left out (:func:`noise_referenced`, whose docstring
+    defines them; without either, the sums over whole bands)."""
+    average = np.asarray(average, dtype=float)
+    baseline = np.asarray(baseline, dtype=float)
+    noise = np.asarray(noise, dtype=float)
+    with_lines = lines is not None and any(np.any(np.asarray(v) != 0) for v in lines)
+    if not with_lines:
+        size = average.size // 2 + 1
+        lines = (np.zeros(size, dtype=complex), np.zeros(size, dtype=complex))
+    per = _per_order(average, baseline, teeth, noise,
+                     (np.asarray(lines[0]), np.asarray(lines[1])), ratio)
+    if with_lines or per[-1].any():
+        return _order_sums(*per)
+    r = mesh_band(average - baseline, teeth)
     rb, bb = band_energies(r, teeth), band_energies(baseline, teeth)
     counts = _bands(np.ones(np.asarray(baseline).size // 2 + 1), teeth)
     h = min(rb.size, np.asarray(noise).size)
@@ -233,9 +273,11 @@ def line_spectrum(values) -> np.ndarray:
     return v[0::2] + 1j * v[1::2]
 
 
-def _with_lines(average: np.ndarray, baseline: np.ndarray, teeth: int, noise: np.ndarray,
-                lines: tuple[np.ndarray, np.ndarray], ratio: float) -> tuple[np.ndarray, ...]:
-    """:func:`residual_bands` with the lines' spectra (:func:`noise_referenced`)."""
+def _per_order(average: np.ndarray, baseline: np.ndarray, teeth: int, noise: np.ndarray,
+               lines: tuple[np.ndarray, np.ndarray], ratio: float) -> tuple[np.ndarray, ...]:
+    """Per order of the mesh band: (band index, residual power with the lines' spectra taken
+    off, baseline power, noise, kept, h, isolated): what :func:`residual_bands` sums, the
+    lines' orders and an isolated order (:func:`noise_referenced`) not kept."""
     own, base_lines = lines
     r = mesh_band(average - baseline, teeth)
     size = r.size // 2 + 1
@@ -250,6 +292,31 @@ def _with_lines(average: np.ndarray, baseline: np.ndarray, teeth: int, noise: np
     base = np.abs(np.fft.rfft(baseline) - base_c) ** 2
     leak = np.abs(own_c) ** 2 + np.abs(base_c) ** 2
     keep = inband & (per_order > 0) & (leak <= ratio * per_order)
+    isolated = _isolated(res, per_order, band, keep, teeth, ratio)
+    return band, res, base, per_order, keep & ~isolated, h, isolated
+
+
+def _isolated(res: np.ndarray, per_order: np.ndarray, band: np.ndarray, keep: np.ndarray,
+              teeth: int, ratio: float) -> np.ndarray:
+    """The orders the residual holds alone (:data:`ISOLATED_RATIO`; :func:`noise_referenced`):
+    per band the largest kept order's power, when above ``ratio`` times its noise and
+    :data:`ISOLATED_RATIO` times the band's second largest, and not a mesh order."""
+    out = np.zeros(res.size, dtype=bool)
+    loud = keep & (res > ratio * per_order) & (np.arange(res.size) % teeth != 0)
+    for k in np.unique(band[loud]):
+        at = np.flatnonzero(keep & (band == k))
+        if at.size < 2:
+            continue
+        two = np.argsort(res[at])[-2:]
+        top, second = at[two[1]], at[two[0]]
+        if loud[top] and res[top] > ISOLATED_RATIO * res[second]:
+            out[top] = True
+    return out
+
+
+def _order_sums(band: np.ndarray, res: np.ndarray, base: np.ndarray, per_order: np.ndarray,
+                keep: np.ndarray, h: int, isolated: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(R_h, B_h, N_h, c_h) of :func:`_per_order`'s kept orders."""
     idx = band[keep]
     rb = np.bincount(idx, res[keep], minlength=h)[:h]
     bb = np.bincount(idx, base[keep], minlength=h)[:h]
@@ -549,6 +616,32 @@ def split_baseline(table: pd.DataFrame, select: str = "auto",
     return (table.loc[mask].reset_index(drop=True), table.loc[~mask].reset_index(drop=True))
 
 
+@dataclass(frozen=True)
+class FeatureScale:
+    """The scale of the ``bz_*`` z-scores a model carries from its training baseline.
+
+    ``relative``: c_f, the median over the training machines of s_f / |m_f| (s_f the
+    machine's own spread, :meth:`HealthyBaseline.own_spread`; m_f its baseline mean), for
+    the features positive throughout the baseline; a machine's scale is then c_f |m_f| of
+    its own baseline mean (the spread of a ratio-scale feature grows with its level, which
+    the transfer path and the gear errors set per machine).  ``absolute``: s_f itself, the
+    median over the machines, for the features that change sign (|m_f| may be near 0).
+    A feature in neither (no training machine had a spread) keeps each machine's own."""
+
+    relative: dict[str, float]
+    absolute: dict[str, float]
+
+    def to_dict(self) -> dict:
+        """Plain builtins (what a model file stores)."""
+        return {"relative": {k: float(v) for k, v in self.relative.items()},
+                "absolute": {k: float(v) for k, v in self.absolute.items()}}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> FeatureScale:
+        return cls({str(k): float(v) for k, v in dict(d.get("relative", {})).items()},
+                   {str(k): float(v) for k, v in dict(d.get("absolute", {})).items()})
+
+
 @dataclass
 class HealthyBaseline:
     """The healthy baseline of one or more machines (see the module docstring).
@@ -556,7 +649,9 @@ class HealthyBaseline:
     Build it with :meth:`from_table`.  Attributes: ``table`` (the baseline
     records' labels, referenced features and ``ord_tsa``), ``features`` (the
     referenced feature names), ``keys`` (record identities), ``machine_columns``
-    (the machine / measurement columns of the baseline).
+    (the machine / measurement columns of the baseline), ``scale`` (the z-scores'
+    :class:`FeatureScale`, a model's: :meth:`with_scale`; None, each machine's own
+    spread).
     """
 
     table: pd.DataFrame
@@ -565,6 +660,7 @@ class HealthyBaseline:
     machine_columns: tuple[str, ...]
     #: :data:`LINE_NOISE_RATIO` of the noise-referenced residual (:func:`noise_referenced`)
     line_noise_ratio: float = LINE_NOISE_RATIO
+    scale: FeatureScale | None = None
 
     @classmethod
     def from_table(cls, baseline: pd.DataFrame, features: Sequence[str]) -> HealthyBaseline:
@@ -631,8 +727,14 @@ class HealthyBaseline:
     def _positive(self) -> dict[str, bool]:
         return {f: bool((self.table[f].to_numpy(dtype=float) > 0).all()) for f in self.features}
 
-    def _scales(self, rows: np.ndarray) -> np.ndarray:
-        """Pooled within-operating-point std of every feature over the baseline rows."""
+    def with_scale(self, scale: FeatureScale | None) -> HealthyBaseline:
+        """This baseline with its z-scores on ``scale`` (a model's, :class:`FeatureScale`)."""
+        return self if scale == self.scale else replace(self, scale=scale)
+
+    def own_spread(self, rows: np.ndarray) -> np.ndarray:
+        """s_f of the baseline rows (one machine): the pooled within-operating-point standard
+        deviation of every feature where some point has two records or more, else the
+        standard deviation over the points; 0 where there is none (a single record)."""
         t = self.table.iloc[rows]
         X = t[self.features].to_numpy(dtype=float)
         op = list(zip(t["rpm"].astype(float), t["torque_nm"].astype(float), strict=True))
@@ -645,8 +747,44 @@ class HealthyBaseline:
                 g = X[idx]
                 dev += ((g - g.mean(axis=0)) ** 2).sum(axis=0)
                 dof += len(idx) - 1
-        s = np.sqrt(dev / dof) if dof else X.std(axis=0)
-        return np.where(s > 0, s, np.maximum(np.abs(X.mean(axis=0)) * 1e-6, 1e-300))
+        return np.sqrt(dev / dof) if dof else X.std(axis=0)
+
+    def own_scale(self) -> FeatureScale:
+        """The :class:`FeatureScale` of this baseline's machines (what a model trained on it
+        carries): per feature the median over the machines with a spread (s_f > 0) of
+        s_f / |m_f| (positive features) or of s_f (the others)."""
+        positive = self._positive()
+        ratios: dict[str, list[float]] = {f: [] for f in self.features}
+        for rows in self._machine_rows().values():
+            s = self.own_spread(rows)
+            m = np.abs(self.table[self.features].to_numpy(dtype=float)[rows].mean(axis=0))
+            for j, f in enumerate(self.features):
+                if s[j] > 0 and np.isfinite(s[j]) and (m[j] > 0 or not positive[f]):
+                    ratios[f].append(float(s[j] / m[j]) if positive[f] else float(s[j]))
+        rel = {f: float(np.median(v)) for f, v in ratios.items() if v and positive[f]}
+        absolute = {f: float(np.median(v)) for f, v in ratios.items() if v and not positive[f]}
+        return FeatureScale(rel, absolute)
+
+    def _machine_rows(self) -> dict[tuple, np.ndarray]:
+        """The baseline's row indices of each machine / measurement (:data:`MACHINE_COLUMNS`)."""
+        out: dict[tuple, list[int]] = {}
+        for i, m in enumerate(_machine(self.table, self.machine_columns)):
+            out.setdefault(m, []).append(i)
+        return {m: np.asarray(v) for m, v in out.items()}
+
+    def _scales(self, rows: np.ndarray) -> np.ndarray:
+        """s_f of the z-scores of one machine's baseline rows: the :attr:`scale` where it
+        has the feature (c_f |m_f| or s_f), else the rows' own spread (:meth:`own_spread`;
+        10⁻⁶ |m_f| where it is 0: a single record)."""
+        s = self.own_spread(rows)
+        mean = np.abs(self.table[self.features].to_numpy(dtype=float)[rows].mean(axis=0))
+        if self.scale is not None:
+            for j, f in enumerate(self.features):
+                if f in self.scale.relative and mean[j] > 0:
+                    s[j] = self.scale.relative[f] * mean[j]
+                elif f in self.scale.absolute:
+                    s[j] = self.scale.absolute[f]
+        return np.where(s > 0, s, np.maximum(mean * 1e-6, 1e-300))
 
     def reference(self, table: pd.DataFrame, *, residual: bool = True,
                   noise: bool = False, stiffness: bool = False,

@@ -1,5 +1,7 @@
 """Baseline-referenced diagnostics (learn.baseline) and the models and reports built on them."""
 
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -336,7 +338,7 @@ def _band_snr(table):
     return rel["b_resid_band_snr"].to_numpy()
 
 
-def test_a_tone_near_a_shaft_order_does_not_read_as_a_crack():
+def test_a_tone_near_a_shaft_order_does_not_read_as_a_crack(monkeypatch):
     """The detection statistic of healthy records with a tone 0.07 orders from order 54 that
     keeps its own phase in every record (another stage's tone, as on the six-machine
     design's machine m4, README): the 37-revolution average keeps |sinc(37 · 0.07)|² =
@@ -346,11 +348,19 @@ def test_a_tone_near_a_shaft_order_does_not_read_as_a_crack():
     (the residual read without them, the noise taken without them), ≈ 1 (measured
     0.90-1.11, mean 1.00), as the same records without a tone (0.93-1.14, mean 1.03).  A
     tone whose phase repeats in every record (a sideband of the other gear's rotation)
-    cancels against the baseline: ≈ 1 with the lines too."""
+    cancels against the baseline: ≈ 1 with the lines too.  (Without the lines, the
+    isolated-order rule alone, learn.baseline.ISOLATED_RATIO, reads them 0.89-1.71, median
+    1.23, measured; "before" is without both.)"""
+    import learn.baseline as lb
+
     rng = np.random.default_rng(11)
     phases = rng.uniform(0, 2 * np.pi, 13)
     fixed = _band_snr(_tone_table(10.0, phases, 5))
-    before = _band_snr(_tone_table(10.0, phases, 5, lines=False))
+    isolated_only = _band_snr(_tone_table(10.0, phases, 5, lines=False))
+    assert np.median(isolated_only) < 1.5
+    with monkeypatch.context() as m:
+        m.setattr(lb, "ISOLATED_RATIO", np.inf)
+        before = _band_snr(_tone_table(10.0, phases, 5, lines=False))
     assert np.median(before) > 10.0
     assert fixed.mean() == pytest.approx(1.0, abs=0.1) and fixed.max() < 1.5
     clean = _band_snr(_tone_table(0.0, phases, 5))
@@ -377,7 +387,10 @@ def test_a_tone_closer_to_an_order_than_the_record_resolves_is_left_out(monkeypa
     near = 54 + 0.04 / 37
     fixed = _band_snr(_tone_table(2.0, phases, 6, tone_order=near))
     assert fixed.mean() == pytest.approx(1.0, abs=0.1) and fixed.max() < 1.5
+    import learn.baseline as lb
+
     monkeypatch.setattr(fo, "_PIN_TOLERANCE", -1.0)
+    monkeypatch.setattr(lb, "ISOLATED_RATIO", np.inf)   # before both rules
     before = _band_snr(_tone_table(2.0, phases, 6, tone_order=near))
     assert np.median(before) > 10.0
 
@@ -708,3 +721,131 @@ def test_nearest_distance_is_the_operating_point_the_record_is_read_against():
     np.testing.assert_allclose(d, want, rtol=1e-12, atol=0)
     assert OFF_POINT_DISTANCE == pytest.approx(np.log(1.05))
     assert (d[:4] > OFF_POINT_DISTANCE).tolist() == [False, True, True, True]
+
+
+def _machines_table(gains, seeds, repeats=1):
+    """feature_table per machine (speed-dependent healthy level), its features scaled by
+    the machine's gain (a transfer path), plus a feature that changes sign."""
+    parts = []
+    for k, (g, s) in enumerate(zip(gains, seeds, strict=True)):
+        t = feature_table(rpm=(800, 1000, 1200, 1500), torque_nm=(6.0, 10.0, 14.0),
+                          repeats=repeats, nuisance=2.0, offset=1.0, seed=s, n_noise=0)
+        t = t.drop(columns=["speed_hz", "load"])
+        t["sev_a"] *= g
+        t["sev_b"] *= g
+        t["signed"] = t["sev_a"] - 1.3 * g
+        parts.append(t.assign(machine_id=f"m{k}", scenario_index=t.scenario_index + 10 ** 4 * k))
+    return pd.concat(parts, ignore_index=True)
+
+
+def test_the_z_scores_travel_on_the_training_scale_to_a_baseline_of_one_or_two_points(
+        tmp_path):
+    """A model carries its training baseline's z-score scale (issue #18): c_f, the median
+    over the machines of s_f / |m_f| (positive features; s_f their spread over the 12
+    commissioned points, m_f their mean), or s_f (a feature that changes sign), by hand;
+    through skops unchanged.  A new machine commissioned at one point reads
+    bz = (f − m_b) / (c_f |m_f|): O(1) for its healthy records, where its own spread (none at
+    one point) gave 10⁻⁶ |m_f| and |bz| > 10³ (the behaviour before, as a model without the
+    scale still reads); at two points the same formula with the two points' mean, where
+    their own spread (half their difference) was another scale than the training's."""
+    from learn.baseline import FeatureScale
+    from learn.persist import load_model, save_model
+
+    train_table = _machines_table([1.0, 2.0, 4.0], [1, 2, 3])
+    base, rest = split_baseline(train_table, "one")
+    model = train(rest, kind="logreg", search=False, mode="baseline", baseline=base)
+    ratio, spread = [], []
+    for m in ("m0", "m1", "m2"):
+        b = base[base.machine_id == m]
+        assert len(b) == 12                                # one record a point
+        ratio.append(b.sev_a.std(ddof=0) / abs(b.sev_a.mean()))
+        spread.append(b.signed.std(ddof=0))
+    scale = FeatureScale.from_dict(model.baseline_scale)
+    assert scale.relative["sev_a"] == pytest.approx(np.median(ratio), rel=1e-12)
+    assert scale.absolute["signed"] == pytest.approx(np.median(spread), rel=1e-12)
+    assert "signed" not in scale.relative and "sev_a" not in scale.absolute
+    save_model(model, tmp_path / "m.skops")
+    loaded = load_model(tmp_path / "m.skops")
+    assert loaded.baseline_scale == model.baseline_scale
+
+    new = _machines_table([7.0], [9], repeats=2).assign(machine_id="m9")
+    names = loaded.design_names
+    j, k = names.index("bz_sev_a"), names.index("bz_signed")
+    for points in ([(1000.0, 10.0)], [(1000.0, 10.0), (1200.0, 10.0)]):
+        nb, scored = split_baseline(new, "one", operating_points=points)
+        at = scored[[(r, t) in points for r, t in zip(scored.rpm, scored.torque_nm,
+                                                        strict=True)]]
+        hb = HealthyBaseline.from_table(nb, loaded.feature_names)
+        X = loaded.design_matrix(at, hb)
+        match = nb.set_index(["rpm", "torque_nm"]).loc[list(zip(at.rpm, at.torque_nm,
+                                                                strict=True))]
+        want = (at.sev_a.to_numpy() - match.sev_a.to_numpy()) / (
+            scale.relative["sev_a"] * abs(nb.sev_a.mean()))
+        np.testing.assert_allclose(X[:, j], want, rtol=1e-12)
+        np.testing.assert_allclose(
+            X[:, k], (at.signed.to_numpy() - match.signed.to_numpy()) / scale.absolute["signed"],
+            rtol=1e-12)
+        healthy = at.crack_level_pct.to_numpy() == 0
+        assert np.abs(X[healthy, j]).max() < 10
+        # without the carried scale, the machine's own spread over its one or two points
+        old = replace(loaded, baseline_scale=None).design_matrix(at, hb)
+        own = nb.sev_a.std(ddof=0)
+        np.testing.assert_allclose(old[:, j], (at.sev_a.to_numpy() - match.sev_a.to_numpy())
+                                   / (own if own > 0 else 1e-6 * abs(nb.sev_a.mean())),
+                                   rtol=1e-12)
+        if len(points) == 1:
+            assert np.abs(old[healthy, j]).max() > 1e3
+        else:   # another scale than the training's: by the ratio of the two spreads
+            assert abs(np.log(own / (scale.relative["sev_a"] * abs(nb.sev_a.mean())))) > 0.3
+
+
+def test_a_tone_no_record_resolves_from_a_whole_order_is_left_out(monkeypatch):
+    """A tone 0.0003 orders from order 21 (245.003 Hz at 700 rpm, 2 s: 0.007 bins), its phase
+    each record's, on a gear signal with white noise (as machine m0 of dataset seed
+    20261219 at 700 rpm, README "The held-out test"): the line search sees nothing of it
+    and order 21 of a healthy pair's residual holds 10³-10⁴ times its noise.  Left out as
+    an isolated order, the healthy pair reads ≈ 1 (mean of 6 pairs within 0.15) where it read
+    > 20; a crack (10 % modulation of the mesh signal at one tooth: sidebands on both sides
+    of every mesh harmonic) on the same records still reads above every healthy pair; and
+    without the tone no order is isolated: the values are the same bits with the rule and
+    without it."""
+    import learn.baseline as lb
+    from features.order import angular_resample, band_limit, band_noise_and_leak, common_band
+    from learn.baseline import line_spectrum, noise_referenced
+
+    fs, z, rpm, duration = 25600.0, 36, 700.0, 2.0
+    k, p = common_band(z, 20)
+    f_r = rpm / 60
+    t = np.arange(int(fs * duration)) / fs
+    phase = f_r * t
+    gear = sum(np.cos(2 * np.pi * h * z * phase + h) / h for h in range(1, 12))
+    tooth = np.exp(-0.5 * ((np.mod(phase, 1.0) - 0.5) * z / 1.5) ** 2)
+    pulses = np.arange(1, int(f_r * t[-1]) + 1) / f_r
+
+    def record(seed, crack, tone, phi):
+        rng = np.random.default_rng(seed)
+        x = gear * (1 + crack * tooth) + 0.3 * rng.standard_normal(t.size) + \
+            tone * np.cos(2 * np.pi * 245.003 * t + phi)
+        ang = angular_resample(x, fs, pulses)
+        noise, leak = band_noise_and_leak(ang.samples, z, 20, p)
+        return band_limit(ang.average(), min(k, ang.samples.shape[1] // 2 - 1), p), noise, leak
+
+    def values(crack, tone):
+        out = []
+        for s in range(6):
+            # the tone's phase each record's: a quarter turn between record and baseline
+            (a, na, la), (b, nb, lbb) = (record(s, crack, tone, s * np.pi / 3),
+                                         record(s + 100, 0.0, tone, s * np.pi / 3 + np.pi / 2))
+            lines = (line_spectrum(np.column_stack([la.real, la.imag]).ravel()),
+                     line_spectrum(np.column_stack([lbb.real, lbb.imag]).ravel()))
+            out.append(noise_referenced(a, b, z, na + nb, lines))
+        return np.array(out)
+
+    healthy, cracked = values(0.0, 0.3), values(0.1, 0.3)
+    assert healthy.mean(axis=0) == pytest.approx([1.0, 1.0], abs=0.15)
+    assert cracked[:, 1].min() > healthy[:, 1].max()
+    clean, clean_crack = values(0.0, 0.0), values(0.1, 0.0)
+    monkeypatch.setattr(lb, "ISOLATED_RATIO", np.inf)     # the rule off: the estimate before
+    assert values(0.0, 0.3)[:, 1].min() > 20
+    assert np.array_equal(values(0.0, 0.0), clean)
+    assert np.array_equal(values(0.1, 0.0), clean_crack)
