@@ -62,6 +62,8 @@ SETS = HERE / "held_out.toml"
 SET_KEYS = ("crack_level_pct", "crack_angle_deg", "limiting_line", "rpm", "torque_nm",
             "snr_db", "duration_s", "fs_hz")
 LEVEL_20 = 20.0
+#: Why a set is not scored by a model of the twin features (learn.twin).
+TWIN_ONE_LOAD = "the twin features need a baseline at two loads or more at each speed"
 
 
 # ------------------------------------------------------------------------------------------
@@ -143,6 +145,26 @@ def _groups(table: pd.DataFrame, prefix: str = "") -> np.ndarray:
     if "machine_id" in table.columns:
         g = table["machine_id"].astype(str) + "|" + g
     return (prefix + g).to_numpy()
+
+
+def with_twin(model, table: pd.DataFrame, baseline: pd.DataFrame | None, raw: dict,
+              base_dir: Path) -> pd.DataFrame | None:
+    """``table`` with each record's twin profile (:func:`learn.twin.add_twin_columns`, the
+    set's gearbox, the loads of ``baseline`` or, for None, of the baseline commissioned from
+    the table) when the model reads the twin features (``gearcm run --feature-set
+    resid-snr-twin``); else ``table`` itself.  None where the baseline has one load at some
+    speed (the twin's load slope needs two)."""
+    if not getattr(model, "reads_twin", False):
+        return table
+    from learn.baseline import split_baseline
+    from learn.twin import TwinDescription, add_twin_columns, baseline_loads
+    from synth.dataset.spec import parse_spec
+
+    if baseline is None:
+        baseline, _ = split_baseline(table, "one")
+    if min(len(ld) for ld in baseline_loads(table, baseline)) < 2:
+        return None
+    return add_twin_columns(table, baseline, TwinDescription.from_spec(parse_spec(raw, base_dir)))
 
 
 def predictions(model, plain, table: pd.DataFrame, baseline: pd.DataFrame | None) -> dict:
@@ -280,9 +302,10 @@ def study(run: Path, *, spec: Path, sets_file: Path = SETS, quick: bool = False,
     collected: dict[str, list] = {variant_label(*v): [] for v in VARIANTS}
     t0 = time.perf_counter()
     for s in sets:
-        tables = {}
+        tables, raws = {}, {}
         for draw, seed in draws.items():
             raw = set_spec(base, s["parameters"], name=f"held-out-{s['name']}", seed=seed)
+            raws[draw] = raw
             say(f"held-out {s['name']} ({draw} machines): generate, features")
             tables[draw] = feature_table(raw, base_dir, work / draw / s["name"], workers)
             results["records"][f"{s['name']}/{draw}"] = int(len(tables[draw]))
@@ -299,8 +322,16 @@ def study(run: Path, *, spec: Path, sets_file: Path = SETS, quick: bool = False,
                     row[label] = {"skipped": "the run's baseline has no record at this "
                                              + " / ".join(other)}
                     continue
+                table = with_twin(model, table, run_base, raws[draw], base_dir)
+                if table is None:
+                    row[label] = {"skipped": TWIN_ONE_LOAD}
+                    continue
                 pred = predictions(model, plain, table, run_base)
             else:
+                table = with_twin(model, table, None, raws[draw], base_dir)
+                if table is None:
+                    row[label] = {"skipped": TWIN_ONE_LOAD}
+                    continue
                 pred = predictions(model, plain, table, None)
                 warn = check_against_evaluate(model, table, pred)
                 if warn:
