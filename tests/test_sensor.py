@@ -158,7 +158,11 @@ def test_sampling_nodes_cache_gives_the_uncached_samples():
 def test_sample_harmonics_keeps_numpys_bits(harmonics):
     """sample_harmonics' fine grid comes from scipy.fft (it keeps its plans): the same
     pocketfft transform as numpy.fft, so the samples are the bits a numpy.fft fine grid
-    gives (datasets keep their bytes), here on lengths with a large prime factor."""
+    gives, here where 32 (H + 1) has a large prime factor; the grid is that length rounded
+    up to a half-length of factors 2-11 (pocketfft's radices: no Bluestein transform),
+    never coarser."""
+    from scipy.fft import next_fast_len
+
     from synth.sensor import _apply_cubic, _cubic_nodes, sample_harmonics
 
     rng = np.random.default_rng(harmonics)
@@ -166,7 +170,13 @@ def test_sample_harmonics_keeps_numpys_bits(harmonics):
     X[:, 0] = X[:, 0].real
     span, fs, n = np.array([0.075, 0.06]), 25600.0, 4000
     got = sample_harmonics(X, span, fs, n)
-    length = 32 * (harmonics + 1)
+    length = 2 * next_fast_len(16 * (harmonics + 1))
+    assert length >= 32 * (harmonics + 1)
+    half = length // 2
+    for f in (2, 3, 5, 7, 11):
+        while half % f == 0:
+            half //= f
+    assert half == 1
     spec = np.zeros((2, length // 2 + 1), dtype=complex)
     spec[:, :harmonics + 1] = X * length
     fine = np.fft.irfft(spec, n=length, axis=1)
@@ -174,3 +184,23 @@ def test_sample_harmonics_keeps_numpys_bits(harmonics):
         want = _apply_cubic(fine[b], _cubic_nodes(length, np.mod(np.arange(n) / fs / span[b],
                                                                   1.0)))
         assert got[b].tobytes() == want.tobytes()
+
+
+def test_sample_harmonics_on_a_rounded_grid_is_the_series():
+    """Where 32 (H + 1) has the prime factor 751 (800 rpm) the fine grid is rounded up:
+    the samples are still the Fourier series' values, to the 4-point cubic's error at
+    16 x oversampling (its bound for the top harmonic, (π/16)^4 · 3/128 ≈ 3.4e-5 of that
+    harmonic's amplitude; each harmonic q at (πq/(16(H+1)))^4 · 3/128 of its own)."""
+    from synth.sensor import sample_harmonics
+
+    rng = np.random.default_rng(751)
+    H = 750
+    X = (rng.standard_normal(H + 1) + 1j * rng.standard_normal(H + 1)) / np.arange(1, H + 2)
+    X[0] = X[0].real
+    span, fs, n = 0.075, 25600.0, 1500
+    got = sample_harmonics(X[None], span, fs, n)[0]
+    t = np.arange(n) / fs
+    q = np.arange(1, H + 1)[:, None]
+    exact = np.real(X[0] + 2 * np.sum(X[1:, None] * np.exp(2j * np.pi * q * t / span), axis=0))
+    bound = 2 * np.sum(np.abs(X[1:]) * (np.pi * q[:, 0] / (16 * (H + 1))) ** 4 * 3 / 128)
+    assert np.max(np.abs(got - exact)) < bound
