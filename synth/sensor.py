@@ -12,7 +12,8 @@ sampled at t_k = t_0 + k/fs.  The sensor chain is
    exact for a periodic signal, no filter transient or phase shift;
 3. sampling at fs: the band-limited series (its coefficients computed
    without grid aliasing by :meth:`~synth.dynamics.SteadyResponse.harmonics`)
-   is evaluated on a 16× oversampled grid by inverse FFT and interpolated to
+   is evaluated on an at least 16× oversampled grid (a length FFTs do fast) by
+   inverse FFT and interpolated to
    the sample instants with a 4-point (cubic) Lagrange interpolant (relative
    error < 1e-4 at the cutoff);
 4. additive white Gaussian noise at a given SNR from a seeded
