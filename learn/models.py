@@ -227,6 +227,10 @@ class TrainedModel:
     baseline_scale : baseline mode: the ``bz_*`` z-scores' scale of the training baseline
         (:meth:`learn.baseline.FeatureScale.to_dict`), applied to every baseline the model
         reads against (None: models saved before it, each baseline's own spread)
+    twin : feature set ``resid-snr-twin``: the simulated twin's description as plain data
+        (:meth:`learn.twin.TwinDescription.to_dict`), from which the records' twin profiles
+        are computed when a table lacks the column (None: other sets, and models saved
+        before it, which need the column in the table)
     """
 
     classifier: Pipeline
@@ -240,6 +244,7 @@ class TrainedModel:
     design_names: list[str] | None = None
     envelope: EnvelopeDetector | None = None
     baseline_scale: dict | None = None
+    twin: dict | None = None
 
     def design_matrix(self, table: pd.DataFrame, baseline=None) -> np.ndarray:
         """The classifier's input for a feature table (``baseline``: a
@@ -254,6 +259,8 @@ class TrainedModel:
                 from learn.baseline import FeatureScale
 
                 baseline = baseline.with_scale(FeatureScale.from_dict(self.baseline_scale))
+            if self.reads_twin:
+                table = self.with_twin_columns(table, baseline.table)
             try:
                 rel = baseline.reference(table, noise=self.reads_noise,
                                          stiffness=self.reads_stiffness,
@@ -303,6 +310,25 @@ class TrainedModel:
         from learn.baseline import TWIN_FEATURES
 
         return any(n in TWIN_FEATURES for n in (self.design_names or []))
+
+    @property
+    def twin_description(self):
+        """The stored twin (:class:`learn.twin.TwinDescription`), or None."""
+        if self.twin is None:
+            return None
+        from learn.twin import TwinDescription
+
+        return TwinDescription.from_dict(self.twin)
+
+    def with_twin_columns(self, table: pd.DataFrame, baseline: pd.DataFrame) -> pd.DataFrame:
+        """``table`` with the twin column this model reads, computed by its stored twin
+        over ``baseline``'s loads where the table lacks it
+        (:func:`learn.twin.ensure_twin_columns`); ``table`` itself for other models."""
+        if not self.reads_twin:
+            return table
+        from learn.twin import ensure_twin_columns
+
+        return ensure_twin_columns(table, baseline, self.twin_description)
 
     @property
     def reads_noise(self) -> bool:
@@ -399,7 +425,9 @@ class TrainedModel:
                 "kind": self.kind, "info": self.info, "mode": self.mode,
                 "context": list(self.context),
                 "design_names": None if self.design_names is None else list(self.design_names),
-                "envelope": self.envelope, "baseline_scale": self.baseline_scale}
+                "envelope": self.envelope, "baseline_scale": self.baseline_scale,
+                # only where there is one: other models' files stay as they were
+                **({} if self.twin is None else {"twin": self.twin})}
 
     @classmethod
     def from_dict(cls, d: dict) -> TrainedModel:
@@ -419,7 +447,8 @@ class TrainedModel:
                    design_names=None if d.get("design_names") is None else
                    list(d["design_names"]), envelope=d.get("envelope"),
                    baseline_scale=None if d.get("baseline_scale") is None else
-                   dict(d["baseline_scale"]))
+                   dict(d["baseline_scale"]),
+                   twin=None if d.get("twin") is None else dict(d["twin"]))
 
 
 def context_matrix(table: pd.DataFrame, columns) -> np.ndarray:
@@ -606,7 +635,8 @@ def train(table: pd.DataFrame, *, kind: str = DEFAULT_KIND, bins: SeverityBins |
           feature_set: str = "all", baseline=None, params: dict | None = None,
           healthy_relative: bool = False, drop_nan_features: bool = False,
           progress: Progress | None = None, n_jobs: int = 1,
-          design: np.ndarray | None = None, fit_regressor: bool = True) -> TrainedModel:
+          design: np.ndarray | None = None, fit_regressor: bool = True,
+          twin=None) -> TrainedModel:
     """Fit a severity classifier, a crack-level regressor and an envelope on a feature table.
 
     Parameters
@@ -644,6 +674,9 @@ def train(table: pd.DataFrame, *, kind: str = DEFAULT_KIND, bins: SeverityBins |
         computed here
     fit_regressor : also fit the crack-level regressor (without it ``regressor`` is
         None: for comparisons that score only the classes)
+    twin : feature set ``resid-snr-twin``: the gearbox's
+        :class:`learn.twin.TwinDescription`, stored in the model (``twin``) so that tables
+        without the twin column are read too (their columns computed from it)
 
     Raises
     ------
@@ -659,6 +692,11 @@ def train(table: pd.DataFrame, *, kind: str = DEFAULT_KIND, bins: SeverityBins |
                                      feature_set=feature_set, baseline=baseline,
                                      healthy_relative=healthy_relative,
                                      drop_nan_features=drop_nan_features)
+    if twin is not None:
+        if not model.reads_twin:
+            raise InputError(f"a twin description goes with the feature set "
+                             f"'resid-snr-twin', not {feature_set!r}")
+        model.twin = twin.to_dict()
     X = _training_design(model, table, baseline, design)
     level = severity_target(table)
     y = bins.classes(level)

@@ -34,13 +34,14 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from functools import lru_cache
 
 import numpy as np
 import pandas as pd
 
 from learn.baseline import REFERENCE_CRACK, TWIN_COLUMN
+from synth.exceptions import InputError
 
 #: Mesh harmonics of the twin's profile (those of ``ord_tsa_noise``, features.table).
 TWIN_HARMONICS = 20
@@ -79,6 +80,35 @@ class TwinDescription:
             raise ValueError(f"the spec describes {len(found)} gearboxes / sampling rates; "
                              "the twin columns are made for one")
         return found.pop()
+
+    def to_dict(self) -> dict:
+        """The description as plain data (str, int, float, bool, None and dicts of them):
+        what a model file of the feature set ``resid-snr-twin`` stores, so that predict
+        and evaluate rebuild the twin without the spec and skops needs no new type."""
+        return {"pair": asdict(self.pair), "dynamics": asdict(self.dynamics),
+                "mesh_model": asdict(self.mesh_model),
+                "positions_per_period": int(self.positions_per_period),
+                "band_hz": float(self.band_hz)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TwinDescription:
+        """The inverse of :meth:`to_dict` (the dataclasses' own checks run again: a model
+        file is input)."""
+        from synth.dynamics import DynamicsParams
+        from synth.params import Gear, GearPair, Material
+        from synth.tvms import MeshModel
+
+        def gear(g: dict) -> Gear:
+            return Gear(**{**g, "material": Material(**g["material"])})
+
+        try:
+            pair = d["pair"]
+            return cls(GearPair(gear(pair["pinion"]), gear(pair["gear"])),
+                       DynamicsParams(**d["dynamics"]), MeshModel(**d["mesh_model"]),
+                       int(d["positions_per_period"]), float(d["band_hz"]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"the model's twin description is not readable "
+                             f"({type(exc).__name__}: {exc})") from None
 
 
 def _stiffness(desc: TwinDescription, crack, torque: float):
@@ -170,7 +200,7 @@ def baseline_loads(table: pd.DataFrame, baseline: pd.DataFrame) -> list[tuple[fl
     for m, n in zip(mach, table["rpm"].to_numpy(dtype=float), strict=True):
         own = bmach == m
         if not own.any():
-            raise ValueError(f"machine {m!r}: no baseline record for the twin's load slope")
+            raise InputError(f"machine {m!r}: no baseline record for the twin's load slope")
         speeds = b_rpm[own]
         near = speeds[np.argmin(np.abs(np.log(speeds / n)))]
         out.append(tuple(sorted(set(b_tq[own & (b_rpm == near)].tolist()))))
@@ -196,3 +226,51 @@ def add_twin_columns(table: pd.DataFrame, baseline: pd.DataFrame, desc: TwinDesc
     out[TWIN_COLUMN] = rows
     return out
 
+
+
+def one_load_points(table: pd.DataFrame, baseline: pd.DataFrame) -> list[str]:
+    """The (machine, baseline speed, load) of each record of ``table`` whose baseline has a
+    single load at the speed it is read at (the twin's load slope needs two), once each."""
+    mach = table["machine_id"].astype(str).to_numpy() if "machine_id" in table.columns \
+        else np.zeros(len(table), dtype=str)
+    b_rpm = baseline["rpm"].to_numpy(dtype=float)
+    found = []
+    for m, n, ld in zip(mach, table["rpm"].to_numpy(dtype=float),
+                        baseline_loads(table, baseline), strict=True):
+        if len(ld) < 2:
+            near = b_rpm[np.argmin(np.abs(np.log(b_rpm / n)))]
+            found.append(f"machine {m!r} at {near:g} rpm: {ld[0]:g} N m only"
+                         if m else f"{near:g} rpm: {ld[0]:g} N m only")
+    return list(dict.fromkeys(found))
+
+
+def ensure_twin_columns(table: pd.DataFrame, baseline: pd.DataFrame,
+                        desc: TwinDescription | None) -> pd.DataFrame:
+    """``table`` with :data:`TWIN_COLUMN` (:func:`add_twin_columns` over ``baseline``'s
+    loads) unless it has it already; what predict and evaluate do for a model of the
+    feature set ``resid-snr-twin`` (``desc``: the twin the model stores).
+
+    Raises :class:`synth.exceptions.InputError` where ``desc`` is None (a model without a
+    stored twin) or the baseline has one load at a record's speed, instead of the NaN
+    feature the record would get."""
+    if TWIN_COLUMN in table.columns:
+        return table
+    if desc is None:
+        raise InputError(f"the table has no {TWIN_COLUMN!r} column and the model stores no "
+                         "twin description to compute it (a model trained before it did, or "
+                         "by gearcm train without --twin-spec): add the column with "
+                         "learn.twin.add_twin_columns, or train the model again")
+    for col in ("rpm", "torque_nm"):
+        if col not in table.columns or col not in baseline.columns:
+            raise InputError(f"the twin columns need each record's stated {col!r} and its "
+                             "baseline's; the table or the baseline has no such column")
+    if len(baseline) == 0:
+        raise InputError("the twin columns need the machine's healthy baseline records")
+    bad = one_load_points(table, baseline)
+    if bad:
+        raise InputError("the twin's load slope needs the baseline at two loads or more at "
+                         "each speed it reads a record against; the baseline has "
+                         + "; ".join(bad[:5]) + (f" (and {len(bad) - 5} more)"
+                                                  if len(bad) > 5 else "")
+                         + ": commission the machine at a second load there")
+    return add_twin_columns(table, baseline, desc)

@@ -170,4 +170,154 @@ def test_gearcm_run_refuses_the_twin_set_on_a_one_load_baseline():
     t = _twin_table(_description(), np.ones(1025), np.zeros(1025))
     one_load = t[t.torque_nm == 10.0]
     with pytest.raises(UserError, match="two loads"):
-        _with_twin(one_load, None)
+        _with_twin(one_load, _description())
+
+
+def test_the_description_is_plain_data_and_comes_back_equal():
+    """A gearbox unlike the defaults (elastic body with bores, another rig, another mesh
+    model) survives to_dict / from_dict equal (so the cached profiles are shared), holds
+    builtins only, and a damaged one is a clear error."""
+    from synth.chain import RecordRequest
+    from synth.dynamics import DynamicsParams
+    from synth.exceptions import InputError
+    from synth.params import paper_pair
+    from synth.tvms import MeshModel
+
+    pair = paper_pair(teeth=31, face_width=12e-3)
+    req = RecordRequest(pair=pair, mesh_model=MeshModel(body="elastic", hertz="constant"),
+                        dynamics=DynamicsParams.from_pair(pair, bearing_stiffness=5e7))
+    desc = TwinDescription.from_request(req)
+    d = desc.to_dict()
+
+    def builtins_only(v) -> bool:
+        if isinstance(v, dict):
+            return all(isinstance(k, str) and builtins_only(x) for k, x in v.items())
+        return v is None or type(v) in (str, int, float, bool)
+
+    assert builtins_only(d)
+    back = TwinDescription.from_dict(d)
+    assert back == desc and hash(back) == hash(desc)
+    assert back.pair.pinion.teeth == 31 and back.dynamics.bearing_stiffness == 5e7
+    with pytest.raises(InputError, match="twin description"):
+        TwinDescription.from_dict({**d, "dynamics": {**d["dynamics"], "mass": 1.0}})
+    with pytest.raises(InputError, match="twin description"):
+        TwinDescription.from_dict({k: v for k, v in d.items() if k != "pair"})
+
+
+def _twin_model_table():
+    """The records of :func:`_twin_table` with two more scored ones, a residual that is not
+    0 on healthy records, and machine 'm0' commissioned at 6 / 10 / 14 N m (repeat 0)."""
+    t = _twin_table(_description(), np.ones(1025), np.zeros(1025))
+    t = pd.concat([t, t.iloc[3:].assign(repeat=2, seed=[7, 8], scenario_id=["a", "b"])],
+                  ignore_index=True)
+    rng = np.random.default_rng(0)
+    t["ord_tsa"] = [a + 1e-9 * rng.standard_normal(a.size) for a in t["ord_tsa"]]
+    t["scenario_index"] = np.arange(len(t))
+    return t
+
+
+@pytest.mark.filterwarnings("ignore:divide by zero:RuntimeWarning")
+def test_a_twin_model_file_predicts_a_table_without_the_twin_column(tmp_path):
+    """A model of ``resid-snr-twin`` keeps its twin through a skops file (no new trusted
+    type) and ``gearcm predict`` on a table without the twin column gives what it gives
+    on the table with the column as ``gearcm run`` adds it; a baseline with one load at
+    the records' speed is a clear error, not a NaN feature."""
+    from learn.baseline import TWIN_COLUMN, HealthyBaseline, split_baseline
+    from learn.commands.predict import predict_files
+    from learn.commands.run import _with_twin
+    from learn.models import train
+    from learn.persist import load_model, save_model, untrusted_types
+    from synth.exceptions import InputError
+
+    desc = _description()
+    t = _twin_model_table()
+    with_cols = _with_twin(t, desc)                        # gearcm run's path
+    base, rest = split_baseline(with_cols, "repeat0")
+    model = train(rest, kind="rf-balanced", search=False, mode="baseline", baseline=base,
+                  features=["f0"], feature_set="resid-snr-twin", twin=desc)
+    path = save_model(model, tmp_path / "twin.skops")
+    assert untrusted_types(path) == []
+    loaded = load_model(path)
+    assert loaded.twin == desc.to_dict() and loaded.twin_description == desc
+
+    # the design itself: the twin columns computed from the file's description are the run's
+    hb = HealthyBaseline.from_table(base, ["f0"])
+    plain = rest.drop(columns=[TWIN_COLUMN])
+    X = loaded.design_matrix(plain, hb)
+    np.testing.assert_array_equal(X, model.design_matrix(rest, hb))
+    twin_cols = [loaded.design_names.index(n) for n in ("b_resid_twin", "b_resid_twin_band")]
+    assert np.isfinite(X[:, twin_cols]).all()
+    cracked = rest["crack_level_pct"].to_numpy() > 0
+    assert X[cracked, twin_cols[0]] == pytest.approx(1.0, abs=0.05)   # the twin's own crack
+
+    # gearcm predict MODEL DATA: the same predictions with and without the column
+    t.to_parquet(tmp_path / "plain.parquet")
+    with_cols.to_parquet(tmp_path / "with.parquet")
+    got = predict_files(path, tmp_path / "plain.parquet", tmp_path / "p1")
+    ref = predict_files(path, tmp_path / "with.parquet", tmp_path / "p2")
+    assert got["n_records"] == ref["n_records"] == len(rest)
+    pd.testing.assert_frame_equal(pd.read_parquet(got["predictions"]),
+                                  pd.read_parquet(ref["predictions"]))
+
+    # a baseline with one load at the records' speed: the twin has no slope to read
+    with pytest.raises(InputError, match=r"two loads or more.*1000 rpm: 10 N m only"):
+        predict_files(path, tmp_path / "plain.parquet", tmp_path / "p3",
+                      baseline=_one_load(base, tmp_path))
+    # a model without a stored twin says what the table lacks
+    model.twin = None
+    with pytest.raises(InputError, match="no 'twin_profile' column"):
+        model.design_matrix(plain, hb)
+
+
+def _one_load(base, tmp_path):
+    path = tmp_path / "one-load.parquet"
+    base[base.torque_nm == 10.0].drop(columns=["twin_profile"]).to_parquet(path)
+    return path
+
+
+def test_an_old_model_file_without_a_twin_still_reads():
+    """Model dicts written before the twin was stored (no ``twin`` key) load with none, and
+    models of other feature sets write no key (their files are as before)."""
+    from learn.models import TrainedModel
+
+    t = _twin_model_table()
+    base, rest = t[t.repeat == 0], t[t.repeat > 0]
+    from learn.models import train
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        model = train(rest, kind="rf", search=False, mode="baseline", baseline=base,
+                      features=["f0"], feature_set="resid-snr")
+    d = model.to_dict()
+    assert "twin" not in d
+    assert TrainedModel.from_dict(d).twin is None
+
+
+@pytest.mark.filterwarnings("ignore:divide by zero:RuntimeWarning")
+def test_gearcm_evaluate_computes_the_twin_column_as_gearcm_run_does(tmp_path):
+    """``gearcm evaluate`` of a twin model on a table without the column: the column it
+    computes (the refitted recipes of the splits read the table's) is the run's, value for
+    value, and the saved model's scores are those on the run's table."""
+    from learn.baseline import TWIN_COLUMN, split_baseline
+    from learn.commands import evaluate as ev
+    from learn.commands.run import _with_twin
+    from learn.models import train
+    from learn.persist import save_model
+
+    desc = _description()
+    t = _twin_model_table()
+    with_cols = _with_twin(t, desc)
+    base, rest = split_baseline(with_cols, "repeat0")
+    model = train(rest, kind="rf-balanced", search=False, mode="baseline", baseline=base,
+                  features=["f0"], feature_set="resid-snr-twin", twin=desc)
+    got = ev._with_twin(model, t, "auto")
+    assert np.array_equal(np.stack(got[TWIN_COLUMN]), np.stack(with_cols[TWIN_COLUMN]),
+                          equal_nan=True)
+    path = save_model(model, tmp_path / "twin.skops")
+    t.to_parquet(tmp_path / "plain.parquet")
+    with_cols.to_parquet(tmp_path / "with.parquet")
+    reports = [ev.evaluate_files(path, tmp_path / f"{name}.parquet", tmp_path / f"r-{name}",
+                                 split="none", importance_repeats=0)
+               for name in ("plain", "with")]
+    for key in ("n", "macro_f1", "mae_pct", "confusion"):
+        assert reports[0][key] == reports[1][key]

@@ -107,7 +107,7 @@ def evaluate_files(model: str | Path, features: str | Path, out: str | Path | No
         out = Path(model).parent / f"{Path(model).stem}-report-{split or 'none'}"
     check_folder(out, "report", allow_unmarked=True)  # refuse a wrong folder before the work
     trained = load_model(model)
-    table = read_feature_table(features)
+    table = _with_twin(trained, read_feature_table(features), baseline_select)
     if split == "shift":
         return shift_files(trained, table, out, held_out=held_out,
                            detectability=detectability, baseline_select=baseline_select,
@@ -131,6 +131,21 @@ def evaluate_files(model: str | Path, features: str | Path, out: str | Path | No
                                                       baseline_scope=baseline_scope, seed=seed,
                                                       workers=workers)
     return report
+
+
+def _with_twin(model, table, baseline_select: str):
+    """``table`` with the twin column of a model of the feature set ``resid-snr-twin``
+    (computed by the model's stored twin where the table lacks it), every record's over
+    the loads of the table's commissioning baseline (``baseline_select``), as ``gearcm
+    run`` adds it: the refitted recipes of the splits read the column, not the model."""
+    if not model.reads_twin:
+        return table
+    from learn.baseline import TWIN_COLUMN, split_baseline
+
+    if TWIN_COLUMN in table.columns:
+        return table
+    base, _ = split_baseline(table, baseline_select)
+    return model.with_twin_columns(table, base)
 
 
 def model_recipe(model):

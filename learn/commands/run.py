@@ -178,13 +178,19 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     shutdown_pools()
     t = time.perf_counter()
     table = read_feature_table(out / "features")
+    twin = None
     if feature_set == "resid-snr-twin":
+        from learn.twin import TwinDescription
+
         t_twin = time.perf_counter()
-        table = _with_twin(table, spec_obj)
+        twin = TwinDescription.from_spec(spec_obj)
+        table = _with_twin(table, twin)
         times["twin_s"] = time.perf_counter() - t_twin
     baseline, scored = split_baseline(table, BASELINE_SELECT)
+    # the model keeps the twin's description: predict / evaluate compute the twin columns
+    # of tables without them
     model = train(scored, kind=kind, search=False, mode="baseline", baseline=baseline,
-                  feature_set=feature_set,
+                  feature_set=feature_set, twin=twin,
                   progress=progress_bar("gearcm train", enabled=progress, unit="fit"))
     model_path = save_model(model, out / "model.skops")
     times["train_s"] = time.perf_counter() - t
@@ -210,18 +216,19 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     return summary
 
 
-def _with_twin(table, spec_obj):
-    """The table with each record's twin profile (learn.twin.add_twin_columns) at its
-    stated speed and load, its load slope over the loads of the run's baseline."""
+def _with_twin(table, desc):
+    """The table with each record's twin profile (learn.twin.add_twin_columns, the twin
+    ``desc``: learn.twin.TwinDescription) at its stated speed and load, its load slope
+    over the loads of the run's baseline."""
     from learn.baseline import split_baseline
-    from learn.twin import TwinDescription, add_twin_columns, baseline_loads
+    from learn.twin import add_twin_columns, baseline_loads
 
     base, _ = split_baseline(table, BASELINE_SELECT)
     if min(len(ld) for ld in baseline_loads(table, base)) < 2:
         # the load slope the twin feature is read against needs two loads at a speed
         raise UserError("--feature-set resid-snr-twin needs the baseline at two loads or "
                         "more at every speed of the spec (torque_nm); this spec has one")
-    return add_twin_columns(table, base, TwinDescription.from_spec(spec_obj))
+    return add_twin_columns(table, base, desc)
 
 
 def headline(report: dict) -> dict:
