@@ -321,3 +321,30 @@ def test_gearcm_evaluate_computes_the_twin_column_as_gearcm_run_does(tmp_path):
                for name in ("plain", "with")]
     for key in ("n", "macro_f1", "mae_pct", "confusion"):
         assert reports[0][key] == reports[1][key]
+
+
+@pytest.mark.filterwarnings("ignore:divide by zero:RuntimeWarning")
+def test_gearcm_train_stores_the_twin_of_its_spec(tmp_path):
+    """``gearcm train --feature-set resid-snr-twin --twin-spec SPEC`` on a table without the
+    twin column: the model holds the spec's twin and predicts the table; the option with
+    another feature set is refused."""
+    from learn.commands.predict import predict_files
+    from learn.commands.train import train_features
+    from learn.persist import load_model
+    from synth.dataset.spec import load_spec
+    from synth.exceptions import InputError
+    from synth.resources import QUICK_RUN_SPEC, data_path
+
+    spec = data_path(QUICK_RUN_SPEC)
+    _twin_model_table().to_parquet(tmp_path / "plain.parquet")
+    kw = dict(mode="baseline", feature_list=["f0"], search=False, baseline_select="repeat0",
+              group_by="rpm", twin_spec=spec)
+    train_features(tmp_path / "plain.parquet", tmp_path / "m.skops",
+                   feature_set="resid-snr-twin", **kw)
+    model = load_model(tmp_path / "m.skops")
+    assert model.twin_description == TwinDescription.from_spec(load_spec(spec))
+    got = predict_files(tmp_path / "m.skops", tmp_path / "plain.parquet", tmp_path / "p")
+    assert got["n_records"] == 4
+    with pytest.raises(InputError, match="--twin-spec goes with"):
+        train_features(tmp_path / "plain.parquet", tmp_path / "n.skops",
+                       feature_set="resid-snr", **kw)

@@ -79,6 +79,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "residual against the baseline and over the record's noise: "
                              "gearcm run's pipeline, with --model rf-balanced); "
                              "default %(default)s")
+    parser.add_argument("--twin-spec", type=Path, default=None, metavar="SPEC",
+                        help="--feature-set resid-snr-twin: the dataset spec whose gearbox the "
+                             "simulated twin describes (learn.twin); the model stores the "
+                             "twin, computes FEATURES' twin column when it lacks it, and "
+                             "gearcm predict / evaluate compute it for tables without it")
 
 
 def train_features(features: str | Path, out: str | Path, *, kind: str = DEFAULT_KIND,
@@ -89,14 +94,18 @@ def train_features(features: str | Path, out: str | Path, *, kind: str = DEFAULT
                    mode: str = "plain", baseline_select: str = "auto",
                    context: bool = False, feature_set: str = "all",
                    healthy_relative: bool = False, drop_nan_features: bool = False,
-                   progress=None) -> dict:
-    """Read a feature table, train, save the model to ``out``; returns the summary dict."""
+                   progress=None, twin_spec: str | Path | None = None) -> dict:
+    """Read a feature table, train, save the model to ``out``; returns the summary dict.
+
+    ``twin_spec``: feature set ``resid-snr-twin``, the spec of the simulated twin's
+    gearbox (:meth:`learn.twin.TwinDescription.from_spec`), stored in the model."""
     from learn.data import CONDITION_COLUMNS, SeverityBins, read_feature_table
     from learn.models import train
     from learn.persist import check_model_path, save_model
 
     bins = SeverityBins(tuple(levels_pct), None if edges_pct is None else tuple(edges_pct))
     check_model_path(out)  # refuse a wrong --out before the training, not after
+    twin = _twin_of(twin_spec, feature_set, mode)
     table = read_feature_table(features)
     if group_by not in table.columns:
         labels = [c for c in table.columns if c in CONDITION_COLUMNS]
@@ -111,7 +120,7 @@ def train_features(features: str | Path, out: str | Path, *, kind: str = DEFAULT
                   search=search, group_by=group_by, random_state=seed, mode=mode,
                   baseline=baseline, context=context, feature_set=feature_set,
                   healthy_relative=healthy_relative, drop_nan_features=drop_nan_features,
-                  progress=progress)
+                  progress=progress, twin=twin)
     path = save_model(model, out)
     info = model.info
     return {"model": str(path), "kind": kind, "n_records": info["n_records"],
@@ -130,6 +139,21 @@ def train_features(features: str | Path, out: str | Path, *, kind: str = DEFAULT
             "inner_cv_mae_pct": info.get("regressor_inner_mae_pct")}
 
 
+def _twin_of(twin_spec, feature_set: str, mode: str):
+    """The twin of ``--twin-spec`` (None without it), refused with another feature set."""
+    if twin_spec is None:
+        return None
+    if feature_set != "resid-snr-twin" or mode != "baseline":
+        raise InputError("--twin-spec goes with --mode baseline --feature-set resid-snr-twin")
+    from learn.twin import TwinDescription
+    from synth.dataset.spec import load_spec
+
+    try:
+        return TwinDescription.from_spec(load_spec(twin_spec))
+    except ValueError as exc:    # a SpecError, or a spec of several gearboxes
+        raise InputError(f"--twin-spec {twin_spec}: {exc}") from None
+
+
 def run(args: argparse.Namespace) -> dict:
     try:
         summary = train_features(args.features, args.out, kind=args.model,
@@ -141,6 +165,7 @@ def run(args: argparse.Namespace) -> dict:
                                  feature_set=args.feature_set,
                                  healthy_relative=args.healthy_relative,
                                  drop_nan_features=args.drop_nan_features,
+                                 twin_spec=args.twin_spec,
                                  progress=progress_bar("gearcm train", enabled=not args.json,
                                                        unit="fit"))
     except InputError:  # bad input; any other error is a bug the CLI reports as one
