@@ -23,8 +23,9 @@ MODES = ("plain", "baseline")
 #: ``resid-snr-stiffness``: ``resid-snr`` and the residual over the baseline's
 #: load-proportional part (learn.baseline.STIFFNESS_FEATURES; measured, not the default).
 #: ``resid-snr-twin``: ``resid-snr`` and the same residual against a simulated twin's
-#: dynamic profile per harmonic (learn.baseline.TWIN_FEATURES, learn.twin; the table needs
-#: the ``twin_profile`` column: gearcm run --feature-set resid-snr-twin; not the default).
+#: dynamic profile per harmonic (learn.baseline.TWIN_FEATURES, learn.twin; the model stores
+#: the twin and computes the ``twin_profile`` column of a table without it: gearcm run
+#: --feature-set resid-snr-twin, gearcm train --twin-spec; not the default).
 FEATURE_SETS = ("all", "order", "core", "core-snr", "resid-snr", "resid-snr-stiffness",
                 "resid-snr-twin", "raw")
 #: Nominal crack level of each default severity class [%] (:class:`learn.data.SeverityBins`).

@@ -306,7 +306,8 @@ class TrainedModel:
     @property
     def reads_twin(self) -> bool:
         """Whether the design holds the twin-referenced residuals (feature set
-        ``resid-snr-twin``; the table must carry learn.baseline.TWIN_COLUMN)."""
+        ``resid-snr-twin``: the table's learn.baseline.TWIN_COLUMN, or the stored ``twin``
+        computes it)."""
         from learn.baseline import TWIN_FEATURES
 
         return any(n in TWIN_FEATURES for n in (self.design_names or []))
