@@ -93,6 +93,8 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
             base, table = split_baseline(table, "repeat0")
         n_base = len(base)
         hb = HealthyBaseline.from_table(base, trained.feature_names)
+        # once here, not in each of predict_table's three design matrices
+        table = trained.with_twin_columns(table, base)
         off_point = int(np.sum(hb.nearest_distance(table) > OFF_POINT_DISTANCE))
     pred = trained.predict_table(table, hb)
     keep = [c for c in KEEP if c in table.columns]
