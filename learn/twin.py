@@ -244,6 +244,20 @@ def one_load_points(table: pd.DataFrame, baseline: pd.DataFrame) -> list[str]:
     return list(dict.fromkeys(found))
 
 
+def _other_gearbox(table: pd.DataFrame, desc: TwinDescription) -> str:
+    """What the table's own columns say differs from the twin (tooth counts, sampling
+    rate), or ''."""
+    said = {"pinion_teeth": int(desc.pair.pinion.teeth), "gear_teeth": int(desc.pair.gear.teeth),
+            "fs_hz": 2 * float(desc.band_hz)}
+    out = []
+    for col, value in said.items():
+        if col in table.columns:
+            seen = sorted(set(pd.to_numeric(table[col], errors="coerce").dropna().tolist()))
+            if any(not np.isclose(v, value, rtol=1e-9) for v in seen):
+                out.append(f"{col} {', '.join(f'{v:g}' for v in seen)} against {value:g}")
+    return "; ".join(out)
+
+
 def ensure_twin_columns(table: pd.DataFrame, baseline: pd.DataFrame,
                         desc: TwinDescription | None) -> pd.DataFrame:
     """``table`` with :data:`TWIN_COLUMN` (:func:`add_twin_columns` over ``baseline``'s
@@ -266,6 +280,11 @@ def ensure_twin_columns(table: pd.DataFrame, baseline: pd.DataFrame,
                              "baseline's; the table or the baseline has no such column")
     if len(baseline) == 0:
         raise InputError("the twin columns need the machine's healthy baseline records")
+    other = _other_gearbox(table, desc)
+    if other:
+        raise InputError(f"the records are not of the gearbox the model's twin describes "
+                         f"({other}): a twin of another gearbox would read them wrong; add "
+                         f"their own twin column (learn.twin.add_twin_columns)")
     bad = one_load_points(table, baseline)
     if bad:
         raise InputError("the twin's load slope needs the baseline at two loads or more at "

@@ -263,6 +263,12 @@ def test_a_twin_model_file_predicts_a_table_without_the_twin_column(tmp_path):
     with pytest.raises(InputError, match=r"two loads or more.*1000 rpm: 10 N m only"):
         predict_files(path, tmp_path / "plain.parquet", tmp_path / "p3",
                       baseline=_one_load(base, tmp_path))
+    # records of another gearbox or sampling rate than the twin's are refused
+    with pytest.raises(InputError, match="pinion_teeth 31 against 36"):
+        loaded.design_matrix(plain.assign(pinion_teeth=31), hb)
+    with pytest.raises(InputError, match="fs_hz 51200 against 25600"):
+        loaded.design_matrix(plain.assign(fs_hz=51200.0), hb)
+    np.testing.assert_array_equal(loaded.design_matrix(plain.assign(fs_hz=25600.0), hb), X)
     # a model without a stored twin says what the table lacks
     model.twin = None
     with pytest.raises(InputError, match="no 'twin_profile' column"):
