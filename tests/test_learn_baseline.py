@@ -170,6 +170,17 @@ def test_mesh_band_and_band_energies_by_hand():
 
 
 
+def _gear_signal(fs, z, rpm, duration):
+    """(t, gear, tooth, pulses): a shaft-locked mesh signal of 11 harmonics, one tooth's
+    Gaussian window (a crack modulates the mesh signal there) and the tachometer pulses."""
+    f_r = rpm / 60
+    t = np.arange(int(fs * duration)) / fs
+    phase = f_r * t
+    gear = sum(np.cos(2 * np.pi * h * z * phase + h) / h for h in range(1, 12))
+    tooth = np.exp(-0.5 * ((np.mod(phase, 1.0) - 0.5) * z / 1.5) ** 2)
+    return t, gear, tooth, np.arange(1, int(f_r * t[-1]) + 1) / f_r
+
+
 def test_the_noise_referenced_residual_of_a_healthy_record_is_one():
     """Two records of one shaft-locked gear signal plus white noise (σ = 0.3, 0.5 s at
     900 rpm and 1 s at 1300 rpm, 25.6 kHz): the mesh-band residual of one against the
@@ -189,12 +200,7 @@ def test_the_noise_referenced_residual_of_a_healthy_record_is_one():
     k, p = common_band(z, 20)
 
     def pair_values(duration, rpm, seeds, crack=0.0):
-        f_r = rpm / 60
-        t = np.arange(int(fs * duration)) / fs
-        phase = f_r * t
-        gear = sum(np.cos(2 * np.pi * h * z * phase + h) / h for h in range(1, 12))
-        tooth = np.exp(-0.5 * ((np.mod(phase, 1.0) - 0.5) * z / 1.5) ** 2)
-        pulses = np.arange(1, int(f_r * t[-1]) + 1) / f_r
+        t, gear, tooth, pulses = _gear_signal(fs, z, rpm, duration)
 
         def record(seed, c):
             x = gear * (1 + c * tooth) + 0.3 * np.random.default_rng(seed).standard_normal(t.size)
@@ -815,12 +821,7 @@ def test_a_tone_no_record_resolves_from_a_whole_order_is_left_out(monkeypatch):
 
     fs, z, rpm, duration = 25600.0, 36, 700.0, 2.0
     k, p = common_band(z, 20)
-    f_r = rpm / 60
-    t = np.arange(int(fs * duration)) / fs
-    phase = f_r * t
-    gear = sum(np.cos(2 * np.pi * h * z * phase + h) / h for h in range(1, 12))
-    tooth = np.exp(-0.5 * ((np.mod(phase, 1.0) - 0.5) * z / 1.5) ** 2)
-    pulses = np.arange(1, int(f_r * t[-1]) + 1) / f_r
+    t, gear, tooth, pulses = _gear_signal(fs, z, rpm, duration)
 
     def record(seed, crack, tone, phi):
         rng = np.random.default_rng(seed)
