@@ -83,7 +83,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="--feature-set resid-snr-twin: the dataset spec whose gearbox the "
                              "simulated twin describes (learn.twin); the model stores the "
                              "twin, computes FEATURES' twin column when it lacks it, and "
-                             "gearcm predict / evaluate compute it for tables without it")
+                             "gearcm predict / evaluate compute it for tables without it "
+                             "(default: none; then every table needs the column)")
 
 
 def train_features(features: str | Path, out: str | Path, *, kind: str = DEFAULT_KIND,
