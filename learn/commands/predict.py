@@ -12,7 +12,9 @@ read "don't trust this answer", not a confident wrong one).  Written to
 A baseline-mode model needs the machine's healthy baseline: ``--baseline``
 (a feature table or dataset folder of healthy commissioning records), or else
 the records of DATA with crack level 0 and repeat 0 (which are then the
-baseline and not predicted).
+baseline and not predicted).  A model of the feature set ``resid-snr-twin`` computes the
+records' twin profiles (learn.twin) from the twin it stores when DATA lacks the column, over
+the baseline's loads at each record's speed (two or more, else a clear error).
 """
 
 from __future__ import annotations
@@ -91,6 +93,8 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
             base, table = split_baseline(table, "repeat0")
         n_base = len(base)
         hb = HealthyBaseline.from_table(base, trained.feature_names)
+        # once here, not in each of predict_table's three design matrices
+        table = trained.with_twin_columns(table, base)
         off_point = int(np.sum(hb.nearest_distance(table) > OFF_POINT_DISTANCE))
     pred = trained.predict_table(table, hb)
     keep = [c for c in KEEP if c in table.columns]
