@@ -186,14 +186,16 @@ def dynamic_profile(desc: TwinDescription, rpm: float, torque: float,
     return phi, beta
 
 
-def baseline_loads(table: pd.DataFrame, baseline: pd.DataFrame) -> list[tuple[float, ...]]:
-    """Per record of ``table``: the loads of its machine's baseline at the baseline speed
-    nearest its own (the loads :meth:`learn.baseline.HealthyBaseline.reference` fits the
-    measured slope over)."""
-    mach = table["machine_id"].astype(str).to_numpy() if "machine_id" in table.columns \
-        else np.zeros(len(table), dtype=str)
-    bmach = baseline["machine_id"].astype(str).to_numpy() if "machine_id" in baseline.columns \
-        else np.zeros(len(baseline), dtype=str)
+def _machine_ids(df: pd.DataFrame) -> np.ndarray:
+    return df["machine_id"].astype(str).to_numpy() if "machine_id" in df.columns \
+        else np.zeros(len(df), dtype=str)
+
+
+def _baseline_points(table: pd.DataFrame,
+                     baseline: pd.DataFrame) -> list[tuple[str, float, tuple[float, ...]]]:
+    """Per record of ``table``: (machine, its machine's baseline speed nearest the record's
+    own, the baseline's loads there)."""
+    mach, bmach = _machine_ids(table), _machine_ids(baseline)
     b_rpm = baseline["rpm"].to_numpy(dtype=float)
     b_tq = baseline["torque_nm"].to_numpy(dtype=float)
     out = []
@@ -202,9 +204,16 @@ def baseline_loads(table: pd.DataFrame, baseline: pd.DataFrame) -> list[tuple[fl
         if not own.any():
             raise InputError(f"machine {m!r}: no baseline record for the twin's load slope")
         speeds = b_rpm[own]
-        near = speeds[np.argmin(np.abs(np.log(speeds / n)))]
-        out.append(tuple(sorted(set(b_tq[own & (b_rpm == near)].tolist()))))
+        near = float(speeds[np.argmin(np.abs(np.log(speeds / n)))])
+        out.append((str(m), near, tuple(sorted(set(b_tq[own & (b_rpm == near)].tolist())))))
     return out
+
+
+def baseline_loads(table: pd.DataFrame, baseline: pd.DataFrame) -> list[tuple[float, ...]]:
+    """Per record of ``table``: the loads of its machine's baseline at the baseline speed
+    nearest its own (the loads :meth:`learn.baseline.HealthyBaseline.reference` fits the
+    measured slope over)."""
+    return [loads for _, _, loads in _baseline_points(table, baseline)]
 
 
 def add_twin_columns(table: pd.DataFrame, baseline: pd.DataFrame, desc: TwinDescription,
@@ -227,20 +236,12 @@ def add_twin_columns(table: pd.DataFrame, baseline: pd.DataFrame, desc: TwinDesc
     return out
 
 
-
 def one_load_points(table: pd.DataFrame, baseline: pd.DataFrame) -> list[str]:
     """The (machine, baseline speed, load) of each record of ``table`` whose baseline has a
     single load at the speed it is read at (the twin's load slope needs two), once each."""
-    mach = table["machine_id"].astype(str).to_numpy() if "machine_id" in table.columns \
-        else np.zeros(len(table), dtype=str)
-    b_rpm = baseline["rpm"].to_numpy(dtype=float)
-    found = []
-    for m, n, ld in zip(mach, table["rpm"].to_numpy(dtype=float),
-                        baseline_loads(table, baseline), strict=True):
-        if len(ld) < 2:
-            near = b_rpm[np.argmin(np.abs(np.log(b_rpm / n)))]
-            found.append(f"machine {m!r} at {near:g} rpm: {ld[0]:g} N m only"
-                         if m else f"{near:g} rpm: {ld[0]:g} N m only")
+    found = [f"machine {m!r} at {near:g} rpm: {ld[0]:g} N m only" if m else
+             f"{near:g} rpm: {ld[0]:g} N m only"
+             for m, near, ld in _baseline_points(table, baseline) if len(ld) < 2]
     return list(dict.fromkeys(found))
 
 
