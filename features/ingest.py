@@ -4,7 +4,7 @@
 channel, a tachometer channel or a stated speed, the sampling rate);
 :func:`ingest` cuts recordings into records and writes them as a dataset
 folder like ``gearcm generate`` does (``parquet/part-*.parquet``,
-``mcap/part-*.mcap``, ``manifest.json``, format ``gearcm-dataset/1``), so
+``mcap/part-*.mcap``, ``manifest.json``, format ``gearcm-dataset/2``), so
 that ``gearcm features``, ``gearcm evaluate`` and ``gearcm predict`` run on
 them.  Labels are optional: a record without a known crack level has
 ``crack_level_pct`` NaN (Parquet) / null (MCAP); ``healthy=True`` marks the
@@ -55,7 +55,8 @@ SUFFIXES = {".wav": "wav", ".csv": "csv", ".txt": "csv", ".tdms": "tdms", ".h5":
 MAX_BYTES = 1 << 30
 TIME_COLUMNS = ("time_s", "time", "t")
 FS_ATTRS = ("fs_hz", "sampling_rate", "fs", "sample_rate")
-FORMAT = "gearcm-dataset/1"
+#: The dataset layout ingest writes: the generator's (synth.dataset.manifest.FORMAT).
+FORMAT = "gearcm-dataset/2"
 INGEST_FORMAT = "gearcm-ingest/1"
 
 
@@ -446,10 +447,12 @@ def _shard_table(labels: dict, chunk, info: dict, o: IngestOptions):
         typ = getattr(pa, _TYPES.get(k, "float64"))()
         arrays.append(pa.array(v, type=typ))
         fields.append(pa.field(k, typ))
-    for ch, idx in (("accel_y", 2), ("tach", 3)):
-        arrays.append(pa.array([r[idx].astype(np.float32) for r in chunk],
-                               type=pa.list_(pa.float32())))
-        fields.append(pa.field(ch, pa.list_(pa.float32())))
+    from synth.dataset.waveforms import WAVEFORM_ENCODING, WAVEFORM_TYPE, waveform_array
+
+    for ch, idx in (("accel_y", 2), ("tach", 3)):   # the generator's waveform columns
+        arrays.append(waveform_array([r[idx] for r in chunk]))
+        fields.append(pa.field(ch, WAVEFORM_TYPE, nullable=False,
+                               metadata={"encoding": WAVEFORM_ENCODING}))
     meta = dict(info, units={"accel_y": o.unit, "tach": "1"})
     schema = pa.schema(fields, metadata={b"gearcm": json.dumps(
         meta, sort_keys=True, separators=(",", ":")).encode()})

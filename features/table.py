@@ -89,6 +89,9 @@ from synth.dataset.journal import (
     write_shard_pair,
 )
 from synth.dataset.manifest import (
+    FORMATS as DATASET_FORMATS,
+)
+from synth.dataset.manifest import (
     MANIFEST_SCHEMA,
     atomic_write_bytes,
     check_against_schema,
@@ -96,6 +99,7 @@ from synth.dataset.manifest import (
     load_json_file,
     shard_schema,
 )
+from synth.dataset.waveforms import is_waveform_type, waveform_rows
 from synth.exceptions import InputError
 from synth.folders import inside, prepare_folder, remove_folder, replace_folder
 from synth.parallel import prestart, run_unordered, worker_count
@@ -115,7 +119,6 @@ __all__ = ["AVERAGE_COLUMN", "LEAK_COLUMN", "NOISE_COLUMN", "FeatureOptions", "T
            "read_info", "record_teeth"]
 
 FORMAT = "gearcm-features/1"
-DATASET_FORMAT = "gearcm-dataset/1"
 MANIFEST = "manifest.json"
 METADATA_KEY = b"gearcm"
 #: Columns that must be equal for two records to share an operating point.
@@ -303,13 +306,11 @@ def _read_error(path: str, exc: Exception) -> ValueError:
 
 
 def _list_rows(column: pa.ChunkedArray | pa.Array) -> list[np.ndarray]:
-    """The rows of a list<float> column as float64 arrays (views of one flat buffer)."""
-    arr = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
-    if arr.null_count:
-        raise InputError("null waveform")
-    offsets = _as_numpy(arr.offsets)
-    flat = _as_numpy(arr.values).astype(np.float64)
-    return [flat[offsets[i]:offsets[i + 1]] for i in range(len(arr))]
+    """The rows of a waveform column (either layout, :func:`synth.dataset.waveforms.
+    waveform_rows`) as float64 arrays (views of one flat buffer)."""
+    samples, offsets = waveform_rows(column)
+    flat = samples.astype(np.float64)
+    return [flat[offsets[i]:offsets[i + 1]] for i in range(len(offsets) - 1)]
 
 
 #: Healthy partner records kept per worker process between shards [bytes]: the cracked
@@ -530,9 +531,10 @@ def _dataset_manifest(folder: Path) -> tuple[dict, str]:
     if not path.is_file():
         raise InputError(f"{folder}: no manifest.json; not a gearcm dataset folder (make one "
                          "with gearcm generate)")
-    manifest, raw = load_json_file(path, f"{DATASET_FORMAT} manifest")
-    if not isinstance(manifest, dict) or manifest.get("format") != DATASET_FORMAT:
-        raise InputError(f"{path}: not a {DATASET_FORMAT} manifest")
+    manifest, raw = load_json_file(path, "gearcm dataset manifest")
+    if not isinstance(manifest, dict) or manifest.get("format") not in DATASET_FORMATS:
+        raise InputError(f"{path}: not a gearcm dataset manifest of a layout this version "
+                         f"reads ({', '.join(DATASET_FORMATS)})")
     check_against_schema(manifest, MANIFEST_SCHEMA, path)
     if not manifest.get("complete"):
         raise InputError(f"{folder}: the dataset is incomplete (interrupted run); rerun gearcm "
@@ -584,10 +586,11 @@ def plan_dataset(dataset: str | Path, options: FeatureOptions, *, verify: bool =
                         options.tsa else "no such channel (see --channel)")
                 raise InputError(f"{s['parquet']}: the records have no channel {ch!r}: {what}; "
                                  f"columns: {schema.names}")
-            if not pa.types.is_list(schema.field(ch).type):
-                raise InputError(f"{s['parquet']}: column {ch!r} is not a waveform (list) column")
-        scalar = tuple(f.name for f in schema if not pa.types.is_list(f.type)
-                       and not pa.types.is_large_list(f.type))
+            if not is_waveform_type(schema.field(ch).type):
+                raise InputError(f"{s['parquet']}: column {ch!r} is not a waveform column "
+                                 f"(binary float32 or list<float32>; it is "
+                                 f"{schema.field(ch).type})")
+        scalar = tuple(f.name for f in schema if not is_waveform_type(f.type))
         if carry is None:
             carry = scalar
             absent = [c for c in REQUIRED_LABELS if c not in carry]

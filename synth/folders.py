@@ -33,7 +33,8 @@ from synth.files import atomic_write_bytes
 MARKER = "gearcm-folder.json"
 KINDS = ("dataset", "features", "report", "run", "stiffness", "simulate", "fe")
 #: manifest.json format -> kind, for folders written before the marker.
-_MANIFEST_KINDS = {"gearcm-dataset/1": "dataset", "gearcm-features/1": "features"}
+_MANIFEST_KINDS = {"gearcm-dataset/1": "dataset", "gearcm-dataset/2": "dataset",
+                   "gearcm-features/1": "features"}
 _WHAT = {"dataset": "dataset (gearcm generate)", "features": "feature table (gearcm features)",
          "report": "evaluation report (gearcm evaluate)", "run": "gearcm run folder",
          "stiffness": "gearcm stiffness folder", "simulate": "gearcm simulate folder",

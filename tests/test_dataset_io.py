@@ -57,14 +57,26 @@ def test_parquet_layout_and_metadata(dataset):
     files = sorted((out / "parquet").glob("*.parquet"))
     assert [f.name for f in files] == ["part-00000.parquet", "part-00001.parquet",
                                        "part-00002.parquet"]  # 8 records, 3 per shard
+    # layout gearcm-dataset/2: a waveform is the bytes of its float32 samples
     expected = pa.schema([pa.field(n, t) for n, t in LABEL_FIELDS]
-                         + [pa.field(c, pa.list_(pa.float32())) for c in CHANNELS])
+                         + [pa.field(c, pa.binary(), nullable=False) for c in CHANNELS])
+    scenarios = spec.scenarios()
     for k, f in enumerate(files):
         meta = pq.read_metadata(f)
         assert meta.num_row_groups == 1
         assert meta.num_rows == (3 if k < 2 else 2)
         schema = pq.read_schema(f)
         assert schema.remove_metadata().equals(expected)
+        for c in CHANNELS:
+            assert schema.field(c).metadata[b"encoding"] == b"<f4"
+        columns = [meta.row_group(0).column(i) for i in range(meta.num_columns)]
+        # min / max of the labels only (a waveform's would be of its bytes)
+        assert {c.path_in_schema for c in columns if c.is_stats_set} == \
+            {n for n, _ in LABEL_FIELDS}
+        table = pq.read_table(f)
+        for row, value in enumerate(table.column("accel_y").to_pylist()):
+            rec = doubles.fake_simulate(scenarios[3 * k + row])
+            np.testing.assert_array_equal(np.frombuffer(value, "<f4"), rec.waveforms["accel_y"])
         info = json.loads(schema.metadata[b"gearcm"])
         assert info["spec_hash"] == spec.spec_hash
         assert info["spec"] == spec.config

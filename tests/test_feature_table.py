@@ -11,6 +11,7 @@ of bad input refused by name with nothing left behind.
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -28,6 +29,7 @@ from synth.app.cli import main
 from synth.dataset import Record, generate, loads_spec, read_dataset
 from synth.dataset.manifest import file_sha256
 from synth.dataset.parquet_io import LABEL_FIELDS
+from synth.exceptions import InputError
 
 LABELS = [name for name, _ in LABEL_FIELDS]
 
@@ -407,10 +409,10 @@ def test_nan_or_infinite_samples(tmp_path, value):
     bad = read_dataset(ds).scenario_id.iloc[5]  # in shard 1, row 1
 
     def poison(t):
-        col = t.column("accel_y").to_pylist()
+        col = [np.frombuffer(v, "<f4").copy() for v in t.column("accel_y").to_pylist()]
         col[1][100] = value
         return t.set_column(t.schema.get_field_index("accel_y"), "accel_y",
-                            pa.array(col, type=pa.list_(pa.float32())))
+                            pa.array([v.tobytes() for v in col], type=pa.binary()))
 
     rewrite_shard(ds, "part-00001", poison)
     with pytest.raises(ValueError, match=rf"record {bad}: .*NaN or infinite"):
@@ -571,3 +573,53 @@ def test_failure_with_two_workers_leaves_nothing(tmp_path):
     with pytest.raises(ValueError, match="no pulses"):
         extract_features(ds, tmp_path / "ft", workers=2)
     assert_no_output(tmp_path / "ft")
+
+
+# --- datasets of the previous layout ----------------------------------------------------------
+
+def as_layout_1(ds):
+    """Rewrite a dataset as gearcm-dataset/1 wrote it: list<float32> waveform columns and
+    that format in the manifest and the file metadata (digests fixed)."""
+    from synth.dataset.waveforms import as_list_column
+
+    man = json.loads((ds / "manifest.json").read_text())
+    for s in man["shards"]:
+        path = ds / "parquet" / f"{s['name']}.parquet"
+        table = pq.read_table(path)
+        info = json.loads(table.schema.metadata[b"gearcm"])
+        info["format"] = "gearcm-dataset/1"
+        for k, field in enumerate(table.schema):
+            if pa.types.is_binary(field.type):
+                table = table.set_column(k, pa.field(field.name, pa.list_(pa.float32())),
+                                         as_list_column(table.column(k)))
+        table = table.replace_schema_metadata({b"gearcm": json.dumps(info).encode()})
+        pq.write_table(table, path)
+        s["parquet_sha256"] = file_sha256(path)
+        s["parquet_bytes"] = path.stat().st_size
+    man["format"] = "gearcm-dataset/1"
+    (ds / "manifest.json").write_text(json.dumps(man))
+    return ds
+
+
+def test_a_dataset_of_layout_1_is_read_alike(dataset, table, tmp_path):
+    import shutil
+
+    old = as_layout_1(Path(shutil.copytree(dataset, tmp_path / "old")))
+    assert pa.types.is_list(pq.read_schema(next((old / "parquet").glob("*.parquet")))
+                            .field("accel_y").type)
+    new_rows, old_rows = read_dataset(dataset), read_dataset(old)
+    for ch in ("accel_y", "tach"):
+        for a, b in zip(new_rows[ch], old_rows[ch], strict=True):
+            assert a.dtype == b.dtype == np.float32
+            np.testing.assert_array_equal(a, b)
+    extract_features(old, tmp_path / "ft_old", workers=1)
+    names = FeatureOptions().names()
+    got = read_features(tmp_path / "ft_old").set_index("scenario_id")[names]
+    want = read_features(table[0]).set_index("scenario_id")[names]
+    pd.testing.assert_frame_equal(got, want)
+    # generate does not mix layouts in one folder: it names both and asks for --overwrite
+    with pytest.raises(InputError, match=r"layout gearcm-dataset/1 .*gearcm-dataset/2.*"
+                                         r"--overwrite"):
+        generate(loads_spec(SPEC), old, simulate=doubles.fake_simulate, workers=1)
+    generate(loads_spec(SPEC), old, simulate=doubles.fake_simulate, workers=1, overwrite=True)
+    assert tree_bytes(old) == tree_bytes(dataset)

@@ -55,7 +55,7 @@ def _table(path: Path, out: Path, workers: int | None):
             fmt = json.loads(manifest.read_text(encoding="utf-8")).get("format")
         except ValueError:
             fmt = None
-        if fmt == "gearcm-dataset/1":
+        if fmt in ("gearcm-dataset/1", "gearcm-dataset/2"):   # synth.dataset.manifest.FORMATS
             from features.options import FeatureOptions
             from features.table import extract_features
 

@@ -200,6 +200,12 @@ def prepare_output(out: Path, identity: dict, overwrite: bool) -> dict | None:
             manifest = read_manifest(out)
         except ValueError as exc:
             raise OutputExistsError(f"{exc}; use --overwrite to replace the folder") from None
+        if manifest is not None and manifest.get("format") != FORMAT:
+            # an older layout's shards cannot be kept beside this one's (one pyarrow dataset)
+            raise OutputExistsError(
+                f"{out} holds a dataset of layout {manifest.get('format')} (Parquet waveforms "
+                f"as list<float32>); this version writes {FORMAT}: use --overwrite to "
+                "replace it, or another folder (the old one stays readable)")
         if manifest is not None and manifest.get("identity") != identity:
             if manifest.get("complete") or not manifest.get("failed"):
                 raise OutputExistsError(

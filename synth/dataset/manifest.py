@@ -1,6 +1,7 @@
 """The dataset manifest, ``OUT/manifest.json``: what the folder holds and from what.
 
-Keys: ``format`` (``gearcm-dataset/1``), ``identity`` (spec hash, package
+Keys: ``format`` (``gearcm-dataset/2``; ``/1`` before, whose Parquet waveform columns
+are list<float32>: read too, :mod:`synth.dataset.waveforms`), ``identity`` (spec hash, package
 version, simulator and its calibration-table hash: a folder whose identity
 differs holds another dataset), ``spec`` (the normalised spec), ``n_scenarios``,
 ``records_per_shard``, ``complete`` (false while a run is under way or was
@@ -19,7 +20,11 @@ from pathlib import Path
 from synth.exceptions import InputError
 from synth.files import atomic_write_bytes  # noqa: F401  (re-exported)
 
-FORMAT = "gearcm-dataset/1"
+#: The layout this version writes: /2 holds each Parquet waveform as the bytes of its
+#: float32 samples (a binary column), /1 (before) as list<float32>.
+FORMAT = "gearcm-dataset/2"
+#: The layouts this version reads.
+FORMATS = ("gearcm-dataset/1", FORMAT)
 MANIFEST = "manifest.json"
 #: A shard's name: also its file names, so it may never be a path.
 SHARD_NAME_PATTERN = "^part-[0-9]{5,12}$"
@@ -48,7 +53,7 @@ MANIFEST_SCHEMA = {
     "type": "object",
     "required": ["format", "identity", "spec", "n_scenarios", "records_per_shard", "complete"],
     "properties": {
-        "format": {"const": FORMAT},
+        "format": {"enum": list(FORMATS)},
         "identity": {"type": "object", "additionalProperties": {"type": "string"}},
         "spec": {"type": "object"},
         "n_scenarios": _COUNT,
@@ -107,8 +112,11 @@ def read_manifest(out_dir: str | Path) -> dict | None:
     if not path.exists():
         return None
     manifest, _ = load_json_file(path, f"{FORMAT} manifest")
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
-        raise InputError(f"{path}: not a {FORMAT} manifest")
+    if not isinstance(manifest, dict) or manifest.get("format") not in FORMATS:
+        found = manifest.get("format") if isinstance(manifest, dict) else None
+        raise InputError(f"{path}: not a gearcm dataset manifest of a layout this version "
+                         f"reads ({', '.join(FORMATS)})"
+                         + (f"; it says format {str(found)[:80]!r}" if found else ""))
     check_against_schema(manifest, MANIFEST_SCHEMA, path)
     return manifest
 

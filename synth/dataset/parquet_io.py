@@ -29,11 +29,16 @@ Layout of ``OUT/parquet/`` (a pyarrow dataset; read it with
   gearbox_hash              string          fingerprint of the gearbox's physics
   pinion_teeth, gear_teeth  int32           tooth counts (mesh order = pinion_teeth)
   machine_id                string          (``[realism] machines`` only) m0, m1, ...
-  <channel> ...             list<float32>   one column per ``output.channels``
+  <channel> ...             binary          one column per ``output.channels``: per
+                                            record its n_samples float32 samples,
+                                            little-endian (field metadata ``encoding``
+                                            ``<f4``; :mod:`synth.dataset.waveforms`;
+                                            list<float32> before gearcm-dataset/2)
   ========================  ==============  ====================================
 
   Every column carries field metadata ``unit`` and ``description``
   (:data:`LABEL_DOCS`; a channel's unit is the simulator's, e.g. ``m/s^2``).
+  Min / max statistics are written for the label columns only.
 
 - File (schema) metadata key ``gearcm``: JSON with the normalised spec, its
   SHA-256, the package version, the simulator and calibration-table hash, the
@@ -54,6 +59,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from synth.dataset.spec import Scenario
+from synth.dataset.waveforms import WAVEFORM_ENCODING, WAVEFORM_TYPE, waveform_array
 from synth.exceptions import InputError
 from synth.record import Record
 
@@ -177,20 +183,14 @@ def shard_table(scenarios: Sequence[Scenario], records: Sequence[Record],
     fields = [pa.field(name, typ, metadata={"unit": LABEL_DOCS[name][0],
                                             "description": LABEL_DOCS[name][1]})
               for name, typ in label_set]
-    lengths = np.array([r.n_samples for r in records], dtype=np.int64)
-    if lengths.sum() > np.iinfo(np.int32).max:
-        raise InputError(f"a shard of {len(records)} records holds {lengths.sum()} samples per "
-                         "channel, more than a Parquet list column takes (2**31 - 1); "
-                         "lower dataset.records_per_shard")
-    offsets = arrow_array(np.concatenate([[0], np.cumsum(lengths)]).astype(np.int32), pa.int32())
     for ch in channels:
-        flat = np.concatenate([r.waveforms[ch] for r in records]) if records else \
-            np.zeros(0, np.float32)
-        arrays.append(pa.ListArray.from_arrays(offsets, arrow_array(flat, pa.float32())))
+        arrays.append(waveform_array([r.waveforms[ch] for r in records]))
     units = {ch: records[0].units.get(ch, "") for ch in channels} if records else {}
     for ch in channels:
-        fields.append(pa.field(ch, pa.list_(pa.float32()), metadata={
-            "unit": units.get(ch, ""), "description": f"waveform {ch} sampled at fs_hz"}))
+        fields.append(pa.field(ch, WAVEFORM_TYPE, nullable=False, metadata={
+            "unit": units.get(ch, ""), "encoding": WAVEFORM_ENCODING,
+            "description": f"waveform {ch} sampled at fs_hz: the n_samples float32 samples, "
+                           "little-endian (numpy.frombuffer(value, '<f4'))"}))
     if any(r.metadata for r in records):
         from synth.dataset.mcap_io import metadata_json
 
@@ -217,9 +217,12 @@ def write_parquet_shard(path: str | Path, scenarios: Sequence[Scenario],
     table = shard_table(scenarios, records, channels, info)
     # Dictionary encoding only where values repeat (the text labels): tried on a waveform
     # it fails and falls back after building the dictionary, making the file 1.5 x larger
-    # and twice as slow to write.
+    # and twice as slow to write.  Statistics (min / max) only of the label columns: a
+    # waveform's would be of its bytes, meaningless, and cost a pass over them.
     pq.write_table(table, str(path), compression=None if compression == "none" else compression,
-                   row_group_size=max(1, table.num_rows), use_dictionary=DICTIONARY_COLUMNS)
+                   row_group_size=max(1, table.num_rows), use_dictionary=DICTIONARY_COLUMNS,
+                   write_statistics=[name for name in table.column_names
+                                     if name not in channels])
 
 
 def read_info(path: str | Path) -> dict:

@@ -3,7 +3,8 @@
 Both readers return the same frame: one row per record, sorted by
 ``scenario_index``, with the label columns of
 :data:`synth.dataset.parquet_io.LABEL_FIELDS` and one column per channel
-holding that record's float32 waveform (a NumPy array per row).  The MCAP
+holding that record's float32 waveform (a NumPy array per row; the Parquet
+shards' binary columns, :mod:`synth.dataset.waveforms`, are decoded).  The MCAP
 reader rebuilds the waveforms from the blocks and checks that they are
 contiguous and complete; with ``validate_crcs`` (default) the mcap reader
 checks every chunk's CRC.
@@ -16,12 +17,14 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pyarrow.dataset as pads
 from mcap.reader import make_reader
 
 from synth.dataset.manifest import read_manifest
 from synth.dataset.mcap_io import PROTO_PACKAGE, WAVEFORM_BLOCK
 from synth.dataset.parquet_io import GEARBOX_FIELDS, LABEL_FIELDS, MACHINE_FIELDS
+from synth.dataset.waveforms import as_list_column
 from synth.exceptions import InputError
 
 LABELS = [name for name, _ in LABEL_FIELDS]
@@ -59,6 +62,11 @@ def read_parquet(path: str | Path, columns: list[str] | None = None,
         if "scenario_index" not in columns:
             columns = ["scenario_index", *columns]
     table = dataset.to_table(columns=columns, filter=filt)
+    for k, field in enumerate(table.schema):   # binary float32 (gearcm-dataset/2) -> arrays
+        if pa.types.is_binary(field.type) or pa.types.is_large_binary(field.type):
+            table = table.set_column(k, pa.field(field.name, pa.list_(pa.float32()),
+                                                 metadata=field.metadata),
+                                     as_list_column(table.column(k)))
     df = table.to_pandas().sort_values("scenario_index", kind="stable").reset_index(drop=True)
     return df
 

@@ -24,6 +24,8 @@ With a window w of N samples, segment s and X_k^{(s)} = Î£_n w_n x_n^{(s)} e^{âˆ
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 STATISTICS = ("mean", "rms", "min", "max", "peak")
@@ -48,6 +50,14 @@ def block_statistics(wave: np.ndarray, block: int) -> dict[str, np.ndarray]:
             "peak": np.maximum.reduceat(np.abs(x), starts)}
 
 
+@lru_cache(maxsize=8)
+def _hann(segment: int) -> np.ndarray:
+    """The periodic Hann window of ``segment`` samples (read-only; one per length)."""
+    window = np.hanning(segment + 1)[:-1]
+    window.flags.writeable = False
+    return window
+
+
 def amplitude_spectrum(wave: np.ndarray, fs: float, segment: int,
                        cutoff: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Frequencies [Hz] and Welch amplitude spectrum [unit of ``wave``] (module docstring).
@@ -69,8 +79,11 @@ def amplitude_spectrum(wave: np.ndarray, fs: float, segment: int,
         x = np.concatenate([x, np.zeros(segment - x.size)])
     hop = segment // 2
     n_seg = 1 + (x.size - segment) // hop
-    window = np.hanning(segment + 1)[:-1]        # periodic Hann
-    frames = np.lib.stride_tricks.sliding_window_view(x, segment)[::hop][:n_seg]
+    window = _hann(segment)
+    # the half-overlapping segments as a strided view (what sliding_window_view(x,
+    # segment)[::hop] is, without its checks: ~0.1 ms of a record's 0.3 ms)
+    frames = np.lib.stride_tricks.as_strided(
+        x, shape=(n_seg, segment), strides=(hop * x.strides[0], x.strides[0]), writeable=False)
     power = np.mean(np.abs(np.fft.rfft(frames * window, axis=-1)) ** 2, axis=0)
     amp = np.sqrt(power) * (2.0 / window.sum())
     amp[0] /= 2.0

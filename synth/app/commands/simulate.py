@@ -11,7 +11,7 @@ Writes, in ``--out``:
 - ``signals.parquet``: one row per scenario, in the schema of a dataset shard
   (:mod:`synth.dataset.parquet_io`: labels, operating point, seed, scenario id,
   the measured channel — ``accel_y`` for the pinion acceleration — and
-  ``tach``, list<float32> columns, units in the field metadata);
+  ``tach``, waveform columns of float32 samples, units in the field metadata);
 - ``response.png``: time record and spectrum per crack level at the first
   speed (the look of the paper's Fig. 19);
 - ``waterfall.png`` for a speed range: spectra against speed for the most
