@@ -208,17 +208,70 @@ def check_applies(crack: Crack, table: dict, profile_model: str = TABLE_PROFILE)
                          f"range [{min(s['angles'])}, {max(s['angles'])}]°")
 
 
-def theta_surface(entries, key: str = "theta_deg"):
-    """Thin-plate-spline surface θ(level, angle) through the entries (clipped to [0°, 90°])."""
-    from scipy.interpolate import RBFInterpolator
+def _tps_kernel(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """φ(|x_i − y_j|) with φ(r) = r² log r, φ(0) = 0: the thin-plate kernel in 2-D."""
+    r = np.sqrt(((x[:, None, :] - y[None, :, :]) ** 2).sum(axis=-1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = r ** 2 * np.log(r)
+    k[r == 0.0] = 0.0
+    return k
 
+
+def thin_plate_spline(points: np.ndarray, values: np.ndarray):
+    """The thin-plate spline through ``values`` at the 2-D ``points``: a callable of (Q, 2)
+    query points.
+
+    s(x) = Σ_i c_i φ(|x − y_i|) + a_0 + a_1 x̂_1 + a_2 x̂_2, φ(r) = r² log r, with
+    Σ_i c_i = Σ_i c_i ŷ_i = 0 and s(y_i) = v_i (Duchon 1977; Wendland, *Scattered Data
+    Approximation*, 2005, ch. 8), one dense solve of the (P + 3)² system.  The linear
+    part is in coordinates shifted and scaled to [−1, 1] over the points (x̂), the
+    formulation of ``scipy.interpolate.RBFInterpolator(kernel="thin_plate_spline")``
+    (degree 1, no smoothing), which it equals (tests/test_crack_tables.py): written
+    out in NumPy so that the dataset workers need not import scipy.interpolate, whose
+    package brings scipy.optimize, linalg, sparse and spatial (~28 % of a shard
+    worker's imports, on the path to the first shard).
+    """
+    pts = np.asarray(points, dtype=float)
+    vals = np.asarray(values, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2 or vals.shape != (pts.shape[0],):
+        raise ValueError(f"thin_plate_spline: points {pts.shape} and values {vals.shape}: "
+                         "need (P, 2) and (P,)")
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    shift, scale = (hi + lo) / 2.0, (hi - lo) / 2.0
+    scale[scale == 0.0] = 1.0
+
+    def linear(x: np.ndarray) -> np.ndarray:
+        xh = (x - shift) / scale
+        return np.column_stack([np.ones(len(x)), xh])
+
+    p = len(pts)
+    lhs = np.zeros((p + 3, p + 3))
+    lhs[:p, :p] = _tps_kernel(pts, pts)
+    lhs[:p, p:] = linear(pts)
+    lhs[p:, :p] = lhs[:p, p:].T
+    try:
+        coeffs = np.linalg.solve(lhs, np.concatenate([vals, np.zeros(3)]))
+    except np.linalg.LinAlgError:
+        raise ValueError("thin_plate_spline: the points are collinear or repeated (singular "
+                         "system)") from None
+
+    def spline(x):
+        q = np.asarray(x, dtype=float).reshape(-1, 2)
+        return np.column_stack([_tps_kernel(q, pts), linear(q)]) @ coeffs
+
+    return spline
+
+
+def theta_surface(entries, key: str = "theta_deg"):
+    """Thin-plate-spline surface θ(level, angle) through the entries (clipped to [0°, 90°];
+    :func:`thin_plate_spline` over level / 50 and angle / 40)."""
     pts = np.array([[e["level"] / 50.0, e["angle"] / 40.0] for e in entries])
     vals = np.array([e[key] for e in entries])
-    rbf = RBFInterpolator(pts, vals, kernel="thin_plate_spline")
+    tps = thin_plate_spline(pts, vals)
 
     def surface(level, angle):
         q = np.column_stack([np.atleast_1d(level) / 50.0, np.atleast_1d(angle) / 40.0])
-        return np.clip(rbf(q), 0.0, 90.0)
+        return np.clip(tps(q), 0.0, 90.0)
 
     return surface
 
@@ -255,4 +308,5 @@ __all__ = ["BODY_MODELS", "SCHEMA", "ENV_VAR", "CalibrationMissing", "cache_dir"
            "estimated_minutes", "missing_message", "find_table", "load_table", "read_table",
            "table_hash",
            "table_name", "pair_record", "pair_key", "user_table_dir", "shipped_table_dir",
-           "check_applies", "theta_surface", "theta_for_crack", "theta_key"]
+           "check_applies", "thin_plate_spline", "theta_surface", "theta_for_crack",
+           "theta_key"]

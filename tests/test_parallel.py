@@ -82,11 +82,15 @@ def test_the_fork_server_started_early_serves_the_pool_and_ends_with_it():
 
 
 def test_dataset_workers_preload_the_realistic_chain_only_for_realism_specs(tmp_path):
+    from synth.dataset.spec import load_spec
     from synth.dataset.worker_modules import (
         CORE_MODULES,
+        FE_MAP_MODULES,
         REALISTIC_MODULES,
         WORKER_MODULES,
         spec_file_has_realism,
+        spec_file_uses_fe_map,
+        spec_uses_fe_map,
         worker_modules,
     )
     from synth.resources import RUN_SPEC, data_path
@@ -100,8 +104,20 @@ def test_dataset_workers_preload_the_realistic_chain_only_for_realism_specs(tmp_
     assert spec_file_has_realism(tmp_path / "bad.toml")
     (tmp_path / "deep.toml").write_text("x = " + "[" * 5000 + "]" * 5000)
     assert spec_file_has_realism(tmp_path / "deep.toml")
-    assert worker_modules(False) == CORE_MODULES
-    assert worker_modules(True) == WORKER_MODULES == CORE_MODULES + REALISTIC_MODULES
+    assert worker_modules(False, fe_map=False) == CORE_MODULES
+    assert worker_modules(False) == CORE_MODULES + FE_MAP_MODULES
+    assert worker_modules(True) == worker_modules(True, fe_map=False) == WORKER_MODULES == \
+        CORE_MODULES + FE_MAP_MODULES + REALISTIC_MODULES
+    # the MLL's θ needs no scipy.interpolate: only the FE map (the default model) does
+    assert not spec_file_uses_fe_map(data_path(RUN_SPEC))
+    assert spec_file_uses_fe_map(ideal)                          # no limiting_line: fe-map
+    (tmp_path / "mll.toml").write_text('[parameters]\nlimiting_line = ["mll", "straight"]\n')
+    assert not spec_file_uses_fe_map(tmp_path / "mll.toml")
+    (tmp_path / "both.toml").write_text('[parameters]\nlimiting_line = ["mll", "fe-map"]\n')
+    assert spec_file_uses_fe_map(tmp_path / "both.toml")
+    assert spec_file_uses_fe_map(tmp_path / "bad.toml")
+    assert not spec_uses_fe_map(load_spec(tmp_path / "mll.toml").config)
+    assert spec_uses_fe_map(load_spec(ideal).config)
 
 
 def test_workers_tune_the_allocator_only_where_it_is_glibc():

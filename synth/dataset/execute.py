@@ -59,7 +59,7 @@ from synth.dataset.manifest import (
 from synth.dataset.record import check_record
 from synth.dataset.spec import DatasetSpec, Scenario
 from synth.dataset.worker_modules import WORKER_MODULES as WORKER_MODULES  # re-exported
-from synth.dataset.worker_modules import worker_modules
+from synth.dataset.worker_modules import spec_uses_fe_map, worker_modules
 from synth.exceptions import InputError
 from synth.folders import prepare_folder, remove_folder, replace_folder
 from synth.parallel import Submitted, prestart, run_unordered, submit_ordered, worker_count
@@ -578,7 +578,7 @@ def generate(spec: DatasetSpec, out_dir: str | Path, *, simulate: Simulator | No
         # the workers start and pay their imports while this process reads and checks
         # the spec and its scenarios (otherwise in series)
         prestart(_worker_count(workers, n_shards),
-                 worker_modules("realism" in spec.config))
+                 worker_modules("realism" in spec.config, spec_uses_fe_map(spec.config)))
     identity = dataset_identity(spec, simulate)
     check_spec_size(spec, force=force)
     scenarios = spec.scenarios()

@@ -73,10 +73,15 @@ def _start_workers_early(args: argparse.Namespace) -> None:
         return
     if args.workers is None and worker_count(None, 2) < 2:
         return
-    from synth.dataset.worker_modules import spec_file_has_realism, worker_modules
+    from synth.dataset.worker_modules import (
+        spec_file_has_realism,
+        spec_file_uses_fe_map,
+        worker_modules,
+    )
 
-    realistic = args.spec == "default" or spec_file_has_realism(args.spec)
-    start_server(worker_modules(realistic))
+    default = args.spec == "default"
+    start_server(worker_modules(default or spec_file_has_realism(args.spec),
+                                default or spec_file_uses_fe_map(args.spec)))
 
 
 def run(args: argparse.Namespace) -> dict:
