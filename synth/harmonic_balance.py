@@ -76,7 +76,10 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.fft import irfft, next_fast_len, rfft
+
+# numpy.fft: the same pocketfft transforms as scipy.fft, bit for bit (tests/test_fast_len.py),
+# without importing scipy in the dataset workers (synth.fast_len)
+from numpy.fft import irfft, rfft
 
 from synth.dynamics import (
     DynamicsParams,
@@ -95,6 +98,7 @@ from synth.dynamics import (
     stiffness_on_grid,
 )
 from synth.exceptions import InputError
+from synth.fast_len import next_fast_len
 from synth.mesh_input import PeriodicStiffness, excitation_coefficients
 from synth.params import check_range
 from synth.sensor import DEFAULT_FS_HZ
@@ -543,9 +547,8 @@ def _response(params, curves, rpm, torque, Xp, F, w, Omega, K, samples, residual
     def series(coef):
         spec = np.zeros((batch, ns // 2 + 1) + coef.shape[2:], dtype=complex)
         spec[:, : K + 1] = coef * ns              # ns ≥ 2K + 1: no Nyquist term
-        # scipy's irfft, as the solver's: the same pocketfft transform as numpy's, bit for
-        # bit, with its plans kept (ns = 2K + 1 is odd and follows the speed; numpy builds
-        # the plan of such a length at every call)
+        # ns = 2K + 1 is odd and follows the speed: numpy builds the plan of such a length
+        # at each call (scipy keeps it), ~3 calls a batch: not worth scipy.fft's import
         return irfft(spec, n=ns, axis=1)
 
     x = series(Xp)

@@ -134,13 +134,15 @@ def sample_harmonics(coefficients, span, fs: float, n_samples: int, *, start_tim
     bsz, hp1 = X.shape
     span = np.broadcast_to(np.asarray(span, dtype=float), (bsz,))
     t0 = np.broadcast_to(np.asarray(start_time, dtype=float), (bsz,))
-    # scipy.fft, not numpy.fft: the same pocketfft transform, bit for bit, but scipy keeps
-    # its plans.  The grid is at least ``oversample`` x the Nyquist grid, its half-length
-    # rounded up to factors 2-11 (pocketfft's radices, scipy.fft.next_fast_len): 2 oversample
-    # (H + 1) follows the speed and often has a large prime factor (751 at 800 rpm), whose
-    # transform pocketfft makes by Bluestein's algorithm at several times the cost; a finer
-    # grid only lowers the cubic's error
-    from scipy.fft import irfft, next_fast_len
+    # The grid is at least ``oversample`` x the Nyquist grid, its half-length rounded up to
+    # factors 2-11 (pocketfft's radices, synth.fast_len.next_fast_len = scipy.fft's): 2
+    # oversample (H + 1) follows the speed and often has a large prime factor (751 at 800
+    # rpm), whose transform pocketfft makes by Bluestein's algorithm at several times the
+    # cost; a finer grid only lowers the cubic's error.  numpy.fft: the same pocketfft as
+    # scipy.fft, bit for bit, and at these smooth lengths as fast (its plans are cheap)
+    from numpy.fft import irfft
+
+    from synth.fast_len import next_fast_len
 
     length = 2 * next_fast_len(oversample * hp1)
     spec = np.zeros((bsz, length // 2 + 1), dtype=complex)
