@@ -413,16 +413,21 @@ def test_bulk_message_path_writes_the_librarys_bytes(dataset, tmp_path, monkeypa
     spec, _, _ = dataset
     sc = spec.scenarios()[:4]
     recs = [doubles.fake_simulate(s) for s in sc]
-    monkeypatch.setattr(mcap_writer, "CHUNK_BYTES", 5_000)
-    write_mcap_shard(tmp_path / "bulk.mcap", sc, recs, CHANNELS, {"a": 1}, 96, 2 * 10**9)
-    with open(tmp_path / "x", "wb") as f:
-        assert mcap_writer._internals(mcap_writer.new_writer(f)) is not None  # the fast path
-    monkeypatch.setattr(mcap_writer, "_internals", lambda writer: None)
-    write_mcap_shard(tmp_path / "lib.mcap", sc, recs, CHANNELS, {"a": 1}, 96, 2 * 10**9)
-    bulk, lib = (tmp_path / "bulk.mcap").read_bytes(), (tmp_path / "lib.mcap").read_bytes()
-    with open(tmp_path / "lib.mcap", "rb") as f:
-        assert make_reader(f).get_summary().statistics.chunk_count > 3
-    assert bulk == lib
+    internals = mcap_writer._internals
+    # one chunk (the records' channels first met within one batch: the statistics' and the
+    # index's channel order is the messages'), then many small ones
+    for chunk, least in ((mcap_writer.CHUNK_BYTES, 1), (5_000, 4)):
+        monkeypatch.setattr(mcap_writer, "CHUNK_BYTES", chunk)
+        monkeypatch.setattr(mcap_writer, "_internals", internals)
+        write_mcap_shard(tmp_path / "bulk.mcap", sc, recs, CHANNELS, {"a": 1}, 96, 2 * 10**9)
+        with open(tmp_path / "x", "wb") as f:
+            assert mcap_writer._internals(mcap_writer.new_writer(f)) is not None  # fast path
+        monkeypatch.setattr(mcap_writer, "_internals", lambda writer: None)
+        write_mcap_shard(tmp_path / "lib.mcap", sc, recs, CHANNELS, {"a": 1}, 96, 2 * 10**9)
+        bulk, lib = (tmp_path / "bulk.mcap").read_bytes(), (tmp_path / "lib.mcap").read_bytes()
+        with open(tmp_path / "lib.mcap", "rb") as f:
+            assert make_reader(f).get_summary().statistics.chunk_count >= least
+        assert bulk == lib, chunk
 
 
 @pytest.mark.parametrize("special", [None, 0.0, -0.0, 1e39, float("nan"), 1e-300])
