@@ -36,7 +36,7 @@ pytestmark = pytest.mark.skipif(
     shutil.which("node") is None or not NODE_DIR
     or not (Path(NODE_DIR) / "node_modules" / "@foxglove" / "ws-protocol").is_dir(),
     reason="set GEARCM_WS_PROTOCOL_NODE to a folder with @foxglove/ws-protocol, ws, "
-           "@mcap/core and fzstd installed")
+           "@mcap/core, fzstd and protobufjs installed")
 
 CLIENT = r"""
 const { FoxgloveClient } = require("@foxglove/ws-protocol");
