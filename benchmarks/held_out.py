@@ -157,12 +157,12 @@ def with_twin(model, table: pd.DataFrame, baseline: pd.DataFrame | None, raw: di
     if not getattr(model, "reads_twin", False):
         return table
     from learn.baseline import split_baseline
-    from learn.twin import TwinDescription, add_twin_columns, baseline_loads
+    from learn.twin import TwinDescription, add_twin_columns, one_load_points
     from synth.dataset.spec import parse_spec
 
     if baseline is None:
         baseline, _ = split_baseline(table, "one")
-    if min(len(ld) for ld in baseline_loads(table, baseline)) < 2:
+    if one_load_points(table, baseline):
         return None
     return add_twin_columns(table, baseline, TwinDescription.from_spec(parse_spec(raw, base_dir)))
 

@@ -169,8 +169,10 @@ def test_gearcm_run_refuses_the_twin_set_on_a_one_load_baseline():
 
     t = _twin_table(_description(), np.ones(1025), np.zeros(1025))
     one_load = t[t.torque_nm == 10.0]
-    with pytest.raises(UserError, match="two loads"):
+    with pytest.raises(UserError, match="two loads") as err:
         _with_twin(one_load, _description())
+    # the message names the point to commission again, as predict's does
+    assert "rpm: 10 N m only" in str(err.value)
 
 
 def test_the_description_is_plain_data_and_comes_back_equal():

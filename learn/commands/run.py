@@ -221,13 +221,16 @@ def _with_twin(table, desc):
     ``desc``: learn.twin.TwinDescription) at its stated speed and load, its load slope
     over the loads of the run's baseline."""
     from learn.baseline import split_baseline
-    from learn.twin import add_twin_columns, baseline_loads
+    from learn.twin import add_twin_columns, one_load_points
 
     base, _ = split_baseline(table, BASELINE_SELECT)
-    if min(len(ld) for ld in baseline_loads(table, base)) < 2:
+    bad = one_load_points(table, base)
+    if bad:
         # the load slope the twin feature is read against needs two loads at a speed
         raise UserError("--feature-set resid-snr-twin needs the baseline at two loads or "
-                        "more at every speed of the spec (torque_nm); this spec has one")
+                        "more at every speed of the spec (torque_nm); its baseline has "
+                        + "; ".join(bad[:5]) + (f" (and {len(bad) - 5} more)"
+                                                 if len(bad) > 5 else ""))
     return add_twin_columns(table, base, desc)
 
 
