@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -53,8 +53,10 @@ class TwinDescription:
 
     ``pair`` (:class:`synth.params.GearPair`), ``dynamics``
     (:class:`synth.dynamics.DynamicsParams`), ``mesh_model`` (:class:`synth.tvms.MeshModel`),
-    ``positions_per_period`` (TVMS positions per mesh period) and ``band_hz`` (the highest
-    frequency resolved: the records' fs / 2).
+    ``positions_per_period`` (TVMS positions per mesh period), ``band_hz`` (the highest
+    frequency resolved: the records' fs / 2) and ``gearbox_hash`` (the fingerprint of the
+    spec's ``[gearbox]``, :attr:`synth.gearbox.Gearbox.fingerprint`, that records of such a
+    dataset carry in their ``gearbox_hash`` column; '' for a spec without one).
     """
 
     pair: object
@@ -62,6 +64,7 @@ class TwinDescription:
     mesh_model: object
     positions_per_period: int
     band_hz: float
+    gearbox_hash: str = ""
 
     @classmethod
     def from_request(cls, request) -> TwinDescription:
@@ -75,7 +78,9 @@ class TwinDescription:
         """The description of a dataset spec's scenarios (one rig, pair, model and rate)."""
         from synth.dataset.simulate import request_for
 
-        found = {cls.from_request(request_for(sc)) for sc in spec.scenarios()}
+        found = {replace(cls.from_request(request_for(sc)),
+                         gearbox_hash="" if sc.gearbox is None else sc.gearbox.fingerprint)
+                 for sc in spec.scenarios()}
         if len(found) != 1:
             raise ValueError(f"the spec describes {len(found)} gearboxes / sampling rates; "
                              "the twin columns are made for one")
@@ -88,7 +93,7 @@ class TwinDescription:
         return {"pair": asdict(self.pair), "dynamics": asdict(self.dynamics),
                 "mesh_model": asdict(self.mesh_model),
                 "positions_per_period": int(self.positions_per_period),
-                "band_hz": float(self.band_hz)}
+                "band_hz": float(self.band_hz), "gearbox_hash": str(self.gearbox_hash)}
 
     @classmethod
     def from_dict(cls, d: dict) -> TwinDescription:
@@ -105,7 +110,9 @@ class TwinDescription:
             pair = d["pair"]
             return cls(GearPair(gear(pair["pinion"]), gear(pair["gear"])),
                        DynamicsParams(**d["dynamics"]), MeshModel(**d["mesh_model"]),
-                       int(d["positions_per_period"]), float(d["band_hz"]))
+                       int(d["positions_per_period"]), float(d["band_hz"]),
+                       # files written before the fingerprint was stored have none
+                       str(d.get("gearbox_hash", "")))
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"the model's twin description is not readable "
                              f"({type(exc).__name__}: {exc})") from None
@@ -247,7 +254,8 @@ def one_load_points(table: pd.DataFrame, baseline: pd.DataFrame) -> list[str]:
 
 def _other_gearbox(table: pd.DataFrame, desc: TwinDescription) -> str:
     """What the table's own columns say differs from the twin (tooth counts, sampling
-    rate), or ''."""
+    rate and, where both carry one, the gearbox's fingerprint: a rig that differs in its
+    dynamics alone), or ''."""
     said = {"pinion_teeth": int(desc.pair.pinion.teeth), "gear_teeth": int(desc.pair.gear.teeth),
             "fs_hz": 2 * float(desc.band_hz)}
     out = []
@@ -256,6 +264,10 @@ def _other_gearbox(table: pd.DataFrame, desc: TwinDescription) -> str:
             seen = sorted(set(pd.to_numeric(table[col], errors="coerce").dropna().tolist()))
             if any(not np.isclose(v, value, rtol=1e-9) for v in seen):
                 out.append(f"{col} {', '.join(f'{v:g}' for v in seen)} against {value:g}")
+    if desc.gearbox_hash and "gearbox_hash" in table.columns:
+        seen = sorted(set(table["gearbox_hash"].dropna().astype(str).tolist()) - {""})
+        if any(h != desc.gearbox_hash for h in seen):
+            out.append(f"gearbox_hash {', '.join(seen)} against {desc.gearbox_hash}")
     return "; ".join(out)
 
 

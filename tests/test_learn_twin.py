@@ -356,3 +356,34 @@ def test_gearcm_train_stores_the_twin_of_its_spec(tmp_path):
     with pytest.raises(InputError, match="--twin-spec goes with"):
         train_features(tmp_path / "plain.parquet", tmp_path / "n.skops",
                        feature_set="resid-snr", **kw)
+
+
+def test_the_twin_of_a_gearbox_spec_refuses_records_of_another_rig(tmp_path):
+    """A twin made from a spec with a ``[gearbox]`` keeps that gearbox's fingerprint (and
+    files written before it kept one still read, with none); records whose
+    ``gearbox_hash`` is another rig's — same tooth counts and rate, other dynamics — are
+    refused, the twin's own rig's are read."""
+    from learn.baseline import TWIN_COLUMN, split_baseline
+    from learn.twin import ensure_twin_columns
+    from synth.dataset import loads_spec
+    from synth.exceptions import InputError
+
+    spec = loads_spec('gearbox = ["paper"]\n[dataset]\nname = "one rig"\nseed = 7\n'
+                      '[parameters]\ncrack_level_pct = [0]\nrpm = [1000]\ntorque_nm = [10]\n')
+    desc = TwinDescription.from_spec(spec)
+    assert desc.gearbox_hash == spec.scenarios()[0].gearbox.fingerprint != ""
+    assert TwinDescription.from_dict(desc.to_dict()) == desc
+    old = {k: v for k, v in desc.to_dict().items() if k != "gearbox_hash"}
+    assert TwinDescription.from_dict(old) == replace(desc, gearbox_hash="")
+
+    t = _twin_model_table()
+    assert TWIN_COLUMN not in t.columns
+    base, rest = split_baseline(t, "repeat0")
+    own = ensure_twin_columns(rest.assign(gearbox_hash=desc.gearbox_hash), base, desc)
+    assert np.isfinite(np.stack(own[TWIN_COLUMN].to_numpy())).all()
+    with pytest.raises(InputError, match=f"gearbox_hash 0123456789abcdef against "
+                                         f"{desc.gearbox_hash}"):
+        ensure_twin_columns(rest.assign(gearbox_hash="0123456789abcdef"), base, desc)
+    # a twin without a fingerprint (a spec without [gearbox]) cannot tell: tooth counts only
+    ensure_twin_columns(rest.assign(gearbox_hash="0123456789abcdef"), base,
+                        replace(desc, gearbox_hash=""))
