@@ -257,19 +257,6 @@ def _numbers(values: np.ndarray) -> pa.Array:
     return pa.Array.from_buffers(pa.from_numpy_dtype(v.dtype), v.size, [None, pa.py_buffer(v)])
 
 
-_NUMPY_TYPES = {pa.int32(): np.int32, pa.int64(): np.int64, pa.float32(): np.float32,
-                pa.float64(): np.float64}
-
-
-def _as_numpy(arr: pa.Array) -> np.ndarray:
-    """A numpy view of a null-free numeric Arrow array (Array.to_numpy imports pandas)."""
-    dtype = _NUMPY_TYPES.get(arr.type)
-    if dtype is None or arr.null_count:
-        return arr.to_numpy(zero_copy_only=False)
-    return np.frombuffer(arr.buffers()[1], dtype=dtype, count=len(arr),
-                         offset=arr.offset * np.dtype(dtype).itemsize)
-
-
 def _validity(present: np.ndarray) -> pa.Buffer | None:
     if present.all():
         return None
