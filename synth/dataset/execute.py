@@ -375,16 +375,22 @@ def stiffness_curves(keys: list[tuple]) -> list[tuple[tuple, object]]:
 @dataclass
 class SharedStiffness:
     """The TVMS of the tooth states several shards share: the keys of each shard (by its
-    first scenario's index) and the curves, handed to the pool (:meth:`start`)."""
+    first scenario's index) and the curves, handed to the pool (:meth:`start`) or
+    computed in this process (:meth:`compute`)."""
 
     keys: dict[int, list[tuple]]
     shared: list[tuple]
     pending: Submitted | None = None
+    computed: dict | None = None
 
     def start(self, workers: int) -> None:
         """Hand the curves to the pool, split over its workers (:func:`stiffness_curves`)."""
         self.pending = submit_ordered(
             stiffness_curves, [self.shared[k::workers] for k in range(workers)], workers)
+
+    def compute(self) -> None:
+        """Compute the curves here (while the fork server imports the workers' modules)."""
+        self.computed = dict(stiffness_curves(self.shared))
 
     def cancel(self) -> None:
         if self.pending is not None:
@@ -392,9 +398,10 @@ class SharedStiffness:
 
     def attach(self, jobs: list[ShardJob]) -> list[ShardJob]:
         """The jobs, each with the computed curves of its own tooth states."""
-        curves: dict[tuple, object] = {}
-        for part in self.pending.results():
-            curves.update(part)
+        curves: dict[tuple, object] = dict(self.computed or {})
+        if self.pending is not None:
+            for part in self.pending.results():
+                curves.update(part)
         return [replace(job, stiffness=tuple(
             (k, curves[k]) for k in self.keys.get(job.scenarios[0].index, ()) if k in curves))
             for job in jobs]
@@ -406,10 +413,11 @@ def shared_stiffness(scenarios: list[Scenario], per: int, simulate: Simulator,
     instead of once by every worker that meets them; None when nothing is shared.
 
     Only for the physics chain on local workers.  Found before the pool is ready (this
-    process is otherwise waiting for the workers' imports) and handed to it with the
-    calibration check, so that the curves are computed while this process prepares the
-    output folder and plans the shards; the keys are those of every shard of the spec
-    (a resumed run may compute a few it does not need).  A shard's records do not
+    process is otherwise waiting for the workers' imports) and computed here then, or,
+    for the FE map, handed to the pool with the calibration check, so that the curves are
+    computed while this process prepares the output folder and plans the shards; the
+    keys are those of every shard of the spec (a resumed run may compute a few it does
+    not need).  A shard's records do not
     change (a curve is a pure function of its key, whichever process computes it).
     """
     from synth.dataset.simulate import request_for, simulate_scenario
@@ -588,11 +596,19 @@ def generate(spec: DatasetSpec, out_dir: str | Path, *, simulate: Simulator | No
     if checked:
         check_scenarios(scenarios, force=force)
     stiffness = shared_stiffness(scenarios, per, simulate, n_pool)
-    calibration = _check_calibration_on(scenarios, n_pool) if checked else None
-    # the shared TVMS are computed while this process prepares the folder, once the
-    # calibration check (handed to the pool first) lets the run go on
+    # Without the FE map the calibration check and the shared TVMS need nothing this
+    # process lacks (the MLL's θ is NumPy's): both are done here, while the fork server
+    # imports, so that the workers start on the shards at once (the pool's TVMS held the
+    # first shard back 0.28 s at load 4, 0.46 s at load 9).  The FE map's interpolation imports scipy: those go to
+    # the pool, the check first, the TVMS computed once it lets the run go on.
+    here = not spec_uses_fe_map(spec.config)
+    calibration = _check_calibration_on(scenarios, 1 if here else n_pool) if checked \
+        else None
     if stiffness is not None:
-        stiffness.start(n_pool)
+        if here:
+            stiffness.compute()
+        else:
+            stiffness.start(n_pool)
     _wait_calibration(calibration, stiffness)
     width = max(5, len(str(n_shards - 1)))
     names = [f"part-{k:0{width}d}" for k in range(n_shards)]
