@@ -28,9 +28,9 @@ def test_simulate_writes_signals_and_reports_lines_and_sidebands(tmp_path, capsy
     assert healthy["sideband_rss_total"] < 1e-6 * top
     assert cracked["sideband_rss_total"] > 1e-3 * top
     assert healthy["dominant_lines"][0]["frequency_Hz"] % 900.0 == pytest.approx(0.0, abs=1e-6)
-    import pandas as pd
+    from synth.dataset import read_parquet
 
-    df = pd.read_parquet(tmp_path / "signals.parquet")
+    df = read_parquet(tmp_path / "signals.parquet")    # the waveforms decoded (float32)
     assert list(df["crack_level_pct"]) == [0.0, 50.0]
     sig = np.asarray(df["accel_y"].iloc[1])
     assert sig.dtype == np.float32 and sig.size == int(25600 * 0.05)
@@ -39,7 +39,7 @@ def test_simulate_writes_signals_and_reports_lines_and_sidebands(tmp_path, capsy
 
 
 def test_simulate_noise_is_seeded(tmp_path, capsys):
-    import pandas as pd
+    from synth.dataset import read_parquet
 
     sigs = []
     for name, seed in (("a", 3), ("b", 3), ("c", 4)):
@@ -47,7 +47,7 @@ def test_simulate_noise_is_seeded(tmp_path, capsys):
                 "20", "--limiting-line", "straight", "--snr-db", "10", "--seed", str(seed),
                 "--no-figure", "--out", str(tmp_path / name)]
         run_json(capsys, argv)
-        sigs.append(np.asarray(pd.read_parquet(tmp_path / name / "signals.parquet")
+        sigs.append(np.asarray(read_parquet(tmp_path / name / "signals.parquet")
                                ["accel_y"].iloc[0]))
     np.testing.assert_array_equal(sigs[0], sigs[1])
     assert not np.array_equal(sigs[0], sigs[2])
