@@ -129,3 +129,21 @@ def test_workers_tune_the_allocator_only_where_it_is_glibc():
 
     glibc = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
     assert tune_allocator() is glibc
+
+
+def test_generate_starts_its_fork_server_before_the_parser_quietly(monkeypatch, capsys):
+    """gearcm generate's early start (before the plug-ins' discovery) parses the command's
+    own arguments: it starts the server for several workers, nothing for one worker or a
+    scheduler, and says nothing on arguments it cannot parse (the real parser does)."""
+    from synth.app.commands import generate
+
+    started = []
+    monkeypatch.setattr("synth.parallel.start_server", lambda modules: started.append(modules))
+    generate.start_workers_early(["spec.toml", "OUT", "--workers", "2"])
+    assert len(started) == 1
+    generate.start_workers_early(["spec.toml", "OUT", "--workers", "1"])
+    generate.start_workers_early(["spec.toml", "--scheduler", "tcp://127.0.0.1:1"])
+    generate.start_workers_early(["--workers", "two", "spec.toml"])
+    generate.start_workers_early([])
+    assert len(started) == 1
+    assert capsys.readouterr() == ("", "")

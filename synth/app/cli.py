@@ -31,7 +31,6 @@ import sys
 import tempfile
 import traceback
 from importlib import import_module
-from importlib.metadata import entry_points
 from importlib.util import find_spec
 from typing import Any
 
@@ -272,6 +271,8 @@ def add_command_parsers(sub: argparse._SubParsersAction, group: str,
     a command level below the first, whose ``--json`` must not reset the one
     given above it (``gearcm paper --json ITEM``).
     """
+    from importlib.metadata import entry_points  # ~35 ms, after generate's early start
+
     eps = sorted(entry_points(group=group), key=lambda e: e.name)
     chosen, rest = _chosen(argv, {ep.name for ep in eps})
     for ep in eps:
@@ -381,6 +382,12 @@ def report_error(exc: BaseException, command: str, argv: list[str], debug: bool)
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = _take_debug(argv)
+    if argv[:1] == ["generate"]:
+        # before the plug-ins' discovery (importlib.metadata and the entry points, ~60 ms):
+        # the fork server's imports are the first shard's critical path
+        from synth.app.commands.generate import start_workers_early
+
+        start_workers_early(argv[1:])
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     command = f"gearcm {args.command}"

@@ -362,7 +362,6 @@ def stiffness_curves(keys: list[tuple]) -> list[tuple[tuple, object]]:
     """(key, curve) of :func:`synth.chain.periodic_stiffness` for each key it accepts (one
     it refuses is left to the shard, whose error names the scenario)."""
     from synth.chain import periodic_stiffness
-
     out = []
     for key in keys:
         try:
@@ -599,8 +598,9 @@ def generate(spec: DatasetSpec, out_dir: str | Path, *, simulate: Simulator | No
     # Without the FE map the calibration check and the shared TVMS need nothing this
     # process lacks (the MLL's θ is NumPy's): both are done here, while the fork server
     # imports, so that the workers start on the shards at once (the pool's TVMS held the
-    # first shard back 0.28 s at load 4, 0.46 s at load 9).  The FE map's interpolation imports scipy: those go to
-    # the pool, the check first, the TVMS computed once it lets the run go on.
+    # first shard back 0.28 s at load 4, 0.46 s at load 9).  The FE map's interpolation
+    # imports scipy: those go to the pool, the check first, the TVMS computed once it lets
+    # the run go on.
     here = not spec_uses_fe_map(spec.config)
     calibration = _check_calibration_on(scenarios, 1 if here else n_pool) if checked \
         else None

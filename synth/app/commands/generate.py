@@ -84,6 +84,26 @@ def _start_workers_early(args: argparse.Namespace) -> None:
                                 default or spec_file_uses_fe_map(args.spec)))
 
 
+class _QuietParser(argparse.ArgumentParser):
+    """A parser that raises instead of printing usage and exiting (the real one reports)."""
+
+    def error(self, message: str):
+        raise ValueError(message)
+
+
+def start_workers_early(argv: list[str]) -> None:
+    """:func:`_start_workers_early` from the command's arguments, before ``gearcm``'s own
+    parser is built (its plug-in discovery costs ~60 ms on the path to the first shard).
+    Arguments it cannot parse start nothing: the real parser reports them."""
+    parser = _QuietParser(add_help=False)
+    add_arguments(parser)
+    try:
+        args, _ = parser.parse_known_args(argv)
+    except (ValueError, argparse.ArgumentError):
+        return
+    _start_workers_early(args)
+
+
 def run(args: argparse.Namespace) -> dict:
     if (args.out_pos is None) == (args.out is None):
         raise UserError("give the output folder once: OUT or --out")
