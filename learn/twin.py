@@ -111,25 +111,32 @@ class TwinDescription:
                              f"({type(exc).__name__}: {exc})") from None
 
 
-def _stiffness(desc: TwinDescription, crack, torque: float):
+def _stiffness(desc: TwinDescription, crack, torque: float, errors=None):
+    """The twin's mesh at ``torque``: the TVMS of perfect gears, or with ``errors``
+    (:class:`synth.errors.MeshErrors`) the loaded mesh of :func:`synth.static_te.loaded_mesh`
+    (the chain's own linearisation, ``synth.realistic._prepare``)."""
     from synth.mesh_input import PeriodicStiffness
     from synth.realistic import mesh_curve
+    from synth.static_te import loaded_mesh
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         curve = mesh_curve(desc.pair, crack, desc.mesh_model, float(torque),
                            desc.positions_per_period)
+        if errors is not None:
+            return loaded_mesh(curve, errors).periodic()
     return PeriodicStiffness.from_curve(curve)
 
 
 def bearing_force_spectra(desc: TwinDescription, rpm: float, cracks: Sequence,
-                          torques: Sequence[float]) -> tuple[np.ndarray, int]:
+                          torques: Sequence[float], errors=None) -> tuple[np.ndarray, int]:
     """(F (B, K+1) complex pinion bearing force per span harmonic, revolutions P of the
-    span) of the steady responses of perfect gears with ``cracks[b]`` at ``torques[b]``
-    (one harmonic-balance batch; span harmonic q is pinion order q / P)."""
+    span) of the steady responses of perfect gears (or gears with ``errors``,
+    :func:`_stiffness`) with ``cracks[b]`` at ``torques[b]`` (one harmonic-balance batch;
+    span harmonic q is pinion order q / P)."""
     from synth.harmonic_balance import simulate_harmonic
 
-    stiff = [_stiffness(desc, c, t) for c, t in zip(cracks, torques, strict=True)]
+    stiff = [_stiffness(desc, c, t, errors) for c, t in zip(cracks, torques, strict=True)]
     res = simulate_harmonic(desc.dynamics, stiff, np.full(len(stiff), float(rpm)),
                             np.asarray(torques, dtype=float), band=desc.band_hz)
     X = res.coefficients                                              # (B, K+1, 6)
@@ -143,6 +150,13 @@ def bearing_force_spectra(desc: TwinDescription, rpm: float, cracks: Sequence,
 def dynamic_profile(desc: TwinDescription, rpm: float, torque: float,
                     loads: tuple[float, ...], harmonics: int = TWIN_HARMONICS,
                     crack=None) -> tuple[np.ndarray, np.ndarray]:
+    """(φ^dyn_h, β^dyn_h) of the perfect-gear twin (:func:`profile_with_errors`, cached)."""
+    return profile_with_errors(desc, rpm, torque, loads, harmonics, crack, None)
+
+
+def profile_with_errors(desc: TwinDescription, rpm: float, torque: float,
+                        loads: tuple[float, ...], harmonics: int = TWIN_HARMONICS,
+                        crack=None, errors=None) -> tuple[np.ndarray, np.ndarray]:
     """(φ^dyn_h, β^dyn_h), h = 1 … ``harmonics`` (module docstring), of the twin at
     ``rpm`` and ``torque`` with its load slope fitted over ``loads`` (two or more distinct
     loads); NaN for harmonics whose band reaches above ``desc.band_hz``.  ``crack``: the
@@ -159,7 +173,7 @@ def dynamic_profile(desc: TwinDescription, rpm: float, torque: float,
     torque = float(torque)
     healthy_t = [*loads] + ([] if torque in loads else [torque])
     F, P = bearing_force_spectra(desc, rpm, [None] * len(healthy_t) + [crack],
-                                 [*healthy_t, torque])
+                                 [*healthy_t, torque], errors)
     z = int(desc.pair.pinion.teeth)
     K = F.shape[1] - 1
     h = np.arange(1, harmonics + 1)
@@ -217,19 +231,31 @@ def baseline_loads(table: pd.DataFrame, baseline: pd.DataFrame) -> list[tuple[fl
 
 
 def add_twin_columns(table: pd.DataFrame, baseline: pd.DataFrame, desc: TwinDescription,
-                     harmonics: int = TWIN_HARMONICS) -> pd.DataFrame:
+                     harmonics: int = TWIN_HARMONICS,
+                     errors: dict | None = None) -> pd.DataFrame:
     """``table`` with :data:`TWIN_COLUMN`: each record's twin profile at its stated speed
     and load (columns ``rpm``, ``torque_nm``), its slope over its baseline's loads
     (:func:`baseline_loads`); the feature set ``resid-snr-twin`` reads it.  A record whose
-    baseline has one load at that speed gets NaN (no slope)."""
-    loads = baseline_loads(table, baseline)
+    baseline has one load at that speed gets NaN (no slope).  ``errors``: per machine id
+    the gear errors (:class:`synth.errors.MeshErrors`) its twin is given
+    (:func:`profile_with_errors`; ``benchmarks/twin_errors.py``: the realised ones, a
+    bound); a machine not in it gets the perfect-gear twin."""
+    points = _baseline_points(table, baseline)
+    own: dict = {}
     rows = []
-    for n, t, ld in zip(table["rpm"].to_numpy(dtype=float),
-                        table["torque_nm"].to_numpy(dtype=float), loads, strict=True):
+    for n, t, (m, _, ld) in zip(table["rpm"].to_numpy(dtype=float),
+                                table["torque_nm"].to_numpy(dtype=float), points, strict=True):
         if len(ld) < 2:
             rows.append(np.full(2 * harmonics, np.nan))
             continue
-        phi, beta = dynamic_profile(desc, float(n), float(t), ld, harmonics)
+        if errors is not None and errors.get(m) is not None:
+            key = (m, float(n), float(t), ld)
+            if key not in own:
+                own[key] = profile_with_errors(desc, float(n), float(t), ld, harmonics,
+                                               None, errors[m])
+            phi, beta = own[key]
+        else:
+            phi, beta = dynamic_profile(desc, float(n), float(t), ld, harmonics)
         rows.append(np.concatenate([phi, beta]))
     out = table.copy()
     out[TWIN_COLUMN] = rows

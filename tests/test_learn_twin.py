@@ -354,3 +354,63 @@ def test_gearcm_train_stores_the_twin_of_its_spec(tmp_path):
     with pytest.raises(InputError, match="--twin-spec goes with"):
         train_features(tmp_path / "plain.parquet", tmp_path / "n.skops",
                        feature_set="resid-snr", **kw)
+
+
+def _machine_errors(grade: float = 6.0, seed: int = 5):
+    from synth.errors import MeshErrors, draw_gear_errors
+
+    pair = _description().pair
+    rng = np.random.default_rng(seed)
+    return MeshErrors(draw_gear_errors(pair.pinion, grade, rng),
+                      draw_gear_errors(pair.gear, grade, rng))
+
+
+def _machine_table(desc, errors, gain_of_order, p=2048, h=20):
+    """As :func:`_twin_table`, the records the response of gears with ``errors`` (the
+    loaded mesh, :func:`learn.twin.bearing_force_spectra` ``errors``)."""
+    from learn.baseline import REFERENCE_CRACK
+    from synth.crack import Crack
+
+    level, angle, line = REFERENCE_CRACK
+    crack = Crack(level_percent=level, angle_deg=angle, limiting_line=line)
+    cases = [(6.0, None, 0), (10.0, None, 0), (14.0, None, 0), (10.0, None, 1), (10.0, crack, 1)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        F, P = bearing_force_spectra(desc, 1000.0, [c for _, c, _ in cases],
+                                     [t for t, _, _ in cases], errors)
+    assert P == 1                                   # 36:36: the errors repeat every turn
+    size = p // 2 + 1
+    rows = []
+    for i, (T, c, rep) in enumerate(cases):
+        spec = np.zeros(size, dtype=complex)
+        m = min(size, F.shape[1])
+        spec[:m] = F[i, :m]
+        rows.append({"scenario_id": f"r{i}", "seed": i, "repeat": rep, "machine_id": "m0",
+                     "rpm": 1000.0, "torque_nm": T, "crack_level_pct": 0.0 if c is None else 30.0,
+                     "ord_tsa": np.fft.irfft(gain_of_order * spec, n=p),
+                     "ord_tsa_noise": np.full(h, 1e-30), "f0": 1.0})
+    return pd.DataFrame(rows)
+
+
+def test_a_twin_told_the_machines_errors_reads_its_crack_as_the_reference():
+    """Records of gears with ISO grade 6 errors (their loaded mesh, harmonic balance) through
+    a random path: the twin told those errors (``add_twin_columns`` ``errors``) reads the
+    reference crack 1 and the healthy record 0, to the solver's precision, where the
+    perfect-gear twin reads it otherwise (the errors change how the mesh turns the crack
+    into force: 0.80 here); a machine the mapping does not name gets the perfect
+    twin, bit for bit."""
+    desc = _description()
+    errors = _machine_errors()
+    g = np.random.default_rng(1)
+    path = g.lognormal(0, 1, 1025) * np.exp(2j * np.pi * g.random(1025))
+    t = _machine_table(desc, errors, path)
+    base, rest = t[t.repeat == 0], t[t.repeat == 1]
+    told = add_twin_columns(rest, base, desc, errors={"m0": errors})
+    ref = HealthyBaseline.from_table(base, ["f0"])
+    got = ref.reference(told, noise=True, twin=True)["b_resid_twin"].to_numpy()
+    assert got == pytest.approx([0.0, 1.0], abs=1e-6)
+    perfect = ref.reference(add_twin_columns(rest, base, desc), noise=True, twin=True)
+    assert abs(np.log(perfect["b_resid_twin"].iloc[1])) > np.log(1.1)
+    other = add_twin_columns(rest, base, desc, errors={"m9": errors})
+    assert np.array_equal(np.stack(other["twin_profile"]),
+                          np.stack(add_twin_columns(rest, base, desc)["twin_profile"]))
