@@ -177,11 +177,11 @@ def _mesh_order_ratio(healthy: dict, cracked: np.ndarray, torque: float, teeth: 
                  / np.sum(phi[kept] * np.abs(torque * slope[kept]) ** 2))
 
 
-def noise_free(spec_path: Path, harmonics: int = 20) -> dict:
+def noise_free(spec_path: Path, harmonics: int = 20, oracle: bool = False) -> dict:
     """The figures of ``--noise-free`` (module docstring)."""
     from ideal_bound import records_of
 
-    from learn.twin import TwinDescription, dynamic_profile
+    from learn.twin import TwinDescription, dynamic_profile, profile_with_errors
     from synth.crack import Crack
     from synth.dataset.simulate import request_for
     from synth.dataset.spec import load_spec
@@ -192,11 +192,17 @@ def noise_free(spec_path: Path, harmonics: int = 20) -> dict:
     labels, tsa, _ = records_of(spec_path, noise=False)
     teeth = int(labels["teeth"].iloc[0])
     desc = TwinDescription.from_spec(load_spec(spec_path))
-    out: dict = {"records": {}, "twin": {}, "static": {}}
+    out: dict = {"records": {}, "twin": {}, "static": {}, "twin_errors": {}}
     at20 = labels[labels["crack_angle_deg"] == 20]
+    first = {}
+    for sc in load_spec(spec_path).scenarios():
+        first.setdefault(sc.machine_id or "m0", sc)
     for m, g in at20.groupby("machine_id"):
         per_level: dict = {}
         per_level_twin: dict = {}
+        per_level_err: dict = {}
+        req = request_for(first[m])
+        own_errors = _draw_errors(req.realism, req.pair, req.machine_seed, {})
         for (rpm, tq), cell in g.groupby(["rpm", "torque_nm"]):
             healthy = {float(t): tsa[i] for t, i in zip(
                 labels.loc[(labels.machine_id == m) & (labels.rpm == rpm)
@@ -207,17 +213,23 @@ def noise_free(spec_path: Path, harmonics: int = 20) -> dict:
                              & (labels.crack_angle_deg == 20)], strict=True)}
             phi_twin, _ = dynamic_profile(desc, float(rpm), float(tq), tuple(healthy),
                                           harmonics)
+            # the bound of identifying the errors: the twin told the machine's realised ones
+            phi_err = profile_with_errors(desc, float(rpm), float(tq), tuple(healthy),
+                                          harmonics, None, own_errors)[0] if oracle else None
             for i, row in cell[cell.crack_level_pct > 0].iterrows():
+                if oracle:
+                    per_level_err.setdefault(float(row.crack_level_pct), []).append(
+                        _mesh_order_ratio(healthy, tsa[i], float(tq), teeth, harmonics,
+                                          phi_err))
                 per_level.setdefault(float(row.crack_level_pct), []).append(
                     _mesh_order_ratio(healthy, tsa[i], float(tq), teeth, harmonics))
                 per_level_twin.setdefault(float(row.crack_level_pct), []).append(
                     _mesh_order_ratio(healthy, tsa[i], float(tq), teeth, harmonics, phi_twin))
         out["records"][m] = {lv: float(np.median(v)) for lv, v in sorted(per_level.items())}
         out["twin"][m] = {lv: float(np.median(v)) for lv, v in sorted(per_level_twin.items())}
+        out["twin_errors"][m] = {lv: float(np.median(v))
+                                 for lv, v in sorted(per_level_err.items())}
     # the loaded static transmission error of each machine's pair with its drawn errors
-    first = {}
-    for sc in load_spec(spec_path).scenarios():
-        first.setdefault(sc.machine_id or "m0", sc)
     grid = np.arange(tsa.shape[1]) * 2 * np.pi / tsa.shape[1]
     for m, sc in sorted(first.items()):
         req = request_for(sc)
@@ -249,6 +261,9 @@ def main() -> None:
     ap.add_argument("--noise-free", action="store_true")
     ap.add_argument("--twin", action="store_true",
                     help="also the twin-referenced features (learn.twin) of --spec's gearbox")
+    ap.add_argument("--oracle-errors", action="store_true",
+                    help="with --noise-free: also the twin told each machine's realised gear "
+                         "errors (a bound on identifying them, not a method)")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     result: dict = {}
@@ -260,7 +275,7 @@ def main() -> None:
             print(inv.to_string(index=False))
         result["invariance"] = inv.to_dict(orient="records")
     if args.noise_free:
-        nf = noise_free(args.spec)
+        nf = noise_free(args.spec, oracle=args.oracle_errors)
         print("noise-free records, mesh-order ratio over the reference crack's (20 deg, "
               "median over operating points):")
         for m, v in nf["records"].items():
@@ -268,6 +283,10 @@ def main() -> None:
         print("the same over the twin's dynamic profile at the record's operating point:")
         for m, v in nf["twin"].items():
             print(f"  {m}: " + "  ".join(f"{lv:g} %: {q:.3g}" for lv, q in v.items()))
+        if args.oracle_errors:
+            print("the same over a twin told the machine's realised gear errors (a bound):")
+            for m, v in nf["twin_errors"].items():
+                print(f"  {m}: " + "  ".join(f"{lv:g} %: {q:.3g}" for lv, q in v.items()))
         print("loaded static transmission error with the machine's errors (10 N m):")
         for m, v in nf["static"].items():
             print(f"  {m}: " + "  ".join(f"{lv:g} %: {q:.3g}" for lv, q in v.items()))
