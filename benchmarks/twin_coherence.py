@@ -89,7 +89,9 @@ def coherence(spec_path: Path, stretches=STRETCHES, harmonics: int = HARMONICS) 
         out[L] = {"median": float(np.median(v)), "q10": float(np.quantile(v, 0.1)),
                   "q90": float(np.quantile(v, 0.9)),
                   "machines": {m: float(np.median([r[L] for r in rows if r["machine"] == m]))
-                               for m in sorted({r["machine"] for r in rows})}}
+                               for m in sorted({r["machine"] for r in rows})},
+                  "levels": {lv: float(np.median([r[L] for r in rows if r["level"] == lv]))
+                             for lv in sorted({r["level"] for r in rows})}}
     out["teeth"] = z
     out["cpu_s"] = time.process_time() - t0
     return out
@@ -106,6 +108,7 @@ def main() -> int:
         print(f"L = {L:2d} stretches a band: kappa median {r['median']:.3f} "
               f"[q10 {r['q10']:.3f}, q90 {r['q90']:.3f}], machines "
               + " / ".join(f"{v:.2f}" for v in r["machines"].values())
+              + ", levels " + " / ".join(f"{lv:g} %: {v:.2f}" for lv, v in r["levels"].items())
               + f"; kappa z / L {r['median'] * res['teeth'] / L:.1f}")
     print(f"CPU {res['cpu_s']:.1f} s")
     if args.json:

@@ -17,8 +17,9 @@ weights); ``--sidebands``: without the mesh orders.  The lines of other sources 
 taken off (``b_resid_*`` take them off).
 Printed per L beside ``b_resid_snr`` and ``b_resid_band_snr``:
 AUC healthy vs 10 % and vs 20 % (all records), Spearman ρ with the level within each
-machine (mean) and the spread of the machines' medians at 30 % in ln units over the mean
-ln step 30 → 40 %.  An offline reading, not a model input.
+machine (mean), the spread of the machines' medians at 30 % in ln units over the mean
+ln step 30 → 40 %, and the medians of healthy and 10 % records (≈ 1 and above for a
+statistic whose noise is the estimate's).  An offline reading, not a model input.
 
     python benchmarks/twin_matched.py OUT --spec SPEC
 """
@@ -125,7 +126,8 @@ def main() -> int:
         spread = float(np.ptp(med[30.0]) / step) if step > 0 else np.nan
         print(f"{name:17s} AUC 10 % {auc(x[lev == 0], x[lev == 10]):.3f}  20 % "
               f"{auc(x[lev == 0], x[lev == 20]):.3f}  rho within machine {rho:.3f}  "
-              f"machines' spread at 30 % {spread:.2f} steps", flush=True)
+              f"machines' spread at 30 % {spread:.2f} steps; healthy median "
+              f"{np.median(x[lev == 0]):.2f}, 10 % {np.median(x[lev == 10]):.2f}", flush=True)
     return 0
 
 
