@@ -13,7 +13,12 @@ k that maximises the whitened projected energy, and
 (≈ 1 plus the maximum's bias with noise alone; L = z is the band energy over its noise,
 ``b_resid_snr``'s reading); ``--weighted``: each band's terms and count weighted by
 w_h = B_h / (c_h n_h), the baseline's band energy over its noise (``b_resid_band_snr``'s
-weights); ``--sidebands``: without the mesh orders.  The lines of other sources are not
+weights); ``--twin-weights``: w_h = |X_b,hz|² / |F_hz|² Σ_{o∈h} |s_o|² / n_h, the twin's crack
+energy in the band through the machine's gain at its mesh order (baseline over the twin's
+healthy harmonic) over the noise; ``--track``: the crack stays on its tooth, so one shift k a
+machine, the one with the most projected energy summed over the machine's scored records
+(unlabelled; what a monitor tracking one machine would do), instead of each record's best;
+``--sidebands``: without the mesh orders.  The lines of other sources are not
 taken off (``b_resid_*`` take them off).
 Printed per L beside ``b_resid_snr`` and ``b_resid_band_snr``:
 AUC healthy vs 10 % and vs 20 % (all records), Spearman ρ with the level within each
@@ -58,11 +63,17 @@ def main() -> int:
     ap.add_argument("--sidebands", action="store_true",
                     help="leave the mesh orders o = hz out of the projection (where a record's "
                          "own load and speed draw moves the healthy harmonics)")
+    ap.add_argument("--twin-weights", action="store_true",
+                    help="weight each band by the twin's crack energy in it through the "
+                         "machine's gain at its mesh order, over the noise")
+    ap.add_argument("--track", action="store_true",
+                    help="one tooth a machine (the shift with the most projected energy over "
+                         "the machine's scored records, unlabelled) instead of the best per record")
     ap.add_argument("--weighted", action="store_true",
                     help="weight each band by the baseline's band energy over its noise "
                          "(the weights w_h of b_resid_band_snr)")
     args = ap.parse_args()
-    weighted = args.weighted
+    weighted, twin_weights, track = args.weighted, args.twin_weights, args.track
     sidebands = args.sidebands
     table = read_feature_table(args.folder / "features")
     base, rest = split_baseline(table, BASELINE_SELECT)
@@ -77,6 +88,7 @@ def main() -> int:
     sigs: dict = {}
     shifts = np.arange(z)
     out = {L: np.full(len(rest), np.nan) for L in STRETCHES}
+    per_shift: dict = {L: [] for L in STRETCHES}
     for i, row in enumerate(rest.itertuples()):
         m, n, t = str(row.machine_id), float(row.rpm), float(row.torque_nm)
         b = base[(base.machine_id.astype(str) == m) & (base.rpm == n) & (base.torque_nm == t)]
@@ -84,8 +96,8 @@ def main() -> int:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 F, P = bearing_force_spectra(desc, n, [None, ref], [t, t])
-            sigs[(n, t)] = ((F[1] - F[0]), P)
-        d, P = sigs[(n, t)]
+            sigs[(n, t)] = ((F[1] - F[0]), P, F[0])
+        d, P, healthy = sigs[(n, t)]
         a = np.asarray(row.ord_tsa, dtype=float)
         r = np.fft.rfft(a - np.asarray(b.ord_tsa.iloc[0], dtype=float))
         noise = np.asarray(row.ord_tsa_noise, dtype=float) + \
@@ -102,7 +114,13 @@ def main() -> int:
             if sidebands:
                 o = o[o % z != 0]
             # each band weighted by its signal-to-noise ratio, as b_resid_band_snr's w_h
-            w = float(np.sum(np.abs(xb[o]) ** 2)) / (o.size * noise[h - 1]) if weighted else 1.0
+            if twin_weights:    # the twin's crack energy in the band through the path at hz
+                gain = np.abs(xb[h * z]) ** 2 / max(np.abs(healthy[h * z * P]) ** 2, 1e-300)
+                w = gain * float(np.sum(np.abs(sig[o]) ** 2)) / noise[h - 1]
+            elif weighted:
+                w = float(np.sum(np.abs(xb[o]) ** 2)) / (o.size * noise[h - 1])
+            else:
+                w = 1.0
             prod = (np.conj(sig[o]) * r[o])[:, None] * np.exp(2j * np.pi * np.outer(o, shifts) / z)
             for L in STRETCHES:
                 for g in np.array_split(np.arange(o.size), L):
@@ -112,8 +130,15 @@ def main() -> int:
                         count[L] += w
         for L in STRETCHES:
             out[L][i] = acc[L].max() / max(count[L], 1)
+            per_shift[L].append(acc[L] / max(count[L], 1))
     lev = rest["crack_level_pct"].to_numpy(dtype=float)
     mach = rest["machine_id"].astype(str).to_numpy()
+    if track:   # one tooth a machine: the shift with the most projected energy over its records
+        for L in STRETCHES:
+            v = np.array(per_shift[L])
+            for m in set(mach):
+                k = int(np.argmax(v[mach == m].sum(axis=0)))
+                out[L][mach == m] = v[mach == m, k]
     cols = {f"m_{L}": out[L] for L in STRETCHES}
     cols["b_resid_snr"] = known["b_resid_snr"].to_numpy(dtype=float)
     cols["b_resid_band_snr"] = known["b_resid_band_snr"].to_numpy(dtype=float)
