@@ -482,7 +482,8 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
                       max_sets: int = MAX_SETS, grid: SpeedGrid | None = None,
                       max_matvecs: int = MAX_MATVECS, band_products: bool = False,
                       loose_first: bool = True, fixed_point: bool = False,
-                      loose_tol: float = LOOSE_TOL) -> SeparatedBalance:
+                      loose_tol: float = LOOSE_TOL,
+                      max_solve_matvecs: int | None = None) -> SeparatedBalance:
     """Steady orbit with tooth separation by the active-set harmonic balance (module docstring).
 
     Parameters
@@ -515,6 +516,11 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
         operator application
     loose_tol : the relative residual of the solves while the contact set still changes
         (with ``loose_first``)
+    max_solve_matvecs : operator applications allowed to one linear solve (one contact
+        set); a solve that uses them without reaching its tolerance ends the iteration,
+        not converged (a contact set whose linear problem stalls: near a resonance the
+        iteration can wander into a set whose solve needs ~1000 applications and still
+        does not settle); None: only ``max_matvecs``
     """
     rpm = float(rpm)
     torque = float(torque)
@@ -593,11 +599,19 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
         b = pack(rhs[None])[0]
         scale = float(_norm(b))
         solve = _fixed_point_then_gmres if fixed_point else _gmres
-        y, rnorm, count = solve(_single_matvec(op), b, pack(delta[None])[0],
-                                atol=(float(loose_tol) if loose else tol) * scale,
-                                max_matvecs=max(1, int(max_matvecs) - matvecs))
+        budget = max(1, int(max_matvecs) - matvecs)
+        if max_solve_matvecs is not None:
+            budget = min(budget, int(max_solve_matvecs))
+        atol = (float(loose_tol) if loose else tol) * scale
+        y, rnorm, count = solve(_single_matvec(op), b, pack(delta[None])[0], atol=atol,
+                                max_matvecs=budget)
         matvecs += count
         sets += 1
+        if max_solve_matvecs is not None and count >= max_solve_matvecs and rnorm > atol:
+            delta = unpack(y[None])[0]
+            residual = rnorm / scale
+            s = contact_set(delta)[1]          # the result's terms with the set it solved
+            break                              # a stalled solve: this set will not settle
         delta = unpack(y[None])[0]
         residual = rnorm / scale
         a_new, s, d, dd = contact_set(delta)

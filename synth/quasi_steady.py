@@ -114,11 +114,23 @@ CONTACT_SUBDIVISION = 4
 #: that bracket its speeds and torques, the 4-point stencil sliding inwards at the ends;
 #: ``"centred"`` every sample's centred stencil (one or two nodes more per axis)
 CONTACT_STENCIL = "range"
+#: points of the contact part's Lagrange stencils across the speed and the torque nodes
+SPEED_POINTS = 4
+TORQUE_POINTS = 4
 #: Operator applications allowed to a separated node solve retried from the linear solution
 #: (:func:`separated_node_excitation`): near a resonance with much of the span out of contact
 #: the linear solves converge slowly (400, the first attempt's budget, ended at residuals of
 #: 1e-5 on the field benchmark's 1500 rpm records), but they do converge
 RETRY_MATVECS = 1500
+#: Operator applications allowed to one linear solve (one contact set) of a separated node
+#: solve started from the linear solution (an anchor, a retry): a solve that needs more ends
+#: the node solve, not converged.  Over the field benchmark's 1500 rpm records (12 of its
+#: first 48, near the mesh resonance) the node solves that settle take at most 41 per
+#: linear solve; the retries that never settle end in one of 618-1110 applications (after
+#: 300-460 in the sets before), which ran the whole RETRY_MATVECS to reach the same
+#: verdict: capped at a neighbour-started node solve's whole budget, the records are the
+#: same bytes, sooner (benchmarks/contact_dense_reference.py, docs/realism.md §5.2)
+SOLVE_MATVECS = 200
 #: Operator applications allowed to a separated node solve started from its neighbours'
 #: orbits: over the field benchmark's first 32 records those that settle take at most 157
 #: (median 17); those that do not (a contact set wandering into another branch near a
@@ -472,9 +484,15 @@ class _NodeSolver:
             stop = next((i + 1 for i, (mi, _) in enumerate(chain) if mi == anchor),
                         len(chain))
         else:
+            # towards j = 0 and on through it while the nodes come earlier in the order
+            # 0, −1, +1, −2, +2, … (:func:`_torque_rank`): j = +1 extrapolates through 0 and
+            # −1 (a line, not a constant), ±2 through three; the order is a function of j
+            # alone, and no node reaches one after it (no cycle)
             s = -1 if j > 0 else 1
             chain = [(m, j + i * s) for i in range(1, EXTRAPOLATION_POINTS + 1)]
-            stop = next((i + 1 for i, (_, ji) in enumerate(chain) if ji == 0), len(chain))
+            rank = _torque_rank(j)
+            stop = next((i for i, (_, ji) in enumerate(chain) if _torque_rank(ji) > rank),
+                        len(chain))
         # the predecessors up to the first one solved again from the linear solution (a
         # branch switch: nothing extrapolates through it) and no further than the anchor
         prev = []
@@ -513,6 +531,7 @@ class _NodeSolver:
             # the tolerance
             sol = separated_balance(self.params, self.curve, grid.rpm, T, start=start,
                                     **kw, **({"max_matvecs": RETRY_MATVECS,
+                                              "max_solve_matvecs": SOLVE_MATVECS,
                                               "loose_tol": LINEAR_START_LOOSE_TOL} if linear
                                              else {"loose_first": False,
                                                    "max_matvecs": NEIGHBOUR_MATVECS}))
@@ -525,6 +544,7 @@ class _NodeSolver:
                 sol = separated_balance(self.params, self.curve, grid.rpm, T,
                                         start=self.linear_start(m, j),
                                         max_matvecs=RETRY_MATVECS,
+                                        max_solve_matvecs=SOLVE_MATVECS,
                                         loose_tol=LINEAR_START_LOOSE_TOL, **kw)
                 retried = True
             if sol.converged:
@@ -540,6 +560,12 @@ class _NodeSolver:
             while len(_orbit_cache) > ORBIT_CACHE:
                 _orbit_cache.popitem(last=False)
         return out
+
+
+def _torque_rank(j: int) -> int:
+    """The place of torque node j in the order its orbits extrapolate in: 0, −1, +1, −2, +2,
+    … (a node's start extrapolates only through nodes before it, :class:`_NodeSolver`)."""
+    return 2 * abs(int(j)) - (1 if j < 0 else 0)
 
 
 def _fit(delta: np.ndarray, K: int) -> np.ndarray:
@@ -1085,20 +1111,18 @@ def _contact_part(corr, L: int, i: np.ndarray, ta: np.ndarray, speed: np.ndarray
     tables[:, :, L + 1:] = tables[:, :, 1:3]
     flat = tables.ravel()
     x = node_position(speed * 60 / (2 * math.pi)) * CONTACT_SUBDIVISION - fine[0]
-    n0 = np.clip(np.floor(x).astype(np.int64), 1, nodes - 3)
     # the node weights in the gathers' precision from the start (rounding 1e-7 of a weight)
-    wts = lagrange_weights((x - n0).astype(real))                # (4, N) across speeds
+    n0, wts = _stencil_weights(x, nodes, SPEED_POINTS, real)     # (points, N) across speeds
     xt = np.log(tau / torque_nm) / math.log(TORQUE_RATIO) - tidx[0]
-    m0 = np.clip(np.floor(xt).astype(np.int64), 1, J - 3)
-    lw = lagrange_weights((xt - m0).astype(real))                # (4, N) across torques
+    m0, lw = _stencil_weights(xt, J, TORQUE_POINTS, real)        # (points, N) across torques
     stride = L + 3
-    base = ((m0 - 1) * nodes + (n0 - 1)) * stride + i
+    base = (m0 * nodes + n0) * stride + i
     acc = np.zeros(tau.size, dtype=real)
     part = np.empty(tau.size, dtype=real)
     tmp = np.empty(tau.size, dtype=real)
     weight = np.empty(tau.size, dtype=real)
-    for l in range(4):
-        for k in range(4):
+    for l in range(len(lw)):
+        for k in range(len(wts)):
             row = base + (l * nodes + k) * stride
             np.multiply(np.take(flat, row), ta[0], out=part)
             for j in (1, 2, 3):
@@ -1109,6 +1133,27 @@ def _contact_part(corr, L: int, i: np.ndarray, ta: np.ndarray, speed: np.ndarray
             part *= weight
             acc += part
     return acc.astype(float)
+
+
+def _stencil_weights(x: np.ndarray, nodes: int, points: int, dtype) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+    """(first node s0 of each sample's stencil, (points, N) Lagrange weights of the nodes
+    s0 … s0 + points − 1) at grid positions x of a run of ``nodes`` nodes: 4 points the
+    centred cubic stencil (:func:`lagrange_weights`), 3 the nearest node and its two
+    neighbours, 2 the bracketing interval; clipped inwards at the ends (docs/realism.md
+    §5.2)."""
+    if points == 4:
+        n0 = np.clip(np.floor(x).astype(np.int64), 1, nodes - 3)
+        return n0 - 1, lagrange_weights((x - n0).astype(dtype))
+    if points == 3:
+        s0 = np.clip(np.floor(x + 0.5).astype(np.int64) - 1, 0, nodes - 3)
+        u = (x - s0).astype(dtype)
+        return s0, np.stack([(u - 1) * (u - 2) / 2, -u * (u - 2), u * (u - 1) / 2])
+    if points == 2:
+        s0 = np.clip(np.floor(x).astype(np.int64), 0, nodes - 2)
+        u = (x - s0).astype(dtype)
+        return s0, np.stack([1 - u, u])
+    raise ValueError(f"stencil of {points} points: 2, 3 or 4")
 
 
 def corner_jumps(op: OperatingPoint, start: float, end: float) -> tuple[np.ndarray, np.ndarray]:
@@ -1251,7 +1296,7 @@ def _synthesise(params: DynamicsParams, r: _Record, coefs: list, outputs: tuple,
     return out, chans, status, linear_force
 
 
-def stencil_nodes(lo: float, hi: float) -> np.ndarray:
+def stencil_nodes(lo: float, hi: float, points: int = 4) -> np.ndarray:
     """Node indices (a run of whole numbers) whose 4-point Lagrange stencils cover the grid
     positions [lo, hi] (docs/realism.md §5.2).
 
@@ -1262,11 +1307,15 @@ def stencil_nodes(lo: float, hi: float) -> np.ndarray:
     sample's centred stencil, floor(lo) − 1 … floor(hi) + 2 (one or two nodes more per
     axis once the range crosses a node)."""
     if CONTACT_STENCIL == "centred":
-        return np.arange(int(math.floor(lo)) - 1, int(math.floor(hi)) + 3)
+        if points == 4:
+            return np.arange(int(math.floor(lo)) - 1, int(math.floor(hi)) + 3)
+        if points == 3:
+            return np.arange(int(math.floor(lo + 0.5)) - 1, int(math.floor(hi + 0.5)) + 2)
+        return np.arange(int(math.floor(lo)), int(math.floor(hi)) + 2)
     a, b = int(math.floor(lo)), int(math.ceil(hi))
     b = max(b, a + 1)
     below = (lo - a) <= (b - hi)            # the range nearer its lower node: widen below
-    while b - a < 3:
+    while b - a < points - 1:
         if below:
             a -= 1
         else:
@@ -1288,11 +1337,11 @@ def _contact_tables(params: DynamicsParams, r: _Record, coefs: list, tau: np.nda
         return None, "its torque equivalent is not positive throughout"
     lo, hi = float(inner.min()), float(inner.max())
     x = np.log(np.array([lo, hi]) / T) / math.log(TORQUE_RATIO)
-    tidx = stencil_nodes(float(x.min()), float(x.max()))
+    tidx = stencil_nodes(float(x.min()), float(x.max()), TORQUE_POINTS)
     # the contact grid's nodes over the record's speeds (the coarse nodes' span)
     sub = CONTACT_SUBDIVISION
     xs = node_position(speed * 60 / (2 * math.pi)) * sub
-    fine = stencil_nodes(float(xs.min()), float(xs.max()))
+    fine = stencil_nodes(float(xs.min()), float(xs.max()), SPEED_POINTS)
     W, ok = separated_node_excitation(
         params, r.curve, fine, T, tidx,
         lambda m: contact_node_order(params, r.curve, m, r.band), r.tol)

@@ -419,3 +419,78 @@ def test_the_sliding_stencil_reproduces_a_cubic_in_speed_and_torque():
     got = qs._contact_part((tidx, fine, parts, tau), L, np.zeros(n, dtype=np.int64), ta,
                            speed, T)
     np.testing.assert_allclose(got, cubic(x, xt), rtol=0, atol=2e-6)
+
+
+def test_a_stalled_linear_solve_ends_the_node_solve_and_only_that():
+    """The one-linear-solve budget (SOLVE_MATVECS) stops a node solve whose contact set has
+    wandered into one whose linear problem stalls — near the mesh resonance of a 1500 rpm
+    field machine (the speed benchmark's record 11), the 1477 rpm node at T/1.04 started
+    from the linear solution does not settle in 1500 applications; capped, it says so
+    sooner — and leaves a solve that settles (the same node at T, 20-odd contact sets)
+    bit for bit as it was."""
+    import synth.quasi_steady as qs
+    from synth.crack import Crack
+    from synth.realistic import _prepare
+
+    req = RecordRequest(crack=Crack(50.0, 20.0, "straight"), rpm=1500.0, seed=11,
+                        snr_db=30.0, duration_s=1.0, realism=FIELD)
+    curve = _prepare(req, FIELD).stiff
+    dyn, m = req.dynamics, 32
+    solver = qs._NodeSolver(dyn, curve, 10.0, 1e-6,
+                            lambda i: qs.contact_node_order(dyn, curve, i, FS / 2))
+    grid = solver.grid(m)
+    kw = dict(order=grid.K, grid=grid, tol=1e-6 * qs.SEPARATED_TOL_FACTOR, band_products=True,
+              fixed_point=qs.FIXED_POINT, loose_tol=qs.LINEAR_START_LOOSE_TOL,
+              max_matvecs=qs.RETRY_MATVECS)
+    runs = {}
+    for j in (-1, 0):
+        T = float(qs.torque_nodes(10.0, j))
+        start = solver.linear_start(m, j)
+        runs[j] = [separated_balance(dyn, curve, grid.rpm, T, start=start, **kw,
+                                     max_solve_matvecs=cap)
+                   for cap in (None, qs.SOLVE_MATVECS)]
+    free, capped = runs[-1]
+    assert not free.converged and free.matvecs >= qs.RETRY_MATVECS
+    assert not capped.converged and capped.matvecs < 0.7 * qs.RETRY_MATVECS
+    free, capped = runs[0]
+    assert free.converged and capped.converged
+    np.testing.assert_array_equal(free.excitation, capped.excitation)
+
+
+@pytest.mark.parametrize("points", [2, 3])
+def test_shorter_stencils_reproduce_polynomials_of_their_degree(points):
+    """_contact_part with 2- or 3-point stencils across speed and torque nodes (the
+    variants of benchmarks/contact_dense_reference.py) reproduces a contact part that is a
+    polynomial of degree points − 1 in ln Ω and ln τ (Lagrange interpolation is exact for
+    them), the range's outermost intervals included."""
+    import synth.quasi_steady as qs
+
+    L, n = 64, 4001
+    t = np.linspace(0.0, 1.0, n)
+    rpm = 1000.0 * qs.NODE_RATIO ** ((0.2 + 2.3 * t) / qs.CONTACT_SUBDIVISION)
+    speed = rpm * 2 * math.pi / 60
+    T = 10.0
+    tau = T * qs.TORQUE_RATIO ** (-1.3 + 2.9 * np.sin(7 * t) ** 2)
+    x = node_position(rpm) * qs.CONTACT_SUBDIVISION
+    xt = np.log(tau / T) / math.log(qs.TORQUE_RATIO)
+    fine = qs.stencil_nodes(float(x.min()), float(x.max()), points)
+    tidx = qs.stencil_nodes(float(xt.min()), float(xt.max()), points)
+    assert fine.size >= points and tidx.size >= points
+    assert fine[0] <= x.min() and fine[-1] >= x.max()
+
+    def poly(a, b):
+        if points == 2:
+            return 0.3 + 0.2 * a + 0.1 * b + 0.03 * a * b
+        return 0.3 + 0.2 * a - 0.05 * a**2 + 0.1 * b - 0.02 * b**2 + 0.03 * a * b
+
+    parts = np.zeros((fine.size, tidx.size, 3), dtype=complex)
+    parts[:, :, 0] = poly(fine[:, None].astype(float), tidx[None, :].astype(float))
+    ta = qs.lagrange_weights(np.zeros(n)).astype(np.float32)
+    saved = qs.SPEED_POINTS, qs.TORQUE_POINTS
+    qs.SPEED_POINTS = qs.TORQUE_POINTS = points
+    try:
+        got = qs._contact_part((tidx, fine, parts, tau), L, np.zeros(n, dtype=np.int64), ta,
+                               speed, T)
+    finally:
+        qs.SPEED_POINTS, qs.TORQUE_POINTS = saved
+    np.testing.assert_allclose(got, poly(x, xt), rtol=0, atol=2e-6)
