@@ -1221,6 +1221,33 @@ def _fold(spec: np.ndarray, factor: int, n: int) -> np.ndarray:
     return full.reshape(factor, n).sum(axis=0)[: n // 2 + 1] / factor
 
 
+@lru_cache(maxsize=8)
+def _structure_on_grid(params: DynamicsParams, k_bar: float, n_bins: int, rate: float,
+                       names: tuple, coarse_bins: int, full: tuple) -> dict:
+    """:func:`structure_response` kept per rig, mean stiffness and grid (read-only): the
+    records of one machine with one crack and load and one window share it (the same
+    values, made once)."""
+    G = structure_response(params, k_bar, n_bins, rate, names, coarse_bins=coarse_bins,
+                           full=full)
+    for a in G.values():
+        a.setflags(write=False)
+    return G
+
+
+@lru_cache(maxsize=16)
+def _channel_on_grid(channel, n_fine: int, rate: float, fs: float) -> np.ndarray:
+    """:func:`synth.transfer.grid_channel_response` of a channel on the fine grid's bins
+    (step rate/n, the ideal anti-alias filter :func:`output_filter`), kept per channel and
+    grid (read-only): a machine's records with one window share it."""
+    from synth.transfer import grid_channel_response
+
+    n_bins = n_fine // 2 + 1
+    H = grid_channel_response(channel, n_bins, rate / n_fine, fs,
+                              ideal=output_filter(fs, n_bins, rate))
+    H.setflags(write=False)
+    return H
+
+
 def _synthesise(params: DynamicsParams, r: _Record, coefs: list, outputs: tuple, channels,
                 extra) -> tuple[dict, dict, str | None, np.ndarray | None]:
     """Outputs, channels, separation status and (with ``r.separate == "if-lost"``) the
@@ -1229,8 +1256,6 @@ def _synthesise(params: DynamicsParams, r: _Record, coefs: list, outputs: tuple,
     Every input is faded in and out at the ends of the window (:meth:`Window.fade`), so
     that the FFT filters see a smooth periodic signal; the fade-in's transient has
     decayed by t = 0 (pre-roll) and the fade-out comes after the record (post-roll)."""
-    from synth.transfer import grid_channel_response
-
     win = r.window
     D, n, N = win.factor, win.n, win.n_fine
     k_bar = r.curve.mean
@@ -1239,8 +1264,8 @@ def _synthesise(params: DynamicsParams, r: _Record, coefs: list, outputs: tuple,
     names = tuple(dict.fromkeys(outputs + ("s",) + bearings))
     # the slow forcing lives on the fs grid (m bins), w on the fine one: only the bearing
     # forces need the w column on every fine bin (the channels fold it)
-    G = structure_response(params, k_bar, N // 2 + 1, win.rate, names, coarse_bins=m,
-                           full=bearings)
+    G = _structure_on_grid(params, float(k_bar), N // 2 + 1, float(win.rate), names, m,
+                           bearings)
     fade = win.fade()
     Tn, An = rfft(r.torque_fs * fade), slow_acceleration_spectrum(r.op, win, r.accel_fs)
     # the mean mesh deflection follows the slow forcing through the structure (a ramp's
@@ -1281,10 +1306,9 @@ def _synthesise(params: DynamicsParams, r: _Record, coefs: list, outputs: tuple,
         if extra is not None:
             sh = extra(r.theta_fs, r.speed_fs) * fade[:, None]     # (n, 2)
             shaft = rfft(sh, axis=0)
-        ideal = output_filter(win.fs, N // 2 + 1, win.rate)
         for ch in channels:
             # the whole LTI chain after w — structure, housing, sensor — as one product
-            H = grid_channel_response(ch, N // 2 + 1, win.rate / N, win.fs, ideal=ideal)
+            H = _channel_on_grid(ch, int(N), float(win.rate), float(win.fs))
             gear = _fold((H[:, 0] * gw[0] + H[:, 1] * gw[1]) * Wf, D, n)
             gear += H[:m, 0] * slow[0] + H[:m, 1] * slow[1]
             y = irfft(gear, n=n)[rec]
