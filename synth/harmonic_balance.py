@@ -78,6 +78,11 @@ from functools import lru_cache
 import numpy as np
 from scipy.fft import irfft, next_fast_len, rfft
 
+try:        # pocketfft's transforms, which scipy.fft's rfft/irfft call (see _lean_fixed_point)
+    from scipy.fft._pocketfft import pypocketfft as _pfft
+except ImportError:                                             # pragma: no cover
+    _pfft = None
+
 from synth.dynamics import (
     DynamicsParams,
     SteadyResponse,
@@ -530,6 +535,51 @@ class BalanceOperator:
         return self.pack(d + self.h[self.owner[rows]] * self.convolve(d, rows))
 
 
+def _rows_fft_agree() -> bool:
+    """Whether scipy's private pocketfft entry points take the arguments
+    :func:`_lean_fixed_point` gives them and return scipy.fft's bits on rows of a 2-D
+    array (a private module may change between releases: then the public transforms)."""
+    x = np.cos(np.arange(24.0).reshape(2, 12) * 0.7) + 0.1 * np.arange(24.0).reshape(2, 12)
+    spec = rfft(x, axis=1)
+    try:
+        out = np.empty((2, 12))
+        back = _pfft.c2r(spec, (1,), 12, False, 2, out, 1)
+        fwd = _pfft.r2c(x, (1,), True, 0, None, 1)
+    except Exception:                                           # pragma: no cover
+        return False
+    return bool(np.array_equal(back, irfft(spec, n=12, axis=1)) and np.array_equal(fwd, spec))
+
+
+if _pfft is not None and not _rows_fft_agree():                  # pragma: no cover
+    _pfft = None
+
+
+def _lean_fixed_point(op: BalanceOperator, h: np.ndarray):
+    """``(d, rows) ↦ h[owner[rows]] * op.convolve(d, rows)``, the fixed-point map of
+    :func:`excitation_harmonics`, with the same operations in the same order (so the same
+    bits) but the member rows' stiffness, damping and receptance taken once per set of
+    rows, the spectrum and grid buffers kept, and pocketfft's transforms called directly
+    (what scipy.fft's irfft/rfft call, without their dispatch, checks and copies: ~60 of
+    the ~200 µs of a two-member step at K ≈ 1000)."""
+    K, N = op.K, op.N
+    kept: dict = {}
+
+    def apply(d: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        key = rows.tobytes()
+        if key not in kept:
+            src = op.owner[rows]
+            kept[key] = (op.damp[src], op.dk_t[src], h[src],
+                         np.zeros((src.size, N // 2 + 1), dtype=complex),
+                         np.empty((src.size, N)))
+        damp, dk, hs, spec, grid = kept[key]
+        np.multiply(d, damp, out=spec[:, : K + 1])
+        prod = _pfft.c2r(spec, (1,), N, False, 2, grid, 1)
+        np.multiply(dk, prod, out=prod)
+        return hs * _pfft.r2c(prod, (1,), True, 0, None, 1)[:, : K + 1]
+
+    return apply
+
+
 def _response(params, curves, rpm, torque, Xp, F, w, Omega, K, samples, residual, iters):
     """The :class:`HarmonicResponse`: coefficients and their band-limited time series."""
     batch = rpm.size
@@ -702,8 +752,12 @@ def excitation_harmonics(params: DynamicsParams, stiffness, rpm, *, order: int,
     rhs[:batch, 0] = np.einsum("bi,i->b", x_unit, g)
     if with_error:
         rhs[batch:] = h[with_error] * eps[with_error]
-    delta, residual, steps = _richardson(lambda d, rows: h[owner[rows]] * op.convolve(d, rows), rhs,
-                                         tol=tol, max_steps=max_steps)
+    if _pfft is not None:
+        fixed_point = _lean_fixed_point(op, h)
+    else:                                                       # pragma: no cover
+        def fixed_point(d, rows):
+            return h[owner[rows]] * op.convolve(d, rows)
+    delta, residual, steps = _richardson(fixed_point, rhs, tol=tol, max_steps=max_steps)
     slow = np.flatnonzero(~np.isfinite(residual) | (residual > tol))
     if slow.size:
         # the fixed-point map does not contract fast enough for these members: GMRES
