@@ -76,6 +76,8 @@ RPM_REF = 1000.0          # [rpm] a node of the global speed grid
 NODE_RATIO = 1.05         # speed ratio of neighbouring nodes (cubic in ln Ω: ~5e-4, see §7.3)
 TABLE_OVERSAMPLE = 16     # angle tables 16× finer than their Nyquist grid (4-point Lagrange)
 PRE_TOL = 1e-6            # pre-roll: the slowest decaying mode falls to this fraction
+#: the fine synthesis grid's rate is a multiple of fs / FINE_STEPS (1: of fs, as before)
+FINE_STEPS = 4
 #: the node tables' gathers in single precision: w's rounding ~1e-7 of w (the records are
 #: float32, their ADC 24 bit); the tables are made, and w summed, in double
 GATHER_DTYPE = np.dtype(np.complex64)
@@ -755,7 +757,7 @@ class Window:
     record, the rest after it — and the ``factor`` times finer synthesis grid."""
 
     fs: float
-    factor: int
+    factor: int | float
     n: int
     n_pre: int
     n_rec: int
@@ -766,11 +768,12 @@ class Window:
 
     @property
     def n_fine(self) -> int:
-        return self.n * self.factor
+        # a fractional factor (FINE_STEPS) only with n and n_pre multiples of its steps
+        return int(round(self.n * self.factor))
 
     def times(self, fine: bool = False) -> np.ndarray:
         if fine:
-            return (np.arange(self.n_fine) - self.n_pre * self.factor) / self.rate
+            return (np.arange(self.n_fine) - int(round(self.n_pre * self.factor))) / self.rate
         return (np.arange(self.n) - self.n_pre) / self.fs
 
     def fade(self, fine: bool = False) -> np.ndarray:
@@ -805,8 +808,21 @@ def _window(fs: float, duration: float, pre: float, post: float, top_hz: float) 
     quantum = max(1, n_rec // 8)
     extra = -(-(n_pre_min + n_post) // quantum) * quantum
     n = next_fast_len(n_rec + extra, real=True)
-    factor = max(1, int(math.ceil(2 * top_hz / fs * (1 + 1e-9))))
-    return Window(fs=float(fs), factor=factor, n=n, n_pre=n - n_rec - n_post, n_rec=n_rec)
+    # the fine grid's rate: the smallest multiple of fs/FINE_STEPS above twice the highest
+    # harmonic (w is band-limited to it: its samples there hold it exactly, docs/realism.md
+    # §5.3); an integral factor as before
+    steps = max(FINE_STEPS, int(math.ceil(FINE_STEPS * 2 * top_hz / fs * (1 + 1e-9))))
+    if steps % FINE_STEPS == 0:
+        return Window(fs=float(fs), factor=steps // FINE_STEPS, n=n,
+                      n_pre=n - n_rec - n_post, n_rec=n_rec)
+    # n and n_pre multiples of FINE_STEPS (whole fine samples): the post-roll grows by < 4
+    while True:
+        n_pre = n - n_rec - n_post
+        n_pre -= n_pre % FINE_STEPS
+        if n % FINE_STEPS == 0 and n_pre >= n_pre_min:
+            break
+        n = next_fast_len(n + 1, real=True)
+    return Window(fs=float(fs), factor=steps / FINE_STEPS, n=n, n_pre=n_pre, n_rec=n_rec)
 
 
 @lru_cache(maxsize=32)
@@ -1210,10 +1226,23 @@ def slow_acceleration_spectrum(op: OperatingPoint, win: Window,
     return spec
 
 
-def _fold(spec: np.ndarray, factor: int, n: int) -> np.ndarray:
-    """rfft bins of x[::factor] from the rfft bins of x (length factor·n): the aliasing sum."""
+def _fold(spec: np.ndarray, factor, n: int) -> np.ndarray:
+    """rfft bins of the fs samples of x from the rfft bins of its samples at factor·fs
+    (length factor·n): the aliasing sum, each fine bin onto the coarse bin its signed
+    frequency falls on modulo fs (x[::factor] for a whole factor; for a fractional one
+    the fs samples of the band-limited signal the fine samples hold)."""
     if factor == 1:
         return spec
+    if factor != int(factor):
+        N = int(round(factor * n))
+        full = np.empty(N, dtype=complex)
+        full[: spec.size] = spec
+        full[spec.size:] = np.conj(spec[1: N - spec.size + 1][::-1])
+        alias = np.mod(np.fft.fftfreq(N, 1.0 / N).astype(np.int64), n)
+        out = np.bincount(alias, weights=full.real, minlength=n) \
+            + 1j * np.bincount(alias, weights=full.imag, minlength=n)
+        return out[: n // 2 + 1] / factor
+    factor = int(factor)
     N = factor * n
     full = np.empty(N, dtype=complex)
     full[: spec.size] = spec

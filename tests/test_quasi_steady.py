@@ -196,3 +196,59 @@ def test_shared_node_solves_leave_the_bits_alone(stiff):
     other = PeriodicStiffness(stiff.pinion_angle, stiff.stiffness * 1.01)
     simulate_quasi_steady(P, [other], [ops[1]], duration=0.05)
     assert node_cache_size() == 2 * nodes
+
+
+def test_fractional_fold_is_the_fs_samples_spectrum():
+    """_fold with a fractional factor (1.5: the fine grid at 1.5 fs) maps the rfft of the
+    fine samples of a periodic signal band-limited below 0.75 fs — tones above fs/2
+    included — onto the rfft of its fs samples (the aliasing sum, closed form): exactly,
+    to rounding."""
+    from synth.quasi_steady import _fold
+
+    n, fs = 400, 1000.0
+    bins = np.array([0, 3, 57, 180, 199, 200, 230, 299])      # up to 0.7475 fs; 200 = fs/2
+    amp = np.linspace(1.0, 0.3, bins.size)
+    phase = np.linspace(0.1, 2.9, bins.size)
+
+    def samples(rate, m):
+        t = np.arange(m) / rate
+        return sum(a * np.cos(2 * math.pi * b * fs / n * t + p)
+                   for a, b, p in zip(amp, bins, phase, strict=True))
+
+    fine = np.fft.rfft(samples(1.5 * fs, 600))
+    np.testing.assert_allclose(_fold(fine, 1.5, n), np.fft.rfft(samples(fs, n)),
+                               rtol=0, atol=1e-10 * n)
+
+
+def test_a_fractional_fine_grid_gives_the_integral_grids_record():
+    """A field record (Butterworth anti-alias: its mesh harmonics above fs/2 synthesised)
+    on the fine grid at 1.5 fs (FINE_STEPS = 4: the smallest multiple of fs/4 above twice
+    the highest harmonic) is the record of the whole factor 2 to the error sources either
+    grid has on its own — the angle tables' 4-point interpolation and the single-precision
+    gathers (each ~1e-7 of w, docs/realism.md §4.2) and the linear interpolation of the
+    fluctuation's angle and speed between fs samples (~1e-6 of w for these fluctuations) —
+    bounded at 1e-5 of the record's rms."""
+    import warnings
+
+    import synth.quasi_steady as qs
+    from synth.chain import RecordRequest, run_chain
+    from synth.realism import read_realism
+
+    req = RecordRequest(rpm=1000.0, torque_nm=200.0, seed=3, snr_db=None, duration_s=0.3,
+                        realism=read_realism("field"))
+    out = {}
+    saved = qs.FINE_STEPS
+    try:
+        for steps in (1, 4):
+            qs.FINE_STEPS = steps
+            qs.clear_node_cache()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                out[steps] = run_chain([req])[0].record.waveforms
+    finally:
+        qs.FINE_STEPS = saved
+        qs.clear_node_cache()
+    for name in ("accel_y", "accel_2"):
+        a, b = (np.asarray(out[s][name], dtype=float) for s in (1, 4))
+        assert not np.array_equal(a, b)                 # the grids did differ
+        assert np.sqrt(np.mean((a - b) ** 2)) <= 1e-5 * np.sqrt(np.mean(a ** 2))
