@@ -151,8 +151,25 @@ def band_limited(fluct: np.ndarray, order: int) -> np.ndarray:
     N = fluct.size
     Nc = product_grid(K)
     spec = np.zeros(Nc // 2 + 1, dtype=complex)
-    spec[: 2 * K + 1] = rfft(fluct)[: 2 * K + 1]
-    return irfft(spec, n=Nc) * (Nc / N)
+    spec[: 2 * K + 1] = _rfft(fluct)[: 2 * K + 1]
+    return _irfft(spec, Nc) * (Nc / N)
+
+
+def _rfft(x: np.ndarray) -> np.ndarray:
+    """``scipy.fft.rfft(x)`` of one real row: pocketfft's transform called directly where
+    scipy exposes it (what rfft calls: the same bits, without the dispatch, ~15 µs a call
+    of the separated solves' per-iteration transforms)."""
+    if _pfft is None:                                           # pragma: no cover
+        return rfft(x)
+    return _pfft.r2c(np.ascontiguousarray(x, dtype=float), (0,), True, 0, None, 1)
+
+
+def _irfft(spec: np.ndarray, n: int) -> np.ndarray:
+    """``scipy.fft.irfft(spec, n=n)`` of one row, as :func:`_rfft`."""
+    if _pfft is None:                                           # pragma: no cover
+        return irfft(spec, n=n)
+    return _pfft.c2r(np.ascontiguousarray(spec, dtype=complex), (0,), int(n), False, 2,
+                     None, 1)
 
 
 def _norm(v: np.ndarray) -> float:
@@ -595,7 +612,7 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
         unpack = op.unpack
         rhs = np.zeros(K + 1, dtype=complex)
         rhs[0] = x0 @ g
-        rhs = rhs + hq * (eps - rfft(off * error_force)[: K + 1] / N)
+        rhs = rhs + hq * (eps - _rfft(off * error_force)[: K + 1] / N)
         b = pack(rhs[None])[0]
         scale = float(_norm(b))
         solve = _fixed_point_then_gmres if fixed_point else _gmres
@@ -646,7 +663,7 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
     else:
         base = BalanceOperator(dk_t, damp[None], hq[None], K, N)
     r = base.convolve(delta[None])[0] + (k_bar - kb) * damp * delta - eps \
-        - rfft(off * s)[: K + 1] / N
+        - _rfft(off * s)[: K + 1] / N
     r[0] = r[0].real
     # w = k̄ s_δ − F = (k̄ − k̄_a) s_δ − r = ε − Δk∗s_δ + ((1 − a)k s)^: the linear
     # excitation plus the force the lost contact does not carry
