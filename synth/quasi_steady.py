@@ -131,7 +131,7 @@ RETRY_MATVECS = 1500
 #: linear solve; the retries that never settle end in one of 618-1110 applications (after
 #: 300-460 in the sets before), which ran the whole RETRY_MATVECS to reach the same
 #: verdict: capped at a neighbour-started node solve's whole budget, the records are the
-#: same bytes, sooner (benchmarks/contact_dense_reference.py, docs/realism.md §5.2)
+#: same bytes, sooner (docs/realism.md §5.2)
 SOLVE_MATVECS = 200
 #: Operator applications allowed to a separated node solve started from its neighbours'
 #: orbits: over the field benchmark's first 32 records those that settle take at most 157
@@ -810,7 +810,7 @@ def _window(fs: float, duration: float, pre: float, post: float, top_hz: float) 
     n = next_fast_len(n_rec + extra, real=True)
     # the fine grid's rate: the smallest multiple of fs/FINE_STEPS above twice the highest
     # harmonic (w is band-limited to it: its samples there hold it exactly, docs/realism.md
-    # §5.3); an integral factor as before
+    # §4.2); an integral factor as before
     steps = max(FINE_STEPS, int(math.ceil(FINE_STEPS * 2 * top_hz / fs * (1 + 1e-9))))
     if steps % FINE_STEPS == 0:
         return Window(fs=float(fs), factor=steps // FINE_STEPS, n=n,
