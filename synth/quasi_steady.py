@@ -76,8 +76,9 @@ RPM_REF = 1000.0          # [rpm] a node of the global speed grid
 NODE_RATIO = 1.05         # speed ratio of neighbouring nodes (cubic in ln Ω: ~5e-4, see §7.3)
 TABLE_OVERSAMPLE = 16     # angle tables 16× finer than their Nyquist grid (4-point Lagrange)
 PRE_TOL = 1e-6            # pre-roll: the slowest decaying mode falls to this fraction
-#: the fine synthesis grid's rate is a multiple of fs / FINE_STEPS (1: of fs, as before)
-FINE_STEPS = 4
+#: the fine synthesis grid's rate is a multiple of fs / FINE_STEPS (1: of fs, as before;
+#: 8: 1.375 fs for most field records where a whole multiple took 2 fs, docs/realism.md §4.2)
+FINE_STEPS = 8
 #: the node tables' gathers in single precision: w's rounding ~1e-7 of w (the records are
 #: float32, their ADC 24 bit); the tables are made, and w summed, in double
 GATHER_DTYPE = np.dtype(np.complex64)
@@ -815,7 +816,7 @@ def _window(fs: float, duration: float, pre: float, post: float, top_hz: float) 
     if steps % FINE_STEPS == 0:
         return Window(fs=float(fs), factor=steps // FINE_STEPS, n=n,
                       n_pre=n - n_rec - n_post, n_rec=n_rec)
-    # n and n_pre multiples of FINE_STEPS (whole fine samples): the post-roll grows by < 4
+    # n and n_pre multiples of FINE_STEPS (whole fine samples): the post-roll grows by < FINE_STEPS
     while True:
         n_pre = n - n_rec - n_post
         n_pre -= n_pre % FINE_STEPS

@@ -222,8 +222,9 @@ def test_fractional_fold_is_the_fs_samples_spectrum():
 
 def test_a_fractional_fine_grid_gives_the_integral_grids_record():
     """A field record (Butterworth anti-alias: its mesh harmonics above fs/2 synthesised)
-    on the fine grid at 1.5 fs (FINE_STEPS = 4: the smallest multiple of fs/4 above twice
-    the highest harmonic) is the record of the whole factor 2 to the error sources either
+    on the fine grid at 1.5 fs or 1.375 fs (FINE_STEPS = 4 or 8: the smallest multiple of
+    fs/4 or fs/8 above twice the highest harmonic) is the record of the whole factor 2
+    (FINE_STEPS = 1) to the error sources either
     grid has on its own — the angle tables' 4-point interpolation and the single-precision
     gathers (each ~1e-7 of w, docs/realism.md §4.2) and the linear interpolation of the
     fluctuation's angle and speed between fs samples (~1e-6 of w for these fluctuations) —
@@ -239,7 +240,7 @@ def test_a_fractional_fine_grid_gives_the_integral_grids_record():
     out = {}
     saved = qs.FINE_STEPS
     try:
-        for steps in (1, 4):
+        for steps in (1, 4, 8):
             qs.FINE_STEPS = steps
             qs.clear_node_cache()
             with warnings.catch_warnings():
@@ -249,6 +250,8 @@ def test_a_fractional_fine_grid_gives_the_integral_grids_record():
         qs.FINE_STEPS = saved
         qs.clear_node_cache()
     for name in ("accel_y", "accel_2"):
-        a, b = (np.asarray(out[s][name], dtype=float) for s in (1, 4))
-        assert not np.array_equal(a, b)                 # the grids did differ
-        assert np.sqrt(np.mean((a - b) ** 2)) <= 1e-5 * np.sqrt(np.mean(a ** 2))
+        a = np.asarray(out[1][name], dtype=float)
+        for steps in (4, 8):
+            b = np.asarray(out[steps][name], dtype=float)
+            assert not np.array_equal(a, b)             # the grids did differ
+            assert np.sqrt(np.mean((a - b) ** 2)) <= 1e-5 * np.sqrt(np.mean(a ** 2))
