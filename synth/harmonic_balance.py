@@ -81,11 +81,6 @@ import numpy as np
 # without importing scipy in the dataset workers (synth.fast_len)
 from numpy.fft import irfft, rfft
 
-try:        # pocketfft's transforms, which scipy.fft's rfft/irfft call (see _lean_fixed_point)
-    from scipy.fft._pocketfft import pypocketfft as _pfft
-except ImportError:                                             # pragma: no cover
-    _pfft = None
-
 from synth.dynamics import (
     DynamicsParams,
     SteadyResponse,
@@ -539,7 +534,7 @@ class BalanceOperator:
         return self.pack(d + self.h[self.owner[rows]] * self.convolve(d, rows))
 
 
-def _rows_fft_agree() -> bool:
+def _rows_fft_agree(pfft) -> bool:
     """Whether scipy's private pocketfft entry points take the arguments
     :func:`_lean_fixed_point` gives them and return scipy.fft's bits on rows of a 2-D
     array (a private module may change between releases: then the public transforms)."""
@@ -547,15 +542,24 @@ def _rows_fft_agree() -> bool:
     spec = rfft(x, axis=1)
     try:
         out = np.empty((2, 12))
-        back = _pfft.c2r(spec, (1,), 12, False, 2, out, 1)
-        fwd = _pfft.r2c(x, (1,), True, 0, None, 1)
+        back = pfft.c2r(spec, (1,), 12, False, 2, out, 1)
+        fwd = pfft.r2c(x, (1,), True, 0, None, 1)
     except Exception:                                           # pragma: no cover
         return False
     return bool(np.array_equal(back, irfft(spec, n=12, axis=1)) and np.array_equal(fwd, spec))
 
 
-if _pfft is not None and not _rows_fft_agree():                  # pragma: no cover
-    _pfft = None
+@lru_cache(maxsize=1)
+def _pocketfft():
+    """pocketfft's transforms, which scipy.fft's rfft/irfft call (see _lean_fixed_point),
+    when they agree with the public ones (:func:`_rows_fft_agree`), else None.  Imported
+    at the first excitation_harmonics, not with this module: the ideal chain never
+    needs it, and its dataset workers import no scipy (synth.fast_len)."""
+    try:
+        from scipy.fft._pocketfft import pypocketfft as pfft
+    except ImportError:                                         # pragma: no cover
+        return None
+    return pfft if _rows_fft_agree(pfft) else None
 
 
 def _lean_fixed_point(op: BalanceOperator, h: np.ndarray):
@@ -566,6 +570,7 @@ def _lean_fixed_point(op: BalanceOperator, h: np.ndarray):
     (what scipy.fft's irfft/rfft call, without their dispatch, checks and copies: ~60 of
     the ~200 µs of a two-member step at K ≈ 1000)."""
     K, N = op.K, op.N
+    pfft = _pocketfft()
     kept: dict = {}
 
     def apply(d: np.ndarray, rows: np.ndarray) -> np.ndarray:
@@ -577,9 +582,9 @@ def _lean_fixed_point(op: BalanceOperator, h: np.ndarray):
                          np.empty((src.size, N)))
         damp, dk, hs, spec, grid = kept[key]
         np.multiply(d, damp, out=spec[:, : K + 1])
-        prod = _pfft.c2r(spec, (1,), N, False, 2, grid, 1)
+        prod = pfft.c2r(spec, (1,), N, False, 2, grid, 1)
         np.multiply(dk, prod, out=prod)
-        return hs * _pfft.r2c(prod, (1,), True, 0, None, 1)[:, : K + 1]
+        return hs * pfft.r2c(prod, (1,), True, 0, None, 1)[:, : K + 1]
 
     return apply
 
@@ -755,7 +760,7 @@ def excitation_harmonics(params: DynamicsParams, stiffness, rpm, *, order: int,
     rhs[:batch, 0] = np.einsum("bi,i->b", x_unit, g)
     if with_error:
         rhs[batch:] = h[with_error] * eps[with_error]
-    if _pfft is not None:
+    if _pocketfft() is not None:
         fixed_point = _lean_fixed_point(op, h)
     else:                                                       # pragma: no cover
         def fixed_point(d, rows):
