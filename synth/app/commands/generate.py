@@ -14,7 +14,9 @@ import argparse
 import sys
 from importlib import import_module
 
-from synth.app.cli import UserError
+# InputError, not synth.app.cli's UserError (its subclass, reported alike: one line, exit
+# 2): the cli imports this module for the early start of the fork server (no import cycle)
+from synth.exceptions import InputError
 
 NAME = "generate"
 HELP = "generate a labelled dataset (Parquet + MCAP) from a TOML scenario spec"
@@ -49,15 +51,15 @@ def load_simulator(text: str):
     """Import ``MODULE:FUNCTION``."""
     module_name, sep, attr = text.partition(":")
     if not sep or not module_name or not attr:
-        raise UserError(f"--simulator {text!r}: give MODULE:FUNCTION")
+        raise InputError(f"--simulator {text!r}: give MODULE:FUNCTION")
     try:
         obj = import_module(module_name)
         for part in attr.split("."):
             obj = getattr(obj, part)
     except (ImportError, AttributeError) as exc:
-        raise UserError(f"--simulator {text!r}: {exc}") from None
+        raise InputError(f"--simulator {text!r}: {exc}") from None
     if not callable(obj):
-        raise UserError(f"--simulator {text!r} is not callable")
+        raise InputError(f"--simulator {text!r} is not callable")
     return obj
 
 
@@ -106,7 +108,7 @@ def start_workers_early(argv: list[str]) -> None:
 
 def run(args: argparse.Namespace) -> dict:
     if (args.out_pos is None) == (args.out is None):
-        raise UserError("give the output folder once: OUT or --out")
+        raise InputError("give the output folder once: OUT or --out")
     _start_workers_early(args)
     from synth.dataset.execute import generate
     from synth.dataset.spec import default_spec_path, load_spec
@@ -114,14 +116,14 @@ def run(args: argparse.Namespace) -> dict:
     out = args.out_pos if args.out is None else args.out
     spec = load_spec(default_spec_path() if args.spec == "default" else args.spec)
     if args.workers is not None and args.workers < 1:
-        raise UserError(f"--workers must be >= 1, got {args.workers}")
+        raise InputError(f"--workers must be >= 1, got {args.workers}")
     simulate = load_simulator(args.simulator)
     try:
         summary = generate(spec, out, simulate=simulate, workers=args.workers,
                            scheduler=args.scheduler, overwrite=args.overwrite,
                            progress=not (args.no_progress or args.json), force=args.force)
     except NotImplementedError as exc:
-        raise UserError(str(exc)) from None
+        raise InputError(str(exc)) from None
     for damage in summary["shards_damaged"]:
         print(f"gearcm generate: warning: shard {damage}; rewritten", file=sys.stderr)
     if not args.json:
