@@ -21,9 +21,12 @@ over several revolutions it is far below a sample.
 spaced angles per revolution, with a quintic B-spline between the samples
 (:mod:`features.resample`: the values of :func:`scipy.ndimage.map_coordinates`),
 over the whole revolutions between the first and the last pulse. P defaults
-to the samples in the longest revolution (rounded up), so that the angular
-sampling is at least as fine as the time sampling everywhere and nothing
-aliases.
+to the samples in the longest revolution, rounded up to the next whole number
+with no prime factor above 5 (:func:`default_points_per_rev`), so that the
+angular sampling is at least as fine as the time sampling everywhere and nothing
+aliases, and the transform of the whole record (R·P points) needs no Bluestein
+step (a P with a large prime factor, 1853 = 17·109 or 2195 = 5·439, cost 3-12
+times as much as the 5-smooth P a few per cent above it).
 
 **Order spectrum.** The DFT of R whole revolutions of the angle-domain signal
 x(θ_j), θ_j = j / P, j = 0 … RP − 1, falls on orders o = m / R (resolution
@@ -173,9 +176,9 @@ def angular_resample(signal, fs: float, pulses, *, pulses_per_rev: int = 1,
     pulses : tachometer pulse times [s], time 0 = first sample (see
         :func:`features.tsa.pulse_times`)
     pulses_per_rev : tachometer pulses per shaft revolution [-]
-    points_per_rev : P; default the samples in the longest revolution, rounded
-        up (no aliasing, see the module docstring); a smaller P aliases the
-        orders above P/2 and is refused
+    points_per_rev : P; default :func:`default_points_per_rev` of the samples in
+        the longest revolution (no aliasing, see the module docstring); a P below
+        those samples aliases the orders above P/2 and is refused
     angle_model : ``"cubic"`` (default) or ``"linear"`` angle between pulses
     spline_order : interpolation between samples, 1, 3 or 5 (quintic, default)
 
@@ -222,6 +225,23 @@ class AngularPlan:
         return np.ascontiguousarray(avg.T)
 
 
+def default_points_per_rev(samples_per_rev: int) -> int:
+    """The default P of :func:`angular_plan`: the least 5-smooth number (no prime factor
+    above 5) not below ``samples_per_rev`` (:func:`scipy.fft.next_fast_len` for a real
+    transform).
+
+    Any P at or above the samples of the longest revolution samples the angle at least as
+    finely as the record samples time, so nothing aliases and the orders (bins m / R) are
+    the same; only the points between the samples move.  The transform of the whole
+    angle-domain record has R·P points, and a P with a large prime factor sends it through
+    Bluestein's algorithm (P = 1853 = 17·109 at R = 12: 0.53 against 0.16 ms for P = 1875;
+    2195 = 5·439 at R = 22: 10.4 against 0.8 ms).  The 5-smooth P is at most a few per cent
+    larger (1853 → 1875, 1731 → 1800, 2195 → 2250; 1024, 1280, 1536, 1920 stay)."""
+    from scipy.fft import next_fast_len
+
+    return int(next_fast_len(int(samples_per_rev), real=True))
+
+
 def angular_plan(n: int, fs: float, pulses, *, pulses_per_rev: int = 1,
                  points_per_rev: int | None = None, angle_model: str = "cubic") -> AngularPlan:
     """The resampling positions of :func:`angular_resample` for a record of ``n`` samples.
@@ -235,7 +255,7 @@ def angular_plan(n: int, fs: float, pulses, *, pulses_per_rev: int = 1,
     periods = np.diff(bounds)
     need = int(np.ceil(np.max(periods) * fs - 1e-9))
     if points_per_rev is None:
-        points_per_rev = need
+        points_per_rev = default_points_per_rev(need)
     if int(points_per_rev) != points_per_rev or points_per_rev < 8:
         raise ValueError(f"points_per_rev = {points_per_rev!r} must be an integer >= 8")
     p = int(points_per_rev)

@@ -59,9 +59,44 @@ def test_constant_speed_is_the_tsa_of_features_tsa():
     t = np.arange(n) / FS
     x = np.cos(2 * np.pi * 7 * fr * t) + 0.1 * np.sin(2 * np.pi * 2 * fr * t)
     pulses = np.arange(0, t[-1], 1 / fr)
-    ang = angular_resample(x, FS, pulses, angle_model="linear")
     tsa = time_synchronous_average(x, FS, pulses)
+    # at the TSA's P (the order tracking's default is the 5-smooth P at or above it: 432)
+    ang = angular_resample(x, FS, pulses, angle_model="linear",
+                           points_per_rev=tsa.points_per_rev)
     np.testing.assert_allclose(ang.average(), tsa.average, atol=1e-12)
+    assert angular_resample(x, FS, pulses).points_per_rev == 432
+
+
+def test_default_points_per_rev_is_the_least_5_smooth_p_at_or_above_the_samples():
+    from features.order import default_points_per_rev
+
+    def smooth(v):
+        for f in (2, 3, 5):
+            while v % f == 0:
+                v //= f
+        return v == 1
+
+    for need in (8, 409, 410, 1024, 1163, 1731, 1853, 1920, 2195):
+        p = default_points_per_rev(need)
+        assert p >= need and smooth(p)
+        assert not any(smooth(q) for q in range(need, p))
+    assert [default_points_per_rev(v) for v in (1853, 2195, 1920)] == [1875, 2250, 1920]
+
+
+def test_the_default_p_reads_the_orders_as_the_samples_per_revolution_do():
+    # any P at or above the samples of the longest revolution reads the same orders (bins
+    # m / R), only the points between the samples move: the chirp's default P (500, its
+    # longest revolution's samples, already 5-smooth) against the prime P = 503
+    x, pulses = chirp()
+    ang = angular_resample(x, FS, pulses)
+    assert ang.points_per_rev == int(np.ceil(np.max(np.diff(pulses)) * FS - 1e-9)) == 500
+    ref = angular_resample(x, FS, pulses, points_per_rev=503)
+    _, a = order_spectrum(ang)
+    _, b = order_spectrum(ref)
+    m = min(a.size, b.size)
+    np.testing.assert_allclose(a[:m], b[:m], atol=1e-4 * b.max())
+    for k in ORDERS:
+        assert a[k * ang.revolutions] == pytest.approx(b[k * ref.revolutions], rel=1e-5)
 
 
 def test_time_at_angle_is_exact_on_pulses_and_checks_models():
