@@ -69,6 +69,7 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -678,43 +679,158 @@ def _fit_line(spec: np.ndarray, peak: int, r: int, n: int) -> tuple[float, compl
     """(m0, C): the tone C·K_n(m0 − m) that fits ``spec`` best in least squares over the
     non-synchronous bins within :data:`_FIT_HALF_WIDTH` of ``peak``, m0 in [peak − 1, peak + 1]
     (C in closed form for each m0, which leaves |Σ K̄ y|² / Σ |K|² to maximise: on a grid of
-    41 points, then on grids 20 times finer about the best, to 1e-5 bins).  m0 stays at least
-    half a bin from every synchronous bin: a tone closer than that puts most of itself in the
-    bin the fit does not read (the gear's), and fitted there C would be ill-conditioned."""
+    41 points, then by Brent's bounded minimisation about the best to :data:`_FIT_XTOL`,
+    :func:`_fit_offset`).  m0 stays at least half a bin from every synchronous bin: a tone
+    closer than that puts most of itself in the bin the fit does not read (the gear's), and
+    fitted there C would be ill-conditioned."""
     w = np.arange(max(peak - _FIT_HALF_WIDTH, 0), min(peak + _FIT_HALF_WIDTH + 1, spec.size))
     w = w[w % r != 0]
     y = spec[w]
     # With whole w, sin π(m0 − w) = (−1)^w sin π m0 and the phase of K_n(m0 − w) is
     # e^{iπ(m0 − w)(n−1)/n}: the factors of m0 alone cancel in |Σ K̄ y|² / Σ |K|², which is
     # |Σ a_w s_w|² / Σ s_w² with a_w = (−1)^w e^{iπw(n−1)/n} y_w, s_w = 1 / sin(π(m0 − w)/n)
-    # (one sine per grid point and bin instead of the whole kernel).
+    # (one sine per bin instead of the whole kernel).
     a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * y
-    # the synchronous bins m0 may come within half a bin of: the peak's neighbours that are
-    # multiples of R (the grid stays within one bin of the peak, itself not one)
-    sync = [float(q) for q in (peak - 1, peak + 1) if q % r == 0]
-    lo, hi = peak - 1.0, peak + 1.0
-    best, half = float(peak), 1.0
-    for _ in range(4):
-        grid = best + half * _UNIT_GRID
-        # the grid's ends are best ∓ half (the unit grid's are ∓1 exactly): clip only there
-        if best - half < lo or best + half > hi:
-            grid = np.clip(grid, lo, hi)
-        den = np.sin(np.pi / n * (grid[:, None] - w[None, :]))
-        # scaled by each row's least |sine| (the ratio does not change; no overflow), and
-        # m0 on a bin w takes the limit |a_w|²
-        small = np.abs(den).min(axis=1, keepdims=True)
-        zero = den == 0.0
-        if zero.any():
-            s = np.where(zero, 1.0, small / np.where(zero, 1.0, den))
-        else:
-            s = small / den
-        t = s @ a
-        captured = (t.real ** 2 + t.imag ** 2) / np.einsum("ij,ij->i", s, s)
-        for q in sync:
-            captured[np.abs(grid - q) < 0.5] = -np.inf
-        best, half = float(grid[int(np.argmax(captured))]), half / 20.0
+    # the range of m0 − peak: one bin either side, and half a bin from a neighbour that is a
+    # multiple of R (the peak itself is not one)
+    lo = -0.5 if (peak - 1) % r == 0 else -1.0
+    hi = 0.5 if (peak + 1) % r == 0 else 1.0
+    best = peak + _fit_offset(a, (peak - w).astype(float), n, lo, hi)
     k = dirichlet_kernel(best - w, n)
     return best, complex(np.vdot(k, y) / np.vdot(k, k).real)
+
+
+#: Absolute tolerance of the fitted line position m0 [bins] (:func:`_fit_offset`): the
+#: objective's rounding resolves m0 to about 1e-8 bins; the nested grids it replaced stopped
+#: at 6.25e-6.
+_FIT_XTOL = 1e-9
+#: The step inwards from an end of the range at which :func:`_fit_offset` tests whether the
+#: objective still rises towards the end [bins] (far below :data:`_PIN_TOLERANCE`: a
+#: maximum that close to the end counts as pinned there either way).
+_END_PROBE = 1e-6
+
+
+def _fit_offset(a: np.ndarray, offsets: np.ndarray, n: int, lo: float, hi: float) -> float:
+    """The d in [lo, hi] that maximises f(d) = |Σ a_w s_w|² / Σ s_w², s_w = 1/sin(π(d + o_w)/n)
+    (``offsets`` o_w = peak − w: d = m0 − peak, :func:`_fit_line`).
+
+    f on the 41 points of a grid of step 0.05 over [−1, 1] (those in [lo, hi]) first, for the
+    best of them; then, when that is an end of the range and f still rises towards it there
+    (a tone pinned at the half-bin limit: on records without noise nearly every fit), the
+    end; else Brent's bounded minimisation of −f (golden section and parabolic steps,
+    :func:`_bounded_minimum`) over the grid step either side, which keeps to the maximum
+    the grid brackets and reads it to :data:`_FIT_XTOL` with about ten evaluations in pure
+    Python (each a handful of scalars: cheaper than the three finer grids of 41 points
+    each it replaced, which stopped at 6.25e-6 bins; ``tests/test_order.py`` checks that its
+    f is never below theirs).  Each f is scaled by its least |sine| (the ratio does not
+    change; no overflow), and a d on a bin takes the limit |a_w|²."""
+    grid = _UNIT_GRID
+    den = np.sin(np.pi / n * (grid + offsets[:, None]))       # (bins, grid points)
+    small = np.abs(den).min(axis=0)
+    if (small == 0.0).any():
+        s = np.divide(small, den, out=np.ones_like(den), where=den != 0.0)
+    else:
+        s = small / den
+    t = a @ s
+    captured = (t.real ** 2 + t.imag ** 2) / (s * s).sum(axis=0)
+    captured[(grid < lo) | (grid > hi)] = -np.inf
+    i = int(np.argmax(captured))
+    g = float(grid[i])
+    terms = list(zip(offsets.tolist(), a.real.tolist(), a.imag.tolist(), strict=True))
+    scale = float(np.pi / n)
+    sin = math.sin
+
+    def minus_f(d: float) -> float:
+        # unscaled: 1/sin² overflows only within 1e-150 bins of a bin, and on it exactly
+        # (a sine of zero) f is that bin's limit
+        re = im = ss = 0.0
+        try:
+            for o, ar, ai in terms:
+                v = 1.0 / sin(scale * (d + o))
+                re += ar * v
+                im += ai * v
+                ss += v * v
+        except ZeroDivisionError:
+            return -max(ar * ar + ai * ai for o, ar, ai in terms if sin(scale * (d + o)) == 0.0)
+        return -(re * re + im * im) / ss
+
+    for end, inwards in ((lo, 1.0), (hi, -1.0)):
+        if g == end and minus_f(end + inwards * _END_PROBE) >= minus_f(end):
+            return end
+    # Brent about the grid's best, its neighbours the first parabola's other points
+    left, right = max(g - _GRID_STEP, lo), min(g + _GRID_STEP, hi)
+    seeds = [(g, -float(captured[i]))]
+    for j in (i - 1, i + 1):
+        if 0 <= j < grid.size and np.isfinite(captured[j]):
+            seeds.append((float(grid[j]), -float(captured[j])))
+    return _bounded_minimum(minus_f, left, right, _FIT_XTOL, seeds=seeds)
+
+
+_GRID_STEP = float(_UNIT_GRID[1] - _UNIT_GRID[0])
+_GOLDEN = 0.5 * (3.0 - math.sqrt(5.0))
+
+
+def _bounded_minimum(f, a: float, b: float, xatol: float, maxiter: int = 200,
+                     seeds: list[tuple[float, float]] | None = None) -> float:
+    """A local minimum of f in [a, b] to about ``xatol``: Brent's method (golden section
+    and successive parabolic interpolation; R. P. Brent, Algorithms for Minimization
+    without Derivatives, Prentice-Hall 1973, ch. 5), the steps of
+    :func:`scipy.optimize.fminbound` (here: scipy.optimize's import costs every feature
+    worker a tenth of a second).  ``seeds``: (x, f(x)) already known, the least first (it
+    starts there, and the others are the first parabola's points) instead of the golden
+    point of [a, b]."""
+    sqrt_eps = math.sqrt(2.2e-16)
+    if seeds:
+        (x, fx), rest = seeds[0], sorted(seeds[1:], key=lambda p: p[1])
+        w, fw = rest[0] if rest else (x, fx)
+        v, fv = rest[1] if len(rest) > 1 else (w, fw)
+        d, e = 0.0, b - a      # as after a step as wide as the bracket: a parabola may go
+    else:
+        x = v = w = a + _GOLDEN * (b - a)
+        fx = fv = fw = f(x)
+        d = e = 0.0
+    for _ in range(maxiter):
+        xm = 0.5 * (a + b)
+        tol1 = sqrt_eps * abs(x) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if abs(x - xm) <= tol2 - 0.5 * (b - a):
+            break
+        golden = True
+        if abs(e) > tol1:                       # try a parabola through x, v, w
+            r = (x - w) * (fx - fv)
+            q = (x - v) * (fx - fw)
+            p = (x - v) * q - (x - w) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            e_prev, e = e, d
+            if abs(p) < abs(0.5 * q * e_prev) and q * (a - x) < p < q * (b - x):
+                d = p / q
+                golden = False
+                if (x + d - a) < tol2 or (b - x - d) < tol2:
+                    d = tol1 if xm >= x else -tol1
+        if golden:
+            e = (a - x) if x >= xm else (b - x)
+            d = _GOLDEN * e
+        u = x + (d if abs(d) >= tol1 else (tol1 if d >= 0 else -tol1))
+        fu = f(u)
+        if fu <= fx:
+            if u >= x:
+                a = x
+            else:
+                b = x
+            v, fv, w, fw, x, fx = w, fw, x, fx, u, fu
+        else:
+            if u < x:
+                a = u
+            else:
+                b = u
+            if fu <= fw or w == x:
+                v, fv, w, fw = w, fw, u, fu
+            elif fu <= fv or v == x or v == w:
+                v, fv = u, fu
+    return x
 
 
 def nonsync_lines(spectrum: np.ndarray, n: int, r: int, teeth: int, harmonics: int, *,
@@ -748,8 +864,9 @@ _ROUNDS = 3
 
 
 #: How close to the half-bin limit of :func:`_fit_line` a fitted position counts as pinned
-#: there [bins]: ten times the last grid's step (1/8000 bin over 20 steps each side: a fit
-#: the limit stops ends within a step of it; a free one lands there with odds of ~1e-4).
+#: there [bins]: 6.25e-5, ten steps of the last of the nested grids the fit first searched
+#: (a fit the limit stops ends at it, :func:`_fit_offset`; a free one lands within this of
+#: it with odds of ~1e-4).
 _PIN_TOLERANCE = 10 * (1.0 / 8000) / 20
 
 

@@ -340,6 +340,107 @@ def test_dirichlet_kernel_is_the_dft_of_a_tone():
     assert np.abs(dirichlet_kernel(np.array([1.0, -3.0]), 50)).max() < 1e-12
 
 
+def _grid_fit_position(spec, peak, r, n):
+    """m0 of the line fit as first written (nested grids of 41 points, each 20 times finer
+    about the best, to 6.25e-6 bins): the reference the fit's Brent step is checked on."""
+    w = np.arange(max(peak - 3, 0), min(peak + 4, spec.size))
+    w = w[w % r != 0]
+    a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * spec[w]
+    sync = [float(q) for q in (peak - 1, peak + 1) if q % r == 0]
+    best, half = float(peak), 1.0
+    for _ in range(4):
+        grid = np.clip(best + half * np.linspace(-1.0, 1.0, 41), peak - 1.0, peak + 1.0)
+        den = np.sin(np.pi / n * (grid[:, None] - w[None, :]))
+        small = np.abs(den).min(axis=1, keepdims=True)
+        zero = den == 0.0
+        s = np.where(zero, 1.0, small / np.where(zero, 1.0, den))
+        t = s @ a
+        captured = np.abs(t) ** 2 / (s * s).sum(axis=1)
+        for q in sync:
+            captured[np.abs(grid - q) < 0.5] = -np.inf
+        best, half = float(grid[int(np.argmax(captured))]), half / 20.0
+    return best
+
+
+def _captured(spec, peak, r, n, m0):
+    """|Σ K̄ y|² / Σ |K|² at m0 over the fit's bins: what the fit maximises."""
+    from features.order import dirichlet_kernel
+
+    w = np.arange(max(peak - 3, 0), min(peak + 4, spec.size))
+    w = w[w % r != 0]
+    k = dirichlet_kernel(m0 - w, n)
+    return abs(np.vdot(k, spec[w])) ** 2 / np.vdot(k, k).real
+
+
+def test_the_line_fit_finds_a_tone_s_position_and_amplitude_to_1e_8():
+    """A tone C·e^{2πi m0 k/n} alone (no noise, n = 37·1200): its DFT is C·K_n(m0 − m) exactly,
+    so the fit's least squares has its maximum at m0 and C there.  The Brent step reads m0
+    within 1e-8 bins and C within 1e-7 relative (C's phase moves by π δm0) at positions off
+    any grid; the nested grids the fit first used stopped at 6.25e-6 bins (they fail the
+    1e-8 here: a test that can)."""
+    from features.order import _fit_line
+
+    r, p = 37, 1200
+    n = r * p
+    k = np.arange(n)
+    for m0, c in ((54 * r + 11.123456789, 2.0 - 1.0j), (90 * r + 3.9876543, 0.3j),
+                  (20 * r - 2.6180339887, 1.5)):
+        spec = np.fft.fft(c * np.exp(2j * np.pi * m0 * k / n))[: n // 2 + 1]
+        peak = int(round(m0))
+        got, amp = _fit_line(spec, peak, r, n)
+        assert abs(got - m0) < 1e-8
+        assert abs(amp - c) < 1e-7 * abs(c)
+        assert abs(_grid_fit_position(spec, peak, r, n) - m0) > 1e-8   # the grids' step
+
+
+def test_the_line_fit_is_never_below_the_nested_grids_and_stops_at_the_half_bin_limit():
+    """On tones under white noise (R = 12, 13, 48; random positions, some within half a bin
+    of a synchronous bin) the fitted m0 is within the grids' step of theirs (1e-5 bins)
+    and the least-squares objective there is never below theirs (to rounding, 1e-12):
+    the same maximiser, read more exactly.  A tone within half a bin of order q ends
+    exactly at |m0 − qR| = ½, where _find_lines tells it is pinned."""
+    from features.order import _fit_line
+
+    rng = np.random.default_rng(7)
+    pinned = 0
+    for r, p in ((12, 1875), (13, 1800), (48, 1024)):
+        n = r * p
+        k = np.arange(n)
+        for _ in range(40):
+            q = int(rng.integers(20, 200))
+            m0 = q * r + rng.uniform(0.2, r - 0.2)
+            x = 3.0 * np.exp(2j * np.pi * m0 * k / n) + rng.standard_normal(n)
+            spec = np.fft.fft(x)[: n // 2 + 1]
+            peak = int(np.argmax(np.abs(spec[q * r + 1:(q + 1) * r]))) + q * r + 1
+            got, _ = _fit_line(spec, peak, r, n)
+            ref = _grid_fit_position(spec, peak, r, n)
+            assert abs(got - ref) < 1e-5
+            assert _captured(spec, peak, r, n, got) >= _captured(spec, peak, r, n, ref) * (
+                1 - 1e-12)
+            if abs(abs(got - round(got / r) * r) - 0.5) == 0.0:
+                pinned += 1
+    assert pinned > 0     # tones within half a bin of qR: the fit ends at the limit exactly
+
+
+def test_bounded_minimum_is_brent_s_method():
+    """_bounded_minimum (Brent's method, as scipy.optimize.fminbound) against closed forms:
+    an interior minimum to the tolerance, seeded or not; a minimum beyond the interval at
+    its end; and the same point as scipy.optimize.fminbound to its tolerance."""
+    from scipy.optimize import fminbound
+
+    from features.order import _bounded_minimum
+
+    def f(x):
+        return np.cosh(3.0 * (x - 0.123456789)) + 0.1 * (x - 0.123456789) ** 3
+
+    assert abs(_bounded_minimum(f, -1.0, 1.0, 1e-10) - 0.123456789) < 1e-8
+    seeds = [(0.1, f(0.1)), (0.15, f(0.15)), (0.05, f(0.05))]
+    assert abs(_bounded_minimum(f, 0.05, 0.15, 1e-10, seeds=seeds) - 0.123456789) < 1e-8
+    assert abs(_bounded_minimum(f, 0.2, 0.5, 1e-10) - 0.2) < 1e-8
+    ref = fminbound(f, -1.0, 1.0, xtol=1e-10)
+    assert abs(_bounded_minimum(f, -1.0, 1.0, 1e-10) - ref) < 1e-8
+
+
 def test_line_leak_is_what_the_average_keeps_of_a_tone():
     """A tone of amplitude 3 at order 54.07 (another source's, with its own phase) under
     shaft-locked orders and white noise σ = 1, 37 revolutions, three noise draws: the lines
