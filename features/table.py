@@ -493,10 +493,15 @@ def extract_shard(task: ShardTask) -> dict:
     table = _shard_table(task, label_tables, rows, averages, noises, leaks)
     info = dict(task.info, shard=task.name)
     pq_path, mc_path = out_paths(task.out_dir, task.name)
+    # dictionary pages for the carried labels and the partner's id only: the features and the
+    # averages are floats that hardly repeat, whose dictionaries pyarrow builds and then
+    # gives up on (half the write's CPU, a third more bytes; the values are the same)
+    labels = [*task.carry, "healthy_scenario_id"]
     digests = write_shard_pair(
         pq_path, mc_path,
         lambda tmp: pq.write_table(table, str(tmp), compression="zstd",
-                                   row_group_size=max(1, table.num_rows)),
+                                   row_group_size=max(1, table.num_rows),
+                                   use_dictionary=labels),
         lambda tmp: write_features_mcap(tmp, rows, [log_time[sid] for sid in task.scenario_ids],
                                         list(task.carry), names, info))
     return {"name": task.name, "rows": len(rows), **digests}
