@@ -683,8 +683,29 @@ def _fit_line(spec: np.ndarray, peak: int, r: int, n: int) -> tuple[float, compl
     :func:`_fit_offset`).  m0 stays at least half a bin from every synchronous bin: a tone
     closer than that puts most of itself in the bin the fit does not read (the gear's), and
     fitted there C would be ill-conditioned."""
+    m0 = _fit_position(spec, peak, r, n)
+    return m0, _fit_amplitude(spec, peak, r, n, m0)
+
+
+def _fit_bins(spec: np.ndarray, peak: int, r: int) -> np.ndarray:
+    """The bins the line fit about ``peak`` reads: within :data:`_FIT_HALF_WIDTH`, not
+    synchronous."""
     w = np.arange(max(peak - _FIT_HALF_WIDTH, 0), min(peak + _FIT_HALF_WIDTH + 1, spec.size))
-    w = w[w % r != 0]
+    return w[w % r != 0]
+
+
+def _fit_amplitude(spec: np.ndarray, peak: int, r: int, n: int, m0: float) -> complex:
+    """C of :func:`_fit_line` for its m0: Σ K̄ y / Σ |K|² over the fit's bins."""
+    w = _fit_bins(spec, peak, r)
+    y = spec[w]
+    k = dirichlet_kernel(m0 - w, n)
+    return complex(np.vdot(k, y) / np.vdot(k, k).real)
+
+
+def _fit_position(spec: np.ndarray, peak: int, r: int, n: int) -> float:
+    """m0 of :func:`_fit_line` (its C is :func:`_fit_amplitude`: the search needs none for a
+    fit pinned at the half-bin limit)."""
+    w = _fit_bins(spec, peak, r)
     y = spec[w]
     # With whole w, sin π(m0 − w) = (−1)^w sin π m0 and the phase of K_n(m0 − w) is
     # e^{iπ(m0 − w)(n−1)/n}: the factors of m0 alone cancel in |Σ K̄ y|² / Σ |K|², which is
@@ -695,9 +716,7 @@ def _fit_line(spec: np.ndarray, peak: int, r: int, n: int) -> tuple[float, compl
     # multiple of R (the peak itself is not one)
     lo = -0.5 if (peak - 1) % r == 0 else -1.0
     hi = 0.5 if (peak + 1) % r == 0 else 1.0
-    best = peak + _fit_offset(a, (peak - w).astype(float), n, lo, hi)
-    k = dirichlet_kernel(best - w, n)
-    return best, complex(np.vdot(k, y) / np.vdot(k, k).real)
+    return peak + _fit_offset(a, (peak - w).astype(float), n, lo, hi)
 
 
 #: Absolute tolerance of the fitted line position m0 [bins] (:func:`_fit_offset`): the
@@ -911,7 +930,8 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
             if ratio.flat[k] <= 1.0:
                 break
             o, j = divmod(k, r - 1)
-            m0, c = _fit_line(y, (o0 + o) * r + j + 1, r, n)
+            peak = (o0 + o) * r + j + 1
+            m0 = _fit_position(y, peak, r, n)
             fits += 1
             q = int(round(m0 / r))
             if abs(abs(m0 - q * r) - 0.5) < _PIN_TOLERANCE:
@@ -920,6 +940,7 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
                 ratio.flat[k] = 0.0
                 pinned.add(q)
                 continue
+            c = _fit_amplitude(y, peak, r, n, m0)
             near = _sidelobe_bins(m0, c, n, floor[o], teeth * r, y.size)
             after = y[near] - c * dirichlet_kernel(m0 - near, n)
             if np.vdot(after, after).real >= np.vdot(y[near], y[near]).real:
