@@ -66,9 +66,25 @@ def spline_coefficients(x: np.ndarray, order: int, axis: int = -1) -> np.ndarray
     return ndimage.spline_filter1d(x, order, axis=axis, mode="mirror", output=np.float64)
 
 
+#: Positions whose weights :func:`_weights` computes at a time: its two dozen temporaries
+#: then stay in the cache (over the 46 080 positions of a 1 s record's plan at 25.6 kHz, in
+#: one piece: 5.5-6.7 ms; in pieces of 4096: 1.8-1.9 ms; the same values, element by element).
+WEIGHT_CHUNK = 4096
+
+
 def _weights(u: np.ndarray, order: int) -> np.ndarray:
     """β_m(u − i_0 − k), k = 0 … m, for positions u (M,): (M, m + 1), as scipy's ni_splines.c
-    writes them (the same operations, so the same values)."""
+    writes them (the same operations, so the same values), :data:`WEIGHT_CHUNK` positions
+    at a time."""
+    if u.size <= WEIGHT_CHUNK:
+        return _chunk_weights(u, order)
+    out = np.empty(u.shape + (order + 1,))
+    for start in range(0, u.size, WEIGHT_CHUNK):
+        out[start:start + WEIGHT_CHUNK] = _chunk_weights(u[start:start + WEIGHT_CHUNK], order)
+    return out
+
+
+def _chunk_weights(u: np.ndarray, order: int) -> np.ndarray:
     x = u - np.floor(u)
     y, z = x, 1.0 - x
     w = np.empty((order + 1,) + u.shape)   # tap-major while computing: contiguous rows

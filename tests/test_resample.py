@@ -46,6 +46,19 @@ def test_sampler_gives_the_values_of_map_coordinates(order, n):
     assert np.abs(resample(x, u, other) - want).max() > 1e-3
 
 
+def test_weights_computed_in_pieces_are_map_coordinates_values_across_the_pieces():
+    """More positions than features.resample.WEIGHT_CHUNK (the weights are computed that
+    many at a time): the values stay map_coordinates' bit for bit at every piece's edges."""
+    from features.resample import WEIGHT_CHUNK
+
+    rng = np.random.default_rng(3)
+    n = 25600
+    x = rng.standard_normal(n)
+    u = rng.uniform(0, n - 1, 3 * WEIGHT_CHUNK + 17)
+    want = ndimage.map_coordinates(x, u[None], order=5, mode="mirror")
+    np.testing.assert_array_equal(resample(x, u, 5), want)
+
+
 def test_linear_sampler_is_numpy_interp():
     rng = np.random.default_rng(0)
     x = rng.standard_normal((2, 50))
