@@ -405,15 +405,16 @@ def nonsync_band_noise(samples: np.ndarray, teeth: int, harmonics: int, points: 
 
 def _median_of_middle_axis(block: np.ndarray) -> np.ndarray:
     """``np.median(block, axis=1)`` of a finite (a, c, b) array, the same bits (the middle
-    value, or the mean of the two middle ones as numpy takes it, (u + v) / 2), at half the
-    cost for the band medians: the c values of each median made contiguous first, then
-    partitioned in place (numpy's median partitions along a strided axis)."""
+    value, or the mean of the two middle ones as numpy takes it, (u + v) / 2: any exact
+    selection finds the same values), at a third of the cost for the band medians: the c
+    values of each median made contiguous first, then sorted in place (numpy's median
+    partitions along a strided axis; on rows of a few dozen values numpy's sort is faster
+    than its partition: 20 bands x 24 j of 36 orders, 225 -> 77 us)."""
     c = block.shape[1]
     rows = np.ascontiguousarray(block.transpose(0, 2, 1))
+    rows.sort(axis=-1)
     if c % 2:
-        rows.partition(c // 2, axis=-1)
         return rows[..., c // 2]
-    rows.partition([c // 2 - 1, c // 2], axis=-1)
     return (rows[..., c // 2 - 1] + rows[..., c // 2]) / 2.0
 
 
@@ -428,7 +429,7 @@ def _column_medians(grid: np.ndarray, lo: np.ndarray, hi: np.ndarray, teeth: int
         block = grid[lo[0]:lo[0] + full * teeth].reshape(full, teeth, grid.shape[1])
         out[:full] = _median_of_middle_axis(block)
     for k in range(full, lo.size):
-        out[k] = np.median(grid[lo[k]:hi[k]], axis=0)
+        out[k] = _median_of_middle_axis(grid[None, lo[k]:hi[k]])[0]
     return out
 
 

@@ -617,7 +617,7 @@ def test_a_sampled_tachometer_off_the_sample_grid_and_the_default_fit():
 
 
 def test_the_band_medians_are_numpy_s_medians_bit_for_bit():
-    """The band medians' partition (``_median_of_middle_axis``) gives ``np.median`` along the
+    """The band medians' sort (``_median_of_middle_axis``) gives ``np.median`` along the
     middle axis, bit for bit, for odd and even counts and with ties."""
     from features.order import _median_of_middle_axis
 
