@@ -174,15 +174,30 @@ def peak_to_peak(x, axis: int = -1) -> np.ndarray:
     return np.max(x, axis=axis) - np.min(x, axis=axis)
 
 
+#: Samples the indicators of a batch (B, N) take at a time, whole rows: a few rows' temporaries
+#: stay in the cache (16 records of 25 600 samples: 0.64 -> 0.11 ms a record in pieces of
+#: 5 rows; the reductions run along each row either way, so the values are the same).
+INDICATOR_CHUNK = 131072
+
+
 def indicators(x, axis: int = -1) -> dict[str, np.ndarray]:
     """The five time-domain indicators of a (batch of) record(s), keyed by :data:`INDICATOR_NAMES`.
 
     One pass computes the central moments once (this is the fast path used by
     :func:`features.extract.record_features`); the values equal the separate
     functions :func:`rms`, :func:`skewness`, :func:`kurtosis`,
-    :func:`crest_factor` (centred) and :func:`peak_to_peak`.
+    :func:`crest_factor` (centred) and :func:`peak_to_peak`.  A batch of records
+    (B, N) is taken :data:`INDICATOR_CHUNK` samples (whole rows) at a time.
     """
     x = as_signal(x, axis, min_length=2)
+    if x.ndim == 2 and axis in (-1, 1) and x.shape[0] > 1 and x.size > INDICATOR_CHUNK:
+        rows = max(1, INDICATOR_CHUNK // x.shape[1])
+        parts = [_indicators(x[k:k + rows], -1) for k in range(0, x.shape[0], rows)]
+        return {name: np.concatenate([p[name] for p in parts]) for name in INDICATOR_NAMES}
+    return _indicators(x, axis)
+
+
+def _indicators(x: np.ndarray, axis: int) -> dict[str, np.ndarray]:
     n = x.shape[axis]
     d = _central(x, axis)
     d2 = d * d

@@ -51,6 +51,19 @@ def test_indicators_one_pass_equals_separate_functions(records):
     assert np.allclose(allin["peak_to_peak"], np.ptp(records, axis=-1), rtol=1e-12)
 
 
+def test_a_batch_taken_in_pieces_gives_each_record_s_own_indicators_bit_for_bit():
+    """A batch larger than INDICATOR_CHUNK (taken a few rows at a time) gives each row the
+    indicators of that row alone, bit for bit, as a batch in one piece does."""
+    rng = np.random.default_rng(5)
+    x = rng.gamma(0.7, 1.0, (11, 25600)) - 0.5
+    assert x.size > ind.INDICATOR_CHUNK
+    batch = ind.indicators(x)
+    for k in range(x.shape[0]):
+        own = ind.indicators(x[k])
+        for name in ind.INDICATOR_NAMES:
+            assert batch[name][k] == own[name]
+
+
 def test_sine_closed_forms():
     # Whole periods, a sample on each peak: RMS A/sqrt2, skew 0, kurtosis 3/2,
     # crest factor sqrt2, peak-to-peak 2A; moments of cos: 6th 5/2, 8th 35/8.
