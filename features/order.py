@@ -502,6 +502,15 @@ def exponential_median(counts) -> np.ndarray:
     return np.where(c == 0, 0.0, np.where(c % 2 == 1, odd, even))
 
 
+@lru_cache(maxsize=64)
+def _exponential_medians(counts: tuple[int, ...]) -> np.ndarray:
+    """:func:`exponential_median` of the bands' order counts, kept per layout (the same few
+    for every record of a speed; 50 us a call, two or three calls a record)."""
+    out = exponential_median(np.array(counts, dtype=int))
+    out.setflags(write=False)
+    return out
+
+
 @dataclass(frozen=True)
 class _BandMedians:
     """m_j of every mesh-harmonic band that holds orders (``inside``, orders lo … hi − 1):
@@ -520,8 +529,8 @@ class _BandMedians:
         if inside.size:
             grid = power[:orders * r].reshape(orders, r)[:, 1:]  # (order, j = 1 … R − 1)
             # the mean of each median of c exponential variables, not its limit ln 2
-            m = _column_medians(grid, lo[inside], hi[inside], teeth) / exponential_median(
-                hi[inside] - lo[inside])[:, None]
+            m = _column_medians(grid, lo[inside], hi[inside], teeth) / _exponential_medians(
+                tuple((hi[inside] - lo[inside]).tolist()))[:, None]
         return cls(r, lo, hi, inside, m)
 
     def noise(self, p: int, harmonics: int, points: int) -> np.ndarray:
