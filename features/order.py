@@ -756,13 +756,11 @@ def _fit_offset(a: np.ndarray, offsets: np.ndarray, n: int, lo: float, hi: float
     grid = _UNIT_GRID
     den = np.sin(np.pi / n * (grid + offsets[:, None]))       # (bins, grid points)
     small = np.abs(den).min(axis=0)
-    if (small == 0.0).any():
-        s = np.divide(small, den, out=np.ones_like(den), where=den != 0.0)
-    else:
-        s = small / den
+    # the grid's middle point lies on the peak's own bin (a sine of zero) in every fit
+    s = np.divide(small, den, out=np.ones_like(den), where=den != 0.0)
     t = a @ s
     captured = (t.real ** 2 + t.imag ** 2) / (s * s).sum(axis=0)
-    captured[(grid < lo) | (grid > hi)] = -np.inf
+    captured[_OUTSIDE[lo, hi]] = -np.inf
     i = int(np.argmax(captured))
     g = float(grid[i])
     terms = list(zip(offsets.tolist(), a.real.tolist(), a.imag.tolist(), strict=True))
@@ -796,6 +794,9 @@ def _fit_offset(a: np.ndarray, offsets: np.ndarray, n: int, lo: float, hi: float
 
 
 _GRID_STEP = float(_UNIT_GRID[1] - _UNIT_GRID[0])
+#: The grid points outside each range [lo, hi] of :func:`_fit_offset` (lo −1 or −½, hi ½ or 1).
+_OUTSIDE = {(lo, hi): (_UNIT_GRID < lo) | (_UNIT_GRID > hi)
+            for lo in (-1.0, -0.5) for hi in (0.5, 1.0)}
 _GOLDEN = 0.5 * (3.0 - math.sqrt(5.0))
 
 
