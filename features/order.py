@@ -729,6 +729,42 @@ def _fit_position(spec: np.ndarray, peak: int, r: int, n: int) -> float:
     return peak + _fit_offset(a, (peak - w).astype(float), n, lo, hi)
 
 
+def _fit_positions(spec: np.ndarray, peaks: list[int], r: int, n: int) -> list[float]:
+    """[:func:`_fit_position` of each peak], the grid stage of the fits whose bins lie inside
+    the spectrum done together, as many at a time as read the same number of bins (the
+    same values: every step is element by element or along one fit's bins)."""
+    out: dict[int, float] = {}
+    half = _FIT_HALF_WIDTH
+    pk = np.asarray(peaks, dtype=np.int64)
+    inner = (pk - half >= 0) & (pk + half < spec.size)
+    for i in np.flatnonzero(~inner).tolist():
+        out[i] = _fit_position(spec, peaks[i], r, n)
+    idx = np.flatnonzero(inner)
+    if idx.size:
+        window = pk[idx, None] + np.arange(-half, half + 1)
+        keep = window % r != 0
+        count = keep.sum(axis=1)
+        for c in np.unique(count).tolist():
+            rows = np.flatnonzero(count == c)
+            w = window[rows][keep[rows]].reshape(rows.size, c)
+            y = spec[w]
+            a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * y
+            offsets = (pk[idx[rows], None] - w).astype(float)
+            captured = _grid_objective(a, offsets, n)
+            for k, i in enumerate(idx[rows].tolist()):
+                peak = peaks[i]
+                lo = -0.5 if (peak - 1) % r == 0 else -1.0
+                hi = 0.5 if (peak + 1) % r == 0 else 1.0
+                out[i] = peak + _refine_offset(a[k], offsets[k], n, lo, hi, captured[k])
+    return [out[i] for i in range(len(peaks))]
+
+
+#: Fits whose grid stage :func:`_find_lines` does together at most, on candidates taken in
+#: the order the search would take them (after a fit that leaves the spectrum as it was:
+#: pinned or refused).
+SPECULATIVE_FITS = 16
+
+
 #: Absolute tolerance of the fitted line position m0 [bins] (:func:`_fit_offset`): the
 #: objective's rounding resolves m0 to about 1e-8 bins; the nested grids it replaced stopped
 #: at 6.25e-6.
@@ -753,13 +789,25 @@ def _fit_offset(a: np.ndarray, offsets: np.ndarray, n: int, lo: float, hi: float
     each it replaced, which stopped at 6.25e-6 bins; ``tests/test_order.py`` checks that its
     f is never below theirs).  Each f is scaled by its least |sine| (the ratio does not
     change; no overflow), and a d on a bin takes the limit |a_w|²."""
-    grid = _UNIT_GRID
-    den = np.sin(np.pi / n * (grid + offsets[:, None]))       # (bins, grid points)
-    small = np.abs(den).min(axis=0)
+    return _refine_offset(a, offsets, n, lo, hi, _grid_objective(a[None], offsets[None], n)[0])
+
+
+def _grid_objective(a: np.ndarray, offsets: np.ndarray, n: int) -> np.ndarray:
+    """f of :func:`_fit_offset` on its 41-point grid for K fits at once: ``a``, ``offsets``
+    (K, bins) → (K, 41).  Element by element and along the bins the operations of one fit
+    (the same values whatever K: ``tests/test_order.py``)."""
+    den = np.sin(np.pi / n * (_UNIT_GRID + offsets[:, :, None]))    # (fits, bins, grid points)
+    small = np.abs(den).min(axis=1)
     # the grid's middle point lies on the peak's own bin (a sine of zero) in every fit
-    s = np.divide(small, den, out=np.ones_like(den), where=den != 0.0)
-    t = a @ s
-    captured = (t.real ** 2 + t.imag ** 2) / (s * s).sum(axis=0)
+    s = np.divide(small[:, None, :], den, out=np.ones_like(den), where=den != 0.0)
+    t = np.stack([a[k] @ s[k] for k in range(a.shape[0])])
+    return (t.real ** 2 + t.imag ** 2) / (s * s).sum(axis=1)
+
+
+def _refine_offset(a: np.ndarray, offsets: np.ndarray, n: int, lo: float, hi: float,
+                   captured: np.ndarray) -> float:
+    """:func:`_fit_offset` from its grid's f (``captured``, 41 values: overwritten)."""
+    grid = _UNIT_GRID
     captured[_OUTSIDE[lo, hi]] = -np.inf
     i = int(np.argmax(captured))
     g = float(grid[i])
@@ -936,14 +984,25 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
         limit = mean * line_threshold(mean.size, false_alarm, dof)[:, None]
         found = 0
         ratio = tested_power / limit
+        # positions fitted ahead (bin → m0) for the candidates the search takes next while the
+        # spectrum stays as it is: after a pinned or refused fit, the next argmax is the next
+        # of them (only the fitted bin's ratio is zeroed); a subtraction drops them
+        ahead: dict[int, float] = {}
+        spare = False            # the last fit left the spectrum as it was
         while len(positions) < int(max_lines) and fits < 2 * int(max_lines):
             k = int(np.argmax(ratio))
             if ratio.flat[k] <= 1.0:
                 break
             o, j = divmod(k, r - 1)
             peak = (o0 + o) * r + j + 1
-            m0 = _fit_position(y, peak, r, n)
+            if k not in ahead:
+                budget = min(2 * int(max_lines) - fits, SPECULATIVE_FITS) if spare else 1
+                ks = _next_candidates(ratio, budget)
+                peaks = [(o0 + kk // (r - 1)) * r + kk % (r - 1) + 1 for kk in ks]
+                ahead = dict(zip(ks, _fit_positions(y, peaks, r, n), strict=True))
+            m0 = ahead.pop(k)
             fits += 1
+            spare = True
             q = int(round(m0 / r))
             if abs(abs(m0 - q * r) - 0.5) < _PIN_TOLERANCE:
                 # pinned at the half-bin limit: the tone lies closer to order q than the
@@ -958,6 +1017,7 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
                 ratio.flat[k] = 0.0        # no tone explains this bin: not a line
                 continue
             y[near] = after
+            ahead, spare = {}, False
             # the tested orders the subtraction touched
             rows = slice(max(near[0] // r - o0, 0), max(near[-1] // r - o0 + 1, 0))
             part = tested[rows]
@@ -970,6 +1030,19 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
         bands = _BandMedians.of(np.abs(y) ** 2, r, teeth, harmonics)
     return (np.asarray(positions, dtype=float), np.asarray(amplitudes, dtype=complex), bands,
             np.array(sorted(pinned), dtype=int))
+
+
+def _next_candidates(ratio: np.ndarray, count: int) -> list[int]:
+    """The flat indices of the ``count`` largest ratios above 1, in the order successive
+    argmaxes take them when each is zeroed in turn (largest first, ties by index)."""
+    flat = ratio.ravel()
+    if count <= 1:
+        return [int(np.argmax(flat))]
+    above = np.flatnonzero(flat > 1.0)
+    if above.size > count:
+        above = above[np.argpartition(-flat[above], count - 1)[:count]]
+    order = np.lexsort((above, -flat[above]))
+    return above[order].tolist()
 
 
 #: Relative margin of :func:`_no_bin_can_pass`'s bound below the detection limit: far above

@@ -422,6 +422,36 @@ def test_the_line_fit_is_never_below_the_nested_grids_and_stops_at_the_half_bin_
     assert pinned > 0     # tones within half a bin of qR: the fit ends at the limit exactly
 
 
+def test_fits_done_together_are_each_fit_alone_bit_for_bit():
+    """_fit_positions (the grid stage of several fits at once, as the search does for the
+    candidates it takes next) gives each peak's _fit_position exactly: peaks next to a
+    synchronous bin and not (6 or 7 bins read), and at the spectrum's ends (fitted alone).
+    And _next_candidates lists the bins in the order successive argmaxes take them."""
+    from features.order import _fit_position, _fit_positions, _next_candidates
+
+    rng = np.random.default_rng(11)
+    r, p = 12, 1875
+    n = r * p
+    x = sum(2.0 * np.exp(2j * np.pi * m * np.arange(n) / n)
+            for m in rng.uniform(10 * r, 400 * r, 20)) + rng.standard_normal(n)
+    spec = np.fft.fft(x)[: n // 2 + 1]
+    peaks = [1, 2, spec.size - 2] + [int(v) for v in rng.integers(5, spec.size - 5, 60)
+                                      if v % r]
+    assert any((v - 1) % r == 0 or (v + 1) % r == 0 for v in peaks[3:])
+    assert any(all((v + d) % r for d in range(-3, 4)) for v in peaks[3:])
+    together = _fit_positions(spec, peaks, r, n)
+    assert together == [_fit_position(spec, v, r, n) for v in peaks]
+    ratio = rng.exponential(size=(40, r - 1)) * 3.0
+    ratio[3, 4] = ratio[7, 1] = ratio.max()          # a tie: the lower index first
+    order = _next_candidates(ratio, 12)
+    want, left = [], ratio.copy()
+    for _ in range(12):
+        k = int(np.argmax(left))
+        want.append(k)
+        left.flat[k] = 0.0
+    assert order == want
+
+
 def test_bounded_minimum_is_brent_s_method():
     """_bounded_minimum (Brent's method, as scipy.optimize.fminbound) against closed forms:
     an interior minimum to the tolerance, seeded or not; a minimum beyond the interval at
