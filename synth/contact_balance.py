@@ -151,8 +151,25 @@ def band_limited(fluct: np.ndarray, order: int) -> np.ndarray:
     N = fluct.size
     Nc = product_grid(K)
     spec = np.zeros(Nc // 2 + 1, dtype=complex)
-    spec[: 2 * K + 1] = rfft(fluct)[: 2 * K + 1]
-    return irfft(spec, n=Nc) * (Nc / N)
+    spec[: 2 * K + 1] = _rfft(fluct)[: 2 * K + 1]
+    return _irfft(spec, Nc) * (Nc / N)
+
+
+def _rfft(x: np.ndarray) -> np.ndarray:
+    """``scipy.fft.rfft(x)`` of one real row: pocketfft's transform called directly where
+    scipy exposes it (what rfft calls: the same bits, without the dispatch, ~15 µs a call
+    of the separated solves' per-iteration transforms)."""
+    if _pfft is None:                                           # pragma: no cover
+        return rfft(x)
+    return _pfft.r2c(np.ascontiguousarray(x, dtype=float), (0,), True, 0, None, 1)
+
+
+def _irfft(spec: np.ndarray, n: int) -> np.ndarray:
+    """``scipy.fft.irfft(spec, n=n)`` of one row, as :func:`_rfft`."""
+    if _pfft is None:                                           # pragma: no cover
+        return irfft(spec, n=n)
+    return _pfft.c2r(np.ascontiguousarray(spec, dtype=complex), (0,), int(n), False, 2,
+                     None, 1)
 
 
 def _norm(v: np.ndarray) -> float:
@@ -482,7 +499,8 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
                       max_sets: int = MAX_SETS, grid: SpeedGrid | None = None,
                       max_matvecs: int = MAX_MATVECS, band_products: bool = False,
                       loose_first: bool = True, fixed_point: bool = False,
-                      loose_tol: float = LOOSE_TOL) -> SeparatedBalance:
+                      loose_tol: float = LOOSE_TOL,
+                      max_solve_matvecs: int | None = None) -> SeparatedBalance:
     """Steady orbit with tooth separation by the active-set harmonic balance (module docstring).
 
     Parameters
@@ -515,6 +533,11 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
         operator application
     loose_tol : the relative residual of the solves while the contact set still changes
         (with ``loose_first``)
+    max_solve_matvecs : operator applications allowed to one linear solve (one contact
+        set); a solve that uses them without reaching its tolerance ends the iteration,
+        not converged (a contact set whose linear problem stalls: near a resonance the
+        iteration can wander into a set whose solve needs ~1000 applications and still
+        does not settle); None: only ``max_matvecs``
     """
     rpm = float(rpm)
     torque = float(torque)
@@ -589,15 +612,23 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
         unpack = op.unpack
         rhs = np.zeros(K + 1, dtype=complex)
         rhs[0] = x0 @ g
-        rhs = rhs + hq * (eps - rfft(off * error_force)[: K + 1] / N)
+        rhs = rhs + hq * (eps - _rfft(off * error_force)[: K + 1] / N)
         b = pack(rhs[None])[0]
         scale = float(_norm(b))
         solve = _fixed_point_then_gmres if fixed_point else _gmres
-        y, rnorm, count = solve(_single_matvec(op), b, pack(delta[None])[0],
-                                atol=(float(loose_tol) if loose else tol) * scale,
-                                max_matvecs=max(1, int(max_matvecs) - matvecs))
+        budget = max(1, int(max_matvecs) - matvecs)
+        if max_solve_matvecs is not None:
+            budget = min(budget, int(max_solve_matvecs))
+        atol = (float(loose_tol) if loose else tol) * scale
+        y, rnorm, count = solve(_single_matvec(op), b, pack(delta[None])[0], atol=atol,
+                                max_matvecs=budget)
         matvecs += count
         sets += 1
+        if max_solve_matvecs is not None and count >= max_solve_matvecs and rnorm > atol:
+            delta = unpack(y[None])[0]
+            residual = rnorm / scale
+            s = contact_set(delta)[1]          # the result's terms with the set it solved
+            break                              # a stalled solve: this set will not settle
         delta = unpack(y[None])[0]
         residual = rnorm / scale
         a_new, s, d, dd = contact_set(delta)
@@ -632,7 +663,7 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
     else:
         base = BalanceOperator(dk_t, damp[None], hq[None], K, N)
     r = base.convolve(delta[None])[0] + (k_bar - kb) * damp * delta - eps \
-        - rfft(off * s)[: K + 1] / N
+        - _rfft(off * s)[: K + 1] / N
     r[0] = r[0].real
     # w = k̄ s_δ − F = (k̄ − k̄_a) s_δ − r = ε − Δk∗s_δ + ((1 − a)k s)^: the linear
     # excitation plus the force the lost contact does not carry
