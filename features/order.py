@@ -21,9 +21,12 @@ over several revolutions it is far below a sample.
 spaced angles per revolution, with a quintic B-spline between the samples
 (:mod:`features.resample`: the values of :func:`scipy.ndimage.map_coordinates`),
 over the whole revolutions between the first and the last pulse. P defaults
-to the samples in the longest revolution (rounded up), so that the angular
-sampling is at least as fine as the time sampling everywhere and nothing
-aliases.
+to the samples in the longest revolution, rounded up to the next whole number
+with no prime factor above 5 (:func:`default_points_per_rev`), so that the
+angular sampling is at least as fine as the time sampling everywhere and nothing
+aliases, and the transform of the whole record (R·P points) needs no Bluestein
+step (a P with a large prime factor, 1853 = 17·109 or 2195 = 5·439, cost 3-12
+times as much as the 5-smooth P a few per cent above it).
 
 **Order spectrum.** The DFT of R whole revolutions of the angle-domain signal
 x(θ_j), θ_j = j / P, j = 0 … RP − 1, falls on orders o = m / R (resolution
@@ -66,6 +69,7 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -173,9 +177,9 @@ def angular_resample(signal, fs: float, pulses, *, pulses_per_rev: int = 1,
     pulses : tachometer pulse times [s], time 0 = first sample (see
         :func:`features.tsa.pulse_times`)
     pulses_per_rev : tachometer pulses per shaft revolution [-]
-    points_per_rev : P; default the samples in the longest revolution, rounded
-        up (no aliasing, see the module docstring); a smaller P aliases the
-        orders above P/2 and is refused
+    points_per_rev : P; default :func:`default_points_per_rev` of the samples in
+        the longest revolution (no aliasing, see the module docstring); a P below
+        those samples aliases the orders above P/2 and is refused
     angle_model : ``"cubic"`` (default) or ``"linear"`` angle between pulses
     spline_order : interpolation between samples, 1, 3 or 5 (quintic, default)
 
@@ -222,6 +226,23 @@ class AngularPlan:
         return np.ascontiguousarray(avg.T)
 
 
+def default_points_per_rev(samples_per_rev: int) -> int:
+    """The default P of :func:`angular_plan`: the least 5-smooth number (no prime factor
+    above 5) not below ``samples_per_rev`` (:func:`scipy.fft.next_fast_len` for a real
+    transform).
+
+    Any P at or above the samples of the longest revolution samples the angle at least as
+    finely as the record samples time, so nothing aliases and the orders (bins m / R) are
+    the same; only the points between the samples move.  The transform of the whole
+    angle-domain record has R·P points, and a P with a large prime factor sends it through
+    Bluestein's algorithm (P = 1853 = 17·109 at R = 12: 0.53 against 0.16 ms for P = 1875;
+    2195 = 5·439 at R = 22: 10.4 against 0.8 ms).  The 5-smooth P is at most a few per cent
+    larger (1853 → 1875, 1731 → 1800, 2195 → 2250; 1024, 1280, 1536, 1920 stay)."""
+    from scipy.fft import next_fast_len
+
+    return int(next_fast_len(int(samples_per_rev), real=True))
+
+
 def angular_plan(n: int, fs: float, pulses, *, pulses_per_rev: int = 1,
                  points_per_rev: int | None = None, angle_model: str = "cubic") -> AngularPlan:
     """The resampling positions of :func:`angular_resample` for a record of ``n`` samples.
@@ -235,7 +256,7 @@ def angular_plan(n: int, fs: float, pulses, *, pulses_per_rev: int = 1,
     periods = np.diff(bounds)
     need = int(np.ceil(np.max(periods) * fs - 1e-9))
     if points_per_rev is None:
-        points_per_rev = need
+        points_per_rev = default_points_per_rev(need)
     if int(points_per_rev) != points_per_rev or points_per_rev < 8:
         raise ValueError(f"points_per_rev = {points_per_rev!r} must be an integer >= 8")
     p = int(points_per_rev)
@@ -384,15 +405,16 @@ def nonsync_band_noise(samples: np.ndarray, teeth: int, harmonics: int, points: 
 
 def _median_of_middle_axis(block: np.ndarray) -> np.ndarray:
     """``np.median(block, axis=1)`` of a finite (a, c, b) array, the same bits (the middle
-    value, or the mean of the two middle ones as numpy takes it, (u + v) / 2), at half the
-    cost for the band medians: the c values of each median made contiguous first, then
-    partitioned in place (numpy's median partitions along a strided axis)."""
+    value, or the mean of the two middle ones as numpy takes it, (u + v) / 2: any exact
+    selection finds the same values), at a third of the cost for the band medians: the c
+    values of each median made contiguous first, then sorted in place (numpy's median
+    partitions along a strided axis; on rows of a few dozen values numpy's sort is faster
+    than its partition: 20 bands x 24 j of 36 orders, 225 -> 77 us)."""
     c = block.shape[1]
     rows = np.ascontiguousarray(block.transpose(0, 2, 1))
+    rows.sort(axis=-1)
     if c % 2:
-        rows.partition(c // 2, axis=-1)
         return rows[..., c // 2]
-    rows.partition([c // 2 - 1, c // 2], axis=-1)
     return (rows[..., c // 2 - 1] + rows[..., c // 2]) / 2.0
 
 
@@ -407,7 +429,7 @@ def _column_medians(grid: np.ndarray, lo: np.ndarray, hi: np.ndarray, teeth: int
         block = grid[lo[0]:lo[0] + full * teeth].reshape(full, teeth, grid.shape[1])
         out[:full] = _median_of_middle_axis(block)
     for k in range(full, lo.size):
-        out[k] = np.median(grid[lo[k]:hi[k]], axis=0)
+        out[k] = _median_of_middle_axis(grid[None, lo[k]:hi[k]])[0]
     return out
 
 
@@ -480,6 +502,15 @@ def exponential_median(counts) -> np.ndarray:
     return np.where(c == 0, 0.0, np.where(c % 2 == 1, odd, even))
 
 
+@lru_cache(maxsize=64)
+def _exponential_medians(counts: tuple[int, ...]) -> np.ndarray:
+    """:func:`exponential_median` of the bands' order counts, kept per layout (the same few
+    for every record of a speed; 50 us a call, two or three calls a record)."""
+    out = exponential_median(np.array(counts, dtype=int))
+    out.setflags(write=False)
+    return out
+
+
 @dataclass(frozen=True)
 class _BandMedians:
     """m_j of every mesh-harmonic band that holds orders (``inside``, orders lo … hi − 1):
@@ -498,8 +529,8 @@ class _BandMedians:
         if inside.size:
             grid = power[:orders * r].reshape(orders, r)[:, 1:]  # (order, j = 1 … R − 1)
             # the mean of each median of c exponential variables, not its limit ln 2
-            m = _column_medians(grid, lo[inside], hi[inside], teeth) / exponential_median(
-                hi[inside] - lo[inside])[:, None]
+            m = _column_medians(grid, lo[inside], hi[inside], teeth) / _exponential_medians(
+                tuple((hi[inside] - lo[inside]).tolist()))[:, None]
         return cls(r, lo, hi, inside, m)
 
     def noise(self, p: int, harmonics: int, points: int) -> np.ndarray:
@@ -658,43 +689,226 @@ def _fit_line(spec: np.ndarray, peak: int, r: int, n: int) -> tuple[float, compl
     """(m0, C): the tone C·K_n(m0 − m) that fits ``spec`` best in least squares over the
     non-synchronous bins within :data:`_FIT_HALF_WIDTH` of ``peak``, m0 in [peak − 1, peak + 1]
     (C in closed form for each m0, which leaves |Σ K̄ y|² / Σ |K|² to maximise: on a grid of
-    41 points, then on grids 20 times finer about the best, to 1e-5 bins).  m0 stays at least
-    half a bin from every synchronous bin: a tone closer than that puts most of itself in the
-    bin the fit does not read (the gear's), and fitted there C would be ill-conditioned."""
+    41 points, then by Brent's bounded minimisation about the best to :data:`_FIT_XTOL`,
+    :func:`_fit_offset`).  m0 stays at least half a bin from every synchronous bin: a tone
+    closer than that puts most of itself in the bin the fit does not read (the gear's), and
+    fitted there C would be ill-conditioned."""
+    m0 = _fit_position(spec, peak, r, n)
+    return m0, _fit_amplitude(spec, peak, r, n, m0)
+
+
+def _fit_bins(spec: np.ndarray, peak: int, r: int) -> np.ndarray:
+    """The bins the line fit about ``peak`` reads: within :data:`_FIT_HALF_WIDTH`, not
+    synchronous."""
     w = np.arange(max(peak - _FIT_HALF_WIDTH, 0), min(peak + _FIT_HALF_WIDTH + 1, spec.size))
-    w = w[w % r != 0]
+    return w[w % r != 0]
+
+
+def _fit_amplitude(spec: np.ndarray, peak: int, r: int, n: int, m0: float) -> complex:
+    """C of :func:`_fit_line` for its m0: Σ K̄ y / Σ |K|² over the fit's bins."""
+    w = _fit_bins(spec, peak, r)
+    y = spec[w]
+    k = dirichlet_kernel(m0 - w, n)
+    return complex(np.vdot(k, y) / np.vdot(k, k).real)
+
+
+def _fit_position(spec: np.ndarray, peak: int, r: int, n: int) -> float:
+    """m0 of :func:`_fit_line` (its C is :func:`_fit_amplitude`: the search needs none for a
+    fit pinned at the half-bin limit)."""
+    w = _fit_bins(spec, peak, r)
     y = spec[w]
     # With whole w, sin π(m0 − w) = (−1)^w sin π m0 and the phase of K_n(m0 − w) is
     # e^{iπ(m0 − w)(n−1)/n}: the factors of m0 alone cancel in |Σ K̄ y|² / Σ |K|², which is
     # |Σ a_w s_w|² / Σ s_w² with a_w = (−1)^w e^{iπw(n−1)/n} y_w, s_w = 1 / sin(π(m0 − w)/n)
-    # (one sine per grid point and bin instead of the whole kernel).
+    # (one sine per bin instead of the whole kernel).
     a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * y
-    # the synchronous bins m0 may come within half a bin of: the peak's neighbours that are
-    # multiples of R (the grid stays within one bin of the peak, itself not one)
-    sync = [float(q) for q in (peak - 1, peak + 1) if q % r == 0]
-    lo, hi = peak - 1.0, peak + 1.0
-    best, half = float(peak), 1.0
-    for _ in range(4):
-        grid = best + half * _UNIT_GRID
-        # the grid's ends are best ∓ half (the unit grid's are ∓1 exactly): clip only there
-        if best - half < lo or best + half > hi:
-            grid = np.clip(grid, lo, hi)
-        den = np.sin(np.pi / n * (grid[:, None] - w[None, :]))
-        # scaled by each row's least |sine| (the ratio does not change; no overflow), and
-        # m0 on a bin w takes the limit |a_w|²
-        small = np.abs(den).min(axis=1, keepdims=True)
-        zero = den == 0.0
-        if zero.any():
-            s = np.where(zero, 1.0, small / np.where(zero, 1.0, den))
+    # the range of m0 − peak: one bin either side, and half a bin from a neighbour that is a
+    # multiple of R (the peak itself is not one)
+    lo = -0.5 if (peak - 1) % r == 0 else -1.0
+    hi = 0.5 if (peak + 1) % r == 0 else 1.0
+    return peak + _fit_offset(a, (peak - w).astype(float), n, lo, hi)
+
+
+def _fit_positions(spec: np.ndarray, peaks: list[int], r: int, n: int) -> list[float]:
+    """[:func:`_fit_position` of each peak], the grid stage of the fits whose bins lie inside
+    the spectrum done together, as many at a time as read the same number of bins (the
+    same values: every step is element by element or along one fit's bins)."""
+    out: dict[int, float] = {}
+    half = _FIT_HALF_WIDTH
+    pk = np.asarray(peaks, dtype=np.int64)
+    inner = (pk - half >= 0) & (pk + half < spec.size)
+    for i in np.flatnonzero(~inner).tolist():
+        out[i] = _fit_position(spec, peaks[i], r, n)
+    idx = np.flatnonzero(inner)
+    if idx.size:
+        window = pk[idx, None] + np.arange(-half, half + 1)
+        keep = window % r != 0
+        count = keep.sum(axis=1)
+        for c in np.unique(count).tolist():
+            rows = np.flatnonzero(count == c)
+            w = window[rows][keep[rows]].reshape(rows.size, c)
+            y = spec[w]
+            a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * y
+            offsets = (pk[idx[rows], None] - w).astype(float)
+            captured = _grid_objective(a, offsets, n)
+            for k, i in enumerate(idx[rows].tolist()):
+                peak = peaks[i]
+                lo = -0.5 if (peak - 1) % r == 0 else -1.0
+                hi = 0.5 if (peak + 1) % r == 0 else 1.0
+                out[i] = peak + _refine_offset(a[k], offsets[k], n, lo, hi, captured[k])
+    return [out[i] for i in range(len(peaks))]
+
+
+#: Fits whose grid stage :func:`_find_lines` does together at most, on candidates taken in
+#: the order the search would take them (after a fit that leaves the spectrum as it was:
+#: pinned or refused).
+SPECULATIVE_FITS = 16
+
+
+#: Absolute tolerance of the fitted line position m0 [bins] (:func:`_fit_offset`): the
+#: objective's rounding resolves m0 to about 1e-8 bins; the nested grids it replaced stopped
+#: at 6.25e-6.
+_FIT_XTOL = 1e-9
+#: The step inwards from an end of the range at which :func:`_fit_offset` tests whether the
+#: objective still rises towards the end [bins] (far below :data:`_PIN_TOLERANCE`: a
+#: maximum that close to the end counts as pinned there either way).
+_END_PROBE = 1e-6
+
+
+def _fit_offset(a: np.ndarray, offsets: np.ndarray, n: int, lo: float, hi: float) -> float:
+    """The d in [lo, hi] that maximises f(d) = |Σ a_w s_w|² / Σ s_w², s_w = 1/sin(π(d + o_w)/n)
+    (``offsets`` o_w = peak − w: d = m0 − peak, :func:`_fit_line`).
+
+    f on the 41 points of a grid of step 0.05 over [−1, 1] (those in [lo, hi]) first, for the
+    best of them; then, when that is an end of the range and f still rises towards it there
+    (a tone pinned at the half-bin limit: on records without noise nearly every fit), the
+    end; else Brent's bounded minimisation of −f (golden section and parabolic steps,
+    :func:`_bounded_minimum`) over the grid step either side, which keeps to the maximum
+    the grid brackets and reads it to :data:`_FIT_XTOL` with about ten evaluations in pure
+    Python (each a handful of scalars: cheaper than the three finer grids of 41 points
+    each it replaced, which stopped at 6.25e-6 bins; ``tests/test_order.py`` checks that its
+    f is never below theirs).  Each f is scaled by its least |sine| (the ratio does not
+    change; no overflow), and a d on a bin takes the limit |a_w|²."""
+    return _refine_offset(a, offsets, n, lo, hi, _grid_objective(a[None], offsets[None], n)[0])
+
+
+def _grid_objective(a: np.ndarray, offsets: np.ndarray, n: int) -> np.ndarray:
+    """f of :func:`_fit_offset` on its 41-point grid for K fits at once: ``a``, ``offsets``
+    (K, bins) → (K, 41).  Element by element and along the bins the operations of one fit
+    (the same values whatever K: ``tests/test_order.py``)."""
+    den = np.sin(np.pi / n * (_UNIT_GRID + offsets[:, :, None]))    # (fits, bins, grid points)
+    small = np.abs(den).min(axis=1)
+    # the grid's middle point lies on the peak's own bin (a sine of zero) in every fit
+    s = np.divide(small[:, None, :], den, out=np.ones_like(den), where=den != 0.0)
+    t = np.stack([a[k] @ s[k] for k in range(a.shape[0])])
+    return (t.real ** 2 + t.imag ** 2) / (s * s).sum(axis=1)
+
+
+def _refine_offset(a: np.ndarray, offsets: np.ndarray, n: int, lo: float, hi: float,
+                   captured: np.ndarray) -> float:
+    """:func:`_fit_offset` from its grid's f (``captured``, 41 values: overwritten)."""
+    grid = _UNIT_GRID
+    captured[_OUTSIDE[lo, hi]] = -np.inf
+    i = int(np.argmax(captured))
+    g = float(grid[i])
+    terms = list(zip(offsets.tolist(), a.real.tolist(), a.imag.tolist(), strict=True))
+    scale = float(np.pi / n)
+    sin = math.sin
+
+    def minus_f(d: float) -> float:
+        # unscaled: 1/sin² overflows only within 1e-150 bins of a bin, and on it exactly
+        # (a sine of zero) f is that bin's limit
+        re = im = ss = 0.0
+        try:
+            for o, ar, ai in terms:
+                v = 1.0 / sin(scale * (d + o))
+                re += ar * v
+                im += ai * v
+                ss += v * v
+        except ZeroDivisionError:
+            return -max(ar * ar + ai * ai for o, ar, ai in terms if sin(scale * (d + o)) == 0.0)
+        return -(re * re + im * im) / ss
+
+    for end, inwards in ((lo, 1.0), (hi, -1.0)):
+        if g == end and minus_f(end + inwards * _END_PROBE) >= minus_f(end):
+            return end
+    # Brent about the grid's best, its neighbours the first parabola's other points
+    left, right = max(g - _GRID_STEP, lo), min(g + _GRID_STEP, hi)
+    seeds = [(g, -float(captured[i]))]
+    for j in (i - 1, i + 1):
+        if 0 <= j < grid.size and np.isfinite(captured[j]):
+            seeds.append((float(grid[j]), -float(captured[j])))
+    return _bounded_minimum(minus_f, left, right, _FIT_XTOL, seeds=seeds)
+
+
+_GRID_STEP = float(_UNIT_GRID[1] - _UNIT_GRID[0])
+#: The grid points outside each range [lo, hi] of :func:`_fit_offset` (lo −1 or −½, hi ½ or 1).
+_OUTSIDE = {(lo, hi): (_UNIT_GRID < lo) | (_UNIT_GRID > hi)
+            for lo in (-1.0, -0.5) for hi in (0.5, 1.0)}
+_GOLDEN = 0.5 * (3.0 - math.sqrt(5.0))
+
+
+def _bounded_minimum(f, a: float, b: float, xatol: float, maxiter: int = 200,
+                     seeds: list[tuple[float, float]] | None = None) -> float:
+    """A local minimum of f in [a, b] to about ``xatol``: Brent's method (golden section
+    and successive parabolic interpolation; R. P. Brent, Algorithms for Minimization
+    without Derivatives, Prentice-Hall 1973, ch. 5), the steps of
+    :func:`scipy.optimize.fminbound` (here: scipy.optimize's import costs every feature
+    worker a tenth of a second).  ``seeds``: (x, f(x)) already known, the least first (it
+    starts there, and the others are the first parabola's points) instead of the golden
+    point of [a, b]."""
+    sqrt_eps = math.sqrt(2.2e-16)
+    if seeds:
+        (x, fx), rest = seeds[0], sorted(seeds[1:], key=lambda p: p[1])
+        w, fw = rest[0] if rest else (x, fx)
+        v, fv = rest[1] if len(rest) > 1 else (w, fw)
+        d, e = 0.0, b - a      # as after a step as wide as the bracket: a parabola may go
+    else:
+        x = v = w = a + _GOLDEN * (b - a)
+        fx = fv = fw = f(x)
+        d = e = 0.0
+    for _ in range(maxiter):
+        xm = 0.5 * (a + b)
+        tol1 = sqrt_eps * abs(x) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if abs(x - xm) <= tol2 - 0.5 * (b - a):
+            break
+        golden = True
+        if abs(e) > tol1:                       # try a parabola through x, v, w
+            r = (x - w) * (fx - fv)
+            q = (x - v) * (fx - fw)
+            p = (x - v) * q - (x - w) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            e_prev, e = e, d
+            if abs(p) < abs(0.5 * q * e_prev) and q * (a - x) < p < q * (b - x):
+                d = p / q
+                golden = False
+                if (x + d - a) < tol2 or (b - x - d) < tol2:
+                    d = tol1 if xm >= x else -tol1
+        if golden:
+            e = (a - x) if x >= xm else (b - x)
+            d = _GOLDEN * e
+        u = x + (d if abs(d) >= tol1 else (tol1 if d >= 0 else -tol1))
+        fu = f(u)
+        if fu <= fx:
+            if u >= x:
+                a = x
+            else:
+                b = x
+            v, fv, w, fw, x, fx = w, fw, x, fx, u, fu
         else:
-            s = small / den
-        t = s @ a
-        captured = (t.real ** 2 + t.imag ** 2) / np.einsum("ij,ij->i", s, s)
-        for q in sync:
-            captured[np.abs(grid - q) < 0.5] = -np.inf
-        best, half = float(grid[int(np.argmax(captured))]), half / 20.0
-    k = dirichlet_kernel(best - w, n)
-    return best, complex(np.vdot(k, y) / np.vdot(k, k).real)
+            if u < x:
+                a = u
+            else:
+                b = u
+            if fu <= fw or w == x:
+                v, fv, w, fw = w, fw, u, fu
+            elif fu <= fv or v == x or v == w:
+                v, fv = u, fu
+    return x
 
 
 def nonsync_lines(spectrum: np.ndarray, n: int, r: int, teeth: int, harmonics: int, *,
@@ -728,8 +942,9 @@ _ROUNDS = 3
 
 
 #: How close to the half-bin limit of :func:`_fit_line` a fitted position counts as pinned
-#: there [bins]: ten times the last grid's step (1/8000 bin over 20 steps each side: a fit
-#: the limit stops ends within a step of it; a free one lands there with odds of ~1e-4).
+#: there [bins]: 6.25e-5, ten steps of the last of the nested grids the fit first searched
+#: (a fit the limit stops ends at it, :func:`_fit_offset`; a free one lands within this of
+#: it with odds of ~1e-4).
 _PIN_TOLERANCE = 10 * (1.0 / 8000) / 20
 
 
@@ -769,13 +984,25 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
         limit = mean * line_threshold(mean.size, false_alarm, dof)[:, None]
         found = 0
         ratio = tested_power / limit
+        # positions fitted ahead (bin → m0) for the candidates the search takes next while the
+        # spectrum stays as it is: after a pinned or refused fit, the next argmax is the next
+        # of them (only the fitted bin's ratio is zeroed); a subtraction drops them
+        ahead: dict[int, float] = {}
+        spare = False            # the last fit left the spectrum as it was
         while len(positions) < int(max_lines) and fits < 2 * int(max_lines):
             k = int(np.argmax(ratio))
             if ratio.flat[k] <= 1.0:
                 break
             o, j = divmod(k, r - 1)
-            m0, c = _fit_line(y, (o0 + o) * r + j + 1, r, n)
+            peak = (o0 + o) * r + j + 1
+            if k not in ahead:
+                budget = min(2 * int(max_lines) - fits, SPECULATIVE_FITS) if spare else 1
+                ks = _next_candidates(ratio, budget)
+                peaks = [(o0 + kk // (r - 1)) * r + kk % (r - 1) + 1 for kk in ks]
+                ahead = dict(zip(ks, _fit_positions(y, peaks, r, n), strict=True))
+            m0 = ahead.pop(k)
             fits += 1
+            spare = True
             q = int(round(m0 / r))
             if abs(abs(m0 - q * r) - 0.5) < _PIN_TOLERANCE:
                 # pinned at the half-bin limit: the tone lies closer to order q than the
@@ -783,12 +1010,14 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
                 ratio.flat[k] = 0.0
                 pinned.add(q)
                 continue
+            c = _fit_amplitude(y, peak, r, n, m0)
             near = _sidelobe_bins(m0, c, n, floor[o], teeth * r, y.size)
             after = y[near] - c * dirichlet_kernel(m0 - near, n)
             if np.vdot(after, after).real >= np.vdot(y[near], y[near]).real:
                 ratio.flat[k] = 0.0        # no tone explains this bin: not a line
                 continue
             y[near] = after
+            ahead, spare = {}, False
             # the tested orders the subtraction touched
             rows = slice(max(near[0] // r - o0, 0), max(near[-1] // r - o0 + 1, 0))
             part = tested[rows]
@@ -801,6 +1030,19 @@ def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
         bands = _BandMedians.of(np.abs(y) ** 2, r, teeth, harmonics)
     return (np.asarray(positions, dtype=float), np.asarray(amplitudes, dtype=complex), bands,
             np.array(sorted(pinned), dtype=int))
+
+
+def _next_candidates(ratio: np.ndarray, count: int) -> list[int]:
+    """The flat indices of the ``count`` largest ratios above 1, in the order successive
+    argmaxes take them when each is zeroed in turn (largest first, ties by index)."""
+    flat = ratio.ravel()
+    if count <= 1:
+        return [int(np.argmax(flat))]
+    above = np.flatnonzero(flat > 1.0)
+    if above.size > count:
+        above = above[np.argpartition(-flat[above], count - 1)[:count]]
+    order = np.lexsort((above, -flat[above]))
+    return above[order].tolist()
 
 
 #: Relative margin of :func:`_no_bin_can_pass`'s bound below the detection limit: far above

@@ -59,9 +59,44 @@ def test_constant_speed_is_the_tsa_of_features_tsa():
     t = np.arange(n) / FS
     x = np.cos(2 * np.pi * 7 * fr * t) + 0.1 * np.sin(2 * np.pi * 2 * fr * t)
     pulses = np.arange(0, t[-1], 1 / fr)
-    ang = angular_resample(x, FS, pulses, angle_model="linear")
     tsa = time_synchronous_average(x, FS, pulses)
+    # at the TSA's P (the order tracking's default is the 5-smooth P at or above it: 432)
+    ang = angular_resample(x, FS, pulses, angle_model="linear",
+                           points_per_rev=tsa.points_per_rev)
     np.testing.assert_allclose(ang.average(), tsa.average, atol=1e-12)
+    assert angular_resample(x, FS, pulses).points_per_rev == 432
+
+
+def test_default_points_per_rev_is_the_least_5_smooth_p_at_or_above_the_samples():
+    from features.order import default_points_per_rev
+
+    def smooth(v):
+        for f in (2, 3, 5):
+            while v % f == 0:
+                v //= f
+        return v == 1
+
+    for need in (8, 409, 410, 1024, 1163, 1731, 1853, 1920, 2195):
+        p = default_points_per_rev(need)
+        assert p >= need and smooth(p)
+        assert not any(smooth(q) for q in range(need, p))
+    assert [default_points_per_rev(v) for v in (1853, 2195, 1920)] == [1875, 2250, 1920]
+
+
+def test_the_default_p_reads_the_orders_as_the_samples_per_revolution_do():
+    # any P at or above the samples of the longest revolution reads the same orders (bins
+    # m / R), only the points between the samples move: the chirp's default P (500, its
+    # longest revolution's samples, already 5-smooth) against the prime P = 503
+    x, pulses = chirp()
+    ang = angular_resample(x, FS, pulses)
+    assert ang.points_per_rev == int(np.ceil(np.max(np.diff(pulses)) * FS - 1e-9)) == 500
+    ref = angular_resample(x, FS, pulses, points_per_rev=503)
+    _, a = order_spectrum(ang)
+    _, b = order_spectrum(ref)
+    m = min(a.size, b.size)
+    np.testing.assert_allclose(a[:m], b[:m], atol=1e-4 * b.max())
+    for k in ORDERS:
+        assert a[k * ang.revolutions] == pytest.approx(b[k * ref.revolutions], rel=1e-5)
 
 
 def test_time_at_angle_is_exact_on_pulses_and_checks_models():
@@ -305,6 +340,137 @@ def test_dirichlet_kernel_is_the_dft_of_a_tone():
     assert np.abs(dirichlet_kernel(np.array([1.0, -3.0]), 50)).max() < 1e-12
 
 
+def _grid_fit_position(spec, peak, r, n):
+    """m0 of the line fit as first written (nested grids of 41 points, each 20 times finer
+    about the best, to 6.25e-6 bins): the reference the fit's Brent step is checked on."""
+    w = np.arange(max(peak - 3, 0), min(peak + 4, spec.size))
+    w = w[w % r != 0]
+    a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * spec[w]
+    sync = [float(q) for q in (peak - 1, peak + 1) if q % r == 0]
+    best, half = float(peak), 1.0
+    for _ in range(4):
+        grid = np.clip(best + half * np.linspace(-1.0, 1.0, 41), peak - 1.0, peak + 1.0)
+        den = np.sin(np.pi / n * (grid[:, None] - w[None, :]))
+        small = np.abs(den).min(axis=1, keepdims=True)
+        zero = den == 0.0
+        s = np.where(zero, 1.0, small / np.where(zero, 1.0, den))
+        t = s @ a
+        captured = np.abs(t) ** 2 / (s * s).sum(axis=1)
+        for q in sync:
+            captured[np.abs(grid - q) < 0.5] = -np.inf
+        best, half = float(grid[int(np.argmax(captured))]), half / 20.0
+    return best
+
+
+def _captured(spec, peak, r, n, m0):
+    """|Σ K̄ y|² / Σ |K|² at m0 over the fit's bins: what the fit maximises."""
+    from features.order import dirichlet_kernel
+
+    w = np.arange(max(peak - 3, 0), min(peak + 4, spec.size))
+    w = w[w % r != 0]
+    k = dirichlet_kernel(m0 - w, n)
+    return abs(np.vdot(k, spec[w])) ** 2 / np.vdot(k, k).real
+
+
+def test_the_line_fit_finds_a_tone_s_position_and_amplitude_to_1e_8():
+    """A tone C·e^{2πi m0 k/n} alone (no noise, n = 37·1200): its DFT is C·K_n(m0 − m) exactly,
+    so the fit's least squares has its maximum at m0 and C there.  The Brent step reads m0
+    within 1e-8 bins and C within 1e-7 relative (C's phase moves by π δm0) at positions off
+    any grid; the nested grids the fit first used stopped at 6.25e-6 bins (they fail the
+    1e-8 here: a test that can)."""
+    from features.order import _fit_line
+
+    r, p = 37, 1200
+    n = r * p
+    k = np.arange(n)
+    for m0, c in ((54 * r + 11.123456789, 2.0 - 1.0j), (90 * r + 3.9876543, 0.3j),
+                  (20 * r - 2.6180339887, 1.5)):
+        spec = np.fft.fft(c * np.exp(2j * np.pi * m0 * k / n))[: n // 2 + 1]
+        peak = int(round(m0))
+        got, amp = _fit_line(spec, peak, r, n)
+        assert abs(got - m0) < 1e-8
+        assert abs(amp - c) < 1e-7 * abs(c)
+        assert abs(_grid_fit_position(spec, peak, r, n) - m0) > 1e-8   # the grids' step
+
+
+def test_the_line_fit_is_never_below_the_nested_grids_and_stops_at_the_half_bin_limit():
+    """On tones under white noise (R = 12, 13, 48; random positions, some within half a bin
+    of a synchronous bin) the fitted m0 is within the grids' step of theirs (1e-5 bins)
+    and the least-squares objective there is never below theirs (to rounding, 1e-12):
+    the same maximiser, read more exactly.  A tone within half a bin of order q ends
+    exactly at |m0 − qR| = ½, where _find_lines tells it is pinned."""
+    from features.order import _fit_line
+
+    rng = np.random.default_rng(7)
+    pinned = 0
+    for r, p in ((12, 1875), (13, 1800), (48, 1024)):
+        n = r * p
+        k = np.arange(n)
+        for _ in range(40):
+            q = int(rng.integers(20, 200))
+            m0 = q * r + rng.uniform(0.2, r - 0.2)
+            x = 3.0 * np.exp(2j * np.pi * m0 * k / n) + rng.standard_normal(n)
+            spec = np.fft.fft(x)[: n // 2 + 1]
+            peak = int(np.argmax(np.abs(spec[q * r + 1:(q + 1) * r]))) + q * r + 1
+            got, _ = _fit_line(spec, peak, r, n)
+            ref = _grid_fit_position(spec, peak, r, n)
+            assert abs(got - ref) < 1e-5
+            assert _captured(spec, peak, r, n, got) >= _captured(spec, peak, r, n, ref) * (
+                1 - 1e-12)
+            if abs(abs(got - round(got / r) * r) - 0.5) == 0.0:
+                pinned += 1
+    assert pinned > 0     # tones within half a bin of qR: the fit ends at the limit exactly
+
+
+def test_fits_done_together_are_each_fit_alone_bit_for_bit():
+    """_fit_positions (the grid stage of several fits at once, as the search does for the
+    candidates it takes next) gives each peak's _fit_position exactly: peaks next to a
+    synchronous bin and not (6 or 7 bins read), and at the spectrum's ends (fitted alone).
+    And _next_candidates lists the bins in the order successive argmaxes take them."""
+    from features.order import _fit_position, _fit_positions, _next_candidates
+
+    rng = np.random.default_rng(11)
+    r, p = 12, 1875
+    n = r * p
+    x = sum(2.0 * np.exp(2j * np.pi * m * np.arange(n) / n)
+            for m in rng.uniform(10 * r, 400 * r, 20)) + rng.standard_normal(n)
+    spec = np.fft.fft(x)[: n // 2 + 1]
+    peaks = [1, 2, spec.size - 2] + [int(v) for v in rng.integers(5, spec.size - 5, 60)
+                                      if v % r]
+    assert any((v - 1) % r == 0 or (v + 1) % r == 0 for v in peaks[3:])
+    assert any(all((v + d) % r for d in range(-3, 4)) for v in peaks[3:])
+    together = _fit_positions(spec, peaks, r, n)
+    assert together == [_fit_position(spec, v, r, n) for v in peaks]
+    ratio = rng.exponential(size=(40, r - 1)) * 3.0
+    ratio[3, 4] = ratio[7, 1] = ratio.max()          # a tie: the lower index first
+    order = _next_candidates(ratio, 12)
+    want, left = [], ratio.copy()
+    for _ in range(12):
+        k = int(np.argmax(left))
+        want.append(k)
+        left.flat[k] = 0.0
+    assert order == want
+
+
+def test_bounded_minimum_is_brent_s_method():
+    """_bounded_minimum (Brent's method, as scipy.optimize.fminbound) against closed forms:
+    an interior minimum to the tolerance, seeded or not; a minimum beyond the interval at
+    its end; and the same point as scipy.optimize.fminbound to its tolerance."""
+    from scipy.optimize import fminbound
+
+    from features.order import _bounded_minimum
+
+    def f(x):
+        return np.cosh(3.0 * (x - 0.123456789)) + 0.1 * (x - 0.123456789) ** 3
+
+    assert abs(_bounded_minimum(f, -1.0, 1.0, 1e-10) - 0.123456789) < 1e-8
+    seeds = [(0.1, f(0.1)), (0.15, f(0.15)), (0.05, f(0.05))]
+    assert abs(_bounded_minimum(f, 0.05, 0.15, 1e-10, seeds=seeds) - 0.123456789) < 1e-8
+    assert abs(_bounded_minimum(f, 0.2, 0.5, 1e-10) - 0.2) < 1e-8
+    ref = fminbound(f, -1.0, 1.0, xtol=1e-10)
+    assert abs(_bounded_minimum(f, -1.0, 1.0, 1e-10) - ref) < 1e-8
+
+
 def test_line_leak_is_what_the_average_keeps_of_a_tone():
     """A tone of amplitude 3 at order 54.07 (another source's, with its own phase) under
     shaft-locked orders and white noise σ = 1, 37 revolutions, three noise draws: the lines
@@ -481,7 +647,7 @@ def test_a_sampled_tachometer_off_the_sample_grid_and_the_default_fit():
 
 
 def test_the_band_medians_are_numpy_s_medians_bit_for_bit():
-    """The band medians' partition (``_median_of_middle_axis``) gives ``np.median`` along the
+    """The band medians' sort (``_median_of_middle_axis``) gives ``np.median`` along the
     middle axis, bit for bit, for odd and even counts and with ties."""
     from features.order import _median_of_middle_axis
 
