@@ -391,36 +391,6 @@ def test_stencil_nodes_bracket_the_range_with_at_least_four(lo, hi):
     assert nodes.size == max(4, math.ceil(hi) - math.floor(lo) + 1) or hi == lo
 
 
-def test_the_sliding_stencil_reproduces_a_cubic_in_speed_and_torque():
-    """_contact_part with the range stencil (the 4-point cubic sliding inwards at the ends
-    of the node range) reproduces a contact part that is a cubic polynomial in ln Ω and
-    ln τ to float32 rounding everywhere in the range, the outermost intervals included
-    (an independent closed form: Lagrange interpolation of degree 3 is exact for cubics)."""
-    import synth.quasi_steady as qs
-
-    L, n = 64, 4001
-    t = np.linspace(0.0, 1.0, n)
-    rpm = 1000.0 * qs.NODE_RATIO ** ((0.2 + 2.3 * t) / qs.CONTACT_SUBDIVISION)
-    speed = rpm * 2 * math.pi / 60
-    T = 10.0
-    tau = T * qs.TORQUE_RATIO ** (-1.3 + 2.9 * np.sin(7 * t) ** 2)
-    x = node_position(rpm) * qs.CONTACT_SUBDIVISION
-    xt = np.log(tau / T) / math.log(qs.TORQUE_RATIO)
-    fine = qs.stencil_nodes(float(x.min()), float(x.max()))
-    tidx = qs.stencil_nodes(float(xt.min()), float(xt.max()))
-
-    def cubic(a, b):
-        return 0.3 + 0.2 * a - 0.05 * a**2 + 0.01 * a**3 + 0.1 * b - 0.02 * b**3 + 0.03 * a * b**2
-
-    # the contact part's mean harmonic alone: a constant in angle, the cubic across nodes
-    parts = np.zeros((fine.size, tidx.size, 3), dtype=complex)
-    parts[:, :, 0] = cubic(fine[:, None].astype(float), tidx[None, :].astype(float))
-    ta = qs.lagrange_weights(np.zeros(n)).astype(np.float32)
-    got = qs._contact_part((tidx, fine, parts, tau), L, np.zeros(n, dtype=np.int64), ta,
-                           speed, T)
-    np.testing.assert_allclose(got, cubic(x, xt), rtol=0, atol=2e-6)
-
-
 def test_a_stalled_linear_solve_ends_the_node_solve_and_only_that():
     """The one-linear-solve budget (SOLVE_MATVECS) stops a node solve whose contact set has
     wandered into one whose linear problem stalls — near the mesh resonance of a 1500 rpm
@@ -457,12 +427,23 @@ def test_a_stalled_linear_solve_ends_the_node_solve_and_only_that():
     np.testing.assert_array_equal(free.excitation, capped.excitation)
 
 
-@pytest.mark.parametrize("points", [2, 3])
-def test_shorter_stencils_reproduce_polynomials_of_their_degree(points):
-    """_contact_part with 2- or 3-point stencils across speed and torque nodes (the
-    variants of benchmarks/contact_dense_reference.py) reproduces a contact part that is a
-    polynomial of degree points − 1 in ln Ω and ln τ (Lagrange interpolation is exact for
-    them), the range's outermost intervals included."""
+def _polynomial(points: int, a, b):
+    """A polynomial of degree points − 1 in a and b (mixed terms included)."""
+    if points == 2:
+        return 0.3 + 0.2 * a + 0.1 * b + 0.03 * a * b
+    if points == 3:
+        return 0.3 + 0.2 * a - 0.05 * a**2 + 0.1 * b - 0.02 * b**2 + 0.03 * a * b
+    return 0.3 + 0.2 * a - 0.05 * a**2 + 0.01 * a**3 + 0.1 * b - 0.02 * b**3 + 0.03 * a * b**2
+
+
+@pytest.mark.parametrize("points", [2, 3, 4])
+def test_stencils_reproduce_polynomials_of_their_degree(points, monkeypatch):
+    """_contact_part with the range stencil (the points-point Lagrange stencil sliding
+    inwards at the ends of the node range; 4, the default, and the 2- and 3-point variants
+    of benchmarks/contact_dense_reference.py) reproduces a contact part that is a polynomial
+    of degree points − 1 in ln Ω and ln τ to float32 rounding everywhere in the range, the
+    outermost intervals included (an independent closed form: Lagrange interpolation is
+    exact for polynomials of its degree)."""
     import synth.quasi_steady as qs
 
     L, n = 64, 4001
@@ -478,19 +459,13 @@ def test_shorter_stencils_reproduce_polynomials_of_their_degree(points):
     assert fine.size >= points and tidx.size >= points
     assert fine[0] <= x.min() and fine[-1] >= x.max()
 
-    def poly(a, b):
-        if points == 2:
-            return 0.3 + 0.2 * a + 0.1 * b + 0.03 * a * b
-        return 0.3 + 0.2 * a - 0.05 * a**2 + 0.1 * b - 0.02 * b**2 + 0.03 * a * b
-
+    # the contact part's mean harmonic alone: a constant in angle, the polynomial across nodes
     parts = np.zeros((fine.size, tidx.size, 3), dtype=complex)
-    parts[:, :, 0] = poly(fine[:, None].astype(float), tidx[None, :].astype(float))
+    parts[:, :, 0] = _polynomial(points, fine[:, None].astype(float),
+                                 tidx[None, :].astype(float))
     ta = qs.lagrange_weights(np.zeros(n)).astype(np.float32)
-    saved = qs.SPEED_POINTS, qs.TORQUE_POINTS
-    qs.SPEED_POINTS = qs.TORQUE_POINTS = points
-    try:
-        got = qs._contact_part((tidx, fine, parts, tau), L, np.zeros(n, dtype=np.int64), ta,
-                               speed, T)
-    finally:
-        qs.SPEED_POINTS, qs.TORQUE_POINTS = saved
-    np.testing.assert_allclose(got, poly(x, xt), rtol=0, atol=2e-6)
+    monkeypatch.setattr(qs, "SPEED_POINTS", points)
+    monkeypatch.setattr(qs, "TORQUE_POINTS", points)
+    got = qs._contact_part((tidx, fine, parts, tau), L, np.zeros(n, dtype=np.int64), ta,
+                           speed, T)
+    np.testing.assert_allclose(got, _polynomial(points, x, xt), rtol=0, atol=2e-6)

@@ -71,20 +71,24 @@ def test_the_profile_is_nan_above_the_band_and_needs_two_loads():
         dynamic_profile(desc, 1000.0, 10.0, (10.0,), 6)
 
 
-def _twin_table(desc, gain_of_order, errors, p=2048, h=20):
+def _twin_table(desc, gain_of_order, errors, p=2048, h=20, mesh_errors=None):
     """Records of one machine at 1000 rpm made of the twin's own pinion bearing force
     (perfect gears) through a transfer path ``gain_of_order`` (complex gain per order) plus
     a load-independent error spectrum: healthy at 6 / 10 / 14 N m (repeat 0, the baseline),
-    healthy and with the reference crack at 10 N m (repeat 1)."""
+    healthy and with the reference crack at 10 N m (repeat 1).  ``mesh_errors``
+    (:class:`synth.errors.MeshErrors`): gears with those errors instead, their loaded mesh
+    (:func:`learn.twin.bearing_force_spectra` ``errors``)."""
     from learn.baseline import REFERENCE_CRACK
     from synth.crack import Crack
 
     level, angle, line = REFERENCE_CRACK
     crack = Crack(level_percent=level, angle_deg=angle, limiting_line=line)
     cases = [(6.0, None, 0), (10.0, None, 0), (14.0, None, 0), (10.0, None, 1), (10.0, crack, 1)]
-    F, P = bearing_force_spectra(desc, 1000.0, [c for _, c, _ in cases],
-                                 [t for t, _, _ in cases])
-    assert P == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        F, P = bearing_force_spectra(desc, 1000.0, [c for _, c, _ in cases],
+                                     [t for t, _, _ in cases], mesh_errors)
+    assert P == 1                                   # 36:36: errors too repeat every turn
     size = p // 2 + 1
     rows = []
     for i, (T, c, rep) in enumerate(cases):
@@ -367,33 +371,6 @@ def _machine_errors(grade: float = 6.0, seed: int = 5):
                       draw_gear_errors(pair.gear, grade, rng))
 
 
-def _machine_table(desc, errors, gain_of_order, p=2048, h=20):
-    """As :func:`_twin_table`, the records the response of gears with ``errors`` (the
-    loaded mesh, :func:`learn.twin.bearing_force_spectra` ``errors``)."""
-    from learn.baseline import REFERENCE_CRACK
-    from synth.crack import Crack
-
-    level, angle, line = REFERENCE_CRACK
-    crack = Crack(level_percent=level, angle_deg=angle, limiting_line=line)
-    cases = [(6.0, None, 0), (10.0, None, 0), (14.0, None, 0), (10.0, None, 1), (10.0, crack, 1)]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        F, P = bearing_force_spectra(desc, 1000.0, [c for _, c, _ in cases],
-                                     [t for t, _, _ in cases], errors)
-    assert P == 1                                   # 36:36: the errors repeat every turn
-    size = p // 2 + 1
-    rows = []
-    for i, (T, c, rep) in enumerate(cases):
-        spec = np.zeros(size, dtype=complex)
-        m = min(size, F.shape[1])
-        spec[:m] = F[i, :m]
-        rows.append({"scenario_id": f"r{i}", "seed": i, "repeat": rep, "machine_id": "m0",
-                     "rpm": 1000.0, "torque_nm": T, "crack_level_pct": 0.0 if c is None else 30.0,
-                     "ord_tsa": np.fft.irfft(gain_of_order * spec, n=p),
-                     "ord_tsa_noise": np.full(h, 1e-30), "f0": 1.0})
-    return pd.DataFrame(rows)
-
-
 def test_a_twin_told_the_machines_errors_reads_its_crack_as_the_reference():
     """Records of gears with ISO grade 6 errors (their loaded mesh, harmonic balance) through
     a random path: the twin told those errors (``add_twin_columns`` ``errors``) reads the
@@ -405,7 +382,7 @@ def test_a_twin_told_the_machines_errors_reads_its_crack_as_the_reference():
     errors = _machine_errors()
     g = np.random.default_rng(1)
     path = g.lognormal(0, 1, 1025) * np.exp(2j * np.pi * g.random(1025))
-    t = _machine_table(desc, errors, path)
+    t = _twin_table(desc, path, np.zeros(1025), mesh_errors=errors)
     base, rest = t[t.repeat == 0], t[t.repeat == 1]
     told = add_twin_columns(rest, base, desc, errors={"m0": errors})
     ref = HealthyBaseline.from_table(base, ["f0"])
