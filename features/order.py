@@ -228,8 +228,8 @@ class AngularPlan:
 
 def default_points_per_rev(samples_per_rev: int) -> int:
     """The default P of :func:`angular_plan`: the least 5-smooth number (no prime factor
-    above 5) not below ``samples_per_rev`` (:func:`scipy.fft.next_fast_len` for a real
-    transform).
+    above 5) not below ``samples_per_rev`` (:func:`synth.fast_len.next_fast_len` for a real
+    transform, scipy.fft's).
 
     Any P at or above the samples of the longest revolution samples the angle at least as
     finely as the record samples time, so nothing aliases and the orders (bins m / R) are
@@ -238,7 +238,7 @@ def default_points_per_rev(samples_per_rev: int) -> int:
     Bluestein's algorithm (P = 1853 = 17·109 at R = 12: 0.53 against 0.16 ms for P = 1875;
     2195 = 5·439 at R = 22: 10.4 against 0.8 ms).  The 5-smooth P is at most a few per cent
     larger (1853 → 1875, 1731 → 1800, 2195 → 2250; 1024, 1280, 1536, 1920 stay)."""
-    from scipy.fft import next_fast_len
+    from synth.fast_len import next_fast_len
 
     return int(next_fast_len(int(samples_per_rev), real=True))
 

@@ -74,7 +74,7 @@ def waveform_rows(column: pa.ChunkedArray | pa.Array) -> tuple[np.ndarray, np.nd
             raise InputError(f"a binary waveform value is not a whole number of "
                              f"{SAMPLE_BYTES}-byte float32 samples")
         data = arr.buffers()[2]
-        samples = np.frombuffer(data, dtype=WAVEFORM_ENCODING, count=offsets[-1] // 4,
+        samples = np.frombuffer(data, dtype=WAVEFORM_ENCODING, count=offsets[-1] // SAMPLE_BYTES,
                                 offset=0) if data is not None else np.zeros(0, np.float32)
         return samples, offsets // SAMPLE_BYTES
     values = arr.values
