@@ -370,6 +370,36 @@ def test_shard_pair_writer_leaves_nothing_behind_on_error(tmp_path):
     assert digests["parquet_bytes"] == 2 and digests["mcap_bytes"] == 4
 
 
+def test_shard_pair_halves_write_what_the_whole_writes(tmp_path):
+    """A local run's workers write and hash the temporaries and the command commits them
+    (journal.write_shard_temporaries, commit_shard_pair): the same files and digests as
+    write_shard_pair; nothing is at the targets before the commit, and a commit that fails
+    leaves no temporary."""
+    from synth.dataset.journal import commit_shard_pair, write_shard_temporaries
+
+    def pq(tmp):
+        tmp.write_bytes(b"parquet bytes")
+
+    def mc(tmp):
+        tmp.write_bytes(b"mcap")
+
+    whole = write_shard_pair(tmp_path / "w.parquet", tmp_path / "w.mcap", pq, mc)
+    written = write_shard_temporaries(tmp_path / "h.parquet", tmp_path / "h.mcap", pq, mc)
+    assert not (tmp_path / "h.parquet").exists() and not (tmp_path / "h.mcap").exists()
+    assert all(Path(p).is_file() for p in written["pending"][:2])
+    halves = commit_shard_pair(written)
+    assert halves == whole and "pending" not in halves
+    assert (tmp_path / "h.parquet").read_bytes() == b"parquet bytes"
+    assert (tmp_path / "h.mcap").read_bytes() == b"mcap"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["h.mcap", "h.parquet", "w.mcap",
+                                                           "w.parquet"]
+    gone = write_shard_temporaries(tmp_path / "g.parquet", tmp_path / "g.mcap", pq, mc)
+    Path(gone["pending"][1]).unlink()           # its MCAP temporary lost: fsync fails
+    with pytest.raises(OSError):
+        commit_shard_pair(gone)
+    assert not any(p.name.startswith((".g.", "g.")) for p in tmp_path.iterdir())
+
+
 def test_atomic_write_keeps_the_suffix_and_cleans_up(tmp_path):
     """synth.files.atomic_write: writers that read the format from the suffix get it; a
     failure keeps the old file and leaves no temporary."""

@@ -44,12 +44,14 @@ from synth.checks import (
 from synth.dataset.journal import (
     DIGEST_KEYS,
     ShardJournal,
+    commit_shard_pair,
     kept_shard_problem,
     read_journal,
     remove_journal,
-    write_shard_pair,
+    write_shard_temporaries,
 )
 from synth.dataset.journal import shard_digests as shard_digests  # re-exported
+from synth.dataset.journal import write_shard_pair as write_shard_pair  # re-exported
 from synth.dataset.manifest import (
     FORMAT,
     MANIFEST,
@@ -98,6 +100,14 @@ def shard_paths(out_dir: str | Path, name: str) -> tuple[Path, Path]:
 
 def run_shard(job: ShardJob) -> dict:
     """Simulate and write one shard; return its name, record count and file digests."""
+    return commit_shard_pair(write_shard(job))
+
+
+def write_shard(job: ShardJob) -> dict:
+    """Simulate one shard and write its files under temporary names, not yet fsynced: what
+    :func:`run_shard` returns, with the temporaries' paths under ``"pending"``, for
+    :func:`synth.dataset.journal.commit_shard_pair` (the local workers' task: the
+    command's process commits, :func:`_run_local`)."""
     # the writers (pyarrow, mcap) are imported here, not by the command's process
     from synth.dataset.mcap_io import write_mcap_shard
     from synth.dataset.parquet_io import write_parquet_shard
@@ -119,13 +129,13 @@ def run_shard(job: ShardJob) -> dict:
                for r, s in zip(results, job.scenarios, strict=True)]
     info = dict(job.info, shard=job.name)
     pq_path, mc_path = shard_paths(job.out_dir, job.name)
-    digests = write_shard_pair(
+    written = write_shard_temporaries(
         pq_path, mc_path,
         lambda tmp: write_parquet_shard(tmp, job.scenarios, records, job.channels, info,
                                         job.compression),
         lambda tmp: write_mcap_shard(tmp, job.scenarios, records, job.channels, info,
                                      job.mcap_block, job.slot_ns))
-    return {"name": job.name, "records": len(records), **digests}
+    return {"name": job.name, "records": len(records), **written}
 
 
 def shard_is_whole(pq_path: Path, mc_path: Path, n_records: int) -> bool:
@@ -355,7 +365,16 @@ def _worker_count(workers: int | None, n_jobs: int) -> int:
 
 
 def _run_local(jobs: list[ShardJob], workers: int) -> Iterable[dict]:
-    return run_unordered(run_shard, jobs, workers)
+    """Run the jobs on ``workers`` local processes (in this one for 1), yielding each
+    shard's result as it is committed.  The workers write and hash (:func:`write_shard`);
+    this process, which otherwise only waits, fsyncs and renames each shard's files
+    before it is journalled, so that no worker's core sits idle while the disk flushes
+    (5-30 ms a shard of 8.5 MB here, ~0.2 s of each worker's wall over 1000 records)."""
+    if workers <= 1:
+        yield from run_unordered(run_shard, jobs, workers)
+        return
+    for written in run_unordered(write_shard, jobs, workers):
+        yield commit_shard_pair(written)
 
 
 def stiffness_curves(keys: list[tuple]) -> list[tuple[tuple, object]]:

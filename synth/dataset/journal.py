@@ -107,13 +107,44 @@ def write_shard_pair(pq_path: Path, mc_path: Path, write_parquet: Callable[[Path
     fsynced, then renamed, Parquet first: a shard counts as done only once its
     MCAP file is in place too (:func:`shard_is_whole`).  On any error the
     temporary files are removed.  Used by the dataset and the feature stage.
+    The same as :func:`write_shard_temporaries` then :func:`commit_shard_pair`.
     """
+    return commit_shard_pair(write_shard_temporaries(pq_path, mc_path, write_parquet,
+                                                     write_mcap))
+
+
+def write_shard_temporaries(pq_path: Path, mc_path: Path, write_parquet: Callable[[Path], Any],
+                            write_mcap: Callable[[Path], Any]) -> dict:
+    """The first half of :func:`write_shard_pair`: both files written under temporary names
+    beside their targets (removed on any error), not yet fsynced; returns their digests
+    (:func:`shard_digests`, the same bytes the targets will hold) and the paths under
+    ``"pending"``, for :func:`commit_shard_pair`.
+
+    The halves may run in two processes: a dataset worker writes and hashes, and the
+    command's process, which waits on the workers anyway, fsyncs and renames, so that
+    the disk's flush (5-30 ms a shard here) does not hold a core idle.  Temporaries that a
+    killed run leaves are removed by the rerun, as before."""
     tag = f"{os.getpid()}.tmp"
     pq_tmp = pq_path.with_name(f".{pq_path.name}.{tag}")
     mc_tmp = mc_path.with_name(f".{mc_path.name}.{tag}")
     try:
         write_parquet(pq_tmp)
         write_mcap(mc_tmp)
+        digests = shard_digests(pq_tmp, mc_tmp)
+    except BaseException:
+        pq_tmp.unlink(missing_ok=True)
+        mc_tmp.unlink(missing_ok=True)
+        raise
+    return {**digests, "pending": (str(pq_tmp), str(mc_tmp), str(pq_path), str(mc_path))}
+
+
+def commit_shard_pair(written: dict) -> dict:
+    """The second half of :func:`write_shard_pair`: fsync the two temporaries of
+    ``written`` (from :func:`write_shard_temporaries`), rename them onto their targets,
+    Parquet first, and return ``written`` without its ``"pending"`` paths.  On an error
+    the temporaries are removed."""
+    pq_tmp, mc_tmp, pq_path, mc_path = written["pending"]
+    try:
         for tmp in (pq_tmp, mc_tmp):
             fd = os.open(tmp, os.O_RDONLY)
             try:
@@ -121,12 +152,12 @@ def write_shard_pair(pq_path: Path, mc_path: Path, write_parquet: Callable[[Path
             finally:
                 os.close(fd)
     except BaseException:
-        pq_tmp.unlink(missing_ok=True)
-        mc_tmp.unlink(missing_ok=True)
+        Path(pq_tmp).unlink(missing_ok=True)
+        Path(mc_tmp).unlink(missing_ok=True)
         raise
     os.replace(pq_tmp, pq_path)
     os.replace(mc_tmp, mc_path)
-    return shard_digests(pq_path, mc_path)
+    return {k: v for k, v in written.items() if k != "pending"}
 
 
 def shard_digests(pq_path: Path, mc_path: Path) -> dict:
