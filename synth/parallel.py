@@ -262,15 +262,33 @@ def shutdown_pools() -> None:
 atexit.register(shutdown_pools)
 
 
-def _submit_all(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> list:
+def _submit_all(fn: Callable[[Any], Any], jobs: Iterable[Any], workers: int) -> list:
+    """Submit ``fn(job)`` for each job, each as soon as the iterable yields it (a job whose
+    inputs are made on the way is handed out before the next is made); a broken pool (a
+    worker was killed) is replaced once and given every job so far.  If making a job
+    fails, the jobs handed out are cancelled and the error is raised."""
+    futures: list = []
+    handed: list = []
+    retried = False
     try:
-        return [shared_pool(workers).submit(fn, job) for job in jobs]
-    except RuntimeError:       # a broken pool (a worker was killed): start a new one
-        _discard(workers)
-        return [shared_pool(workers).submit(fn, job) for job in jobs]
+        for job in jobs:
+            handed.append(job)
+            try:
+                futures.append(shared_pool(workers).submit(fn, job))
+            except RuntimeError:
+                if retried:
+                    raise
+                retried = True
+                _discard(workers)
+                futures = [shared_pool(workers).submit(fn, j) for j in handed]
+    except BaseException:
+        for fut in futures:
+            fut.cancel()
+        raise
+    return futures
 
 
-def _results(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int,
+def _results(fn: Callable[[Any], Any], jobs: Iterable[Any], workers: int,
              ordered: bool) -> Iterable[Any]:
     if workers == 1:
         for job in jobs:
@@ -320,8 +338,9 @@ def submit_ordered(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) 
     return Submitted(_submit_all(fn, jobs, workers), workers)
 
 
-def run_unordered(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> Iterable[Any]:
+def run_unordered(fn: Callable[[Any], Any], jobs: Iterable[Any], workers: int) -> Iterable[Any]:
     """Yield ``fn(job)`` for every job as each finishes; in this process when workers == 1.
+    ``jobs`` may be an iterator: each job is handed out as soon as it is made.
 
     On any error the remaining jobs are cancelled, the pool is discarded and the
     error is raised.

@@ -364,7 +364,7 @@ def _worker_count(workers: int | None, n_jobs: int) -> int:
     return worker_count(workers, n_jobs)
 
 
-def _run_local(jobs: list[ShardJob], workers: int) -> Iterable[dict]:
+def _run_local(jobs: Iterable[ShardJob], workers: int) -> Iterable[dict]:
     """Run the jobs on ``workers`` local processes (in this one for 1), yielding each
     shard's result as it is committed.  The workers write and hash (:func:`write_shard`);
     this process, which otherwise only waits, fsyncs and renames each shard's files
@@ -394,35 +394,41 @@ def stiffness_curves(keys: list[tuple]) -> list[tuple[tuple, object]]:
 class SharedStiffness:
     """The TVMS of the tooth states several shards share: the keys of each shard (by its
     first scenario's index) and the curves, handed to the pool (:meth:`start`) or
-    computed in this process (:meth:`compute`)."""
+    computed in this process shard by shard as the jobs are handed out (:meth:`attach`)."""
 
     keys: dict[int, list[tuple]]
     shared: list[tuple]
     pending: Submitted | None = None
-    computed: dict | None = None
 
     def start(self, workers: int) -> None:
         """Hand the curves to the pool, split over its workers (:func:`stiffness_curves`)."""
         self.pending = submit_ordered(
             stiffness_curves, [self.shared[k::workers] for k in range(workers)], workers)
 
-    def compute(self) -> None:
-        """Compute the curves here (while the fork server imports the workers' modules)."""
-        self.computed = dict(stiffness_curves(self.shared))
-
     def cancel(self) -> None:
         if self.pending is not None:
             self.pending.cancel()
 
-    def attach(self, jobs: list[ShardJob]) -> list[ShardJob]:
-        """The jobs, each with the computed curves of its own tooth states."""
-        curves: dict[tuple, object] = dict(self.computed or {})
+    def attach(self, jobs: list[ShardJob]) -> Iterable[ShardJob]:
+        """The jobs, each with the computed curves of its own shared tooth states, yielded
+        one by one.  Curves the pool computes (:meth:`start`) are all awaited first; else
+        each job's are computed here just before it is yielded, those of the first shard
+        first: the pool is handed the first shard after its own curves (0.03 s), not
+        after all of them (0.12 s for the benchmark's 40 states, the time by which this
+        process was the first shard's critical path when the server's imports took as
+        long as its own work).  A curve is a pure function of its key: the records are
+        the same whichever process computes it and when."""
+        shared = set(self.shared)
+        curves: dict[tuple, object] = {}
         if self.pending is not None:
             for part in self.pending.results():
                 curves.update(part)
-        return [replace(job, stiffness=tuple(
-            (k, curves[k]) for k in self.keys.get(job.scenarios[0].index, ()) if k in curves))
-            for job in jobs]
+        for job in jobs:
+            own = self.keys.get(job.scenarios[0].index, ())
+            if self.pending is None:
+                curves.update(stiffness_curves([k for k in own
+                                                if k in shared and k not in curves]))
+            yield replace(job, stiffness=tuple((k, curves[k]) for k in own if k in curves))
 
 
 def shared_stiffness(scenarios: list[Scenario], per: int, simulate: Simulator,
@@ -518,10 +524,38 @@ def _plan_shards(out: Path, names: list[str], scenarios: list[Scenario], per: in
     return jobs, kept, damaged
 
 
+class _NoBar:
+    """The progress bar's stand-in without progress: tqdm is not imported then (~15-35 ms
+    on the path to the first shard, where this process may be the last one ready)."""
+
+    def __enter__(self) -> _NoBar:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def update(self, n: int) -> None:
+        return None
+
+
+def _progress_bar(progress: bool, *, total: int, initial: int):
+    """A tqdm bar of records on stderr, or :class:`_NoBar` without ``progress``."""
+    if not progress:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="rec", desc="gearcm generate",
+                file=sys.stderr)
+
+
 def _run_shards(out: Path, jobs: list[ShardJob], n_scenarios: int, manifest: dict, *,
                 scheduler: str | None, n_workers: int, progress: bool,
-                leave_nothing: bool) -> dict[str, dict]:
+                leave_nothing: bool, handed: Iterable[ShardJob] | None = None
+                ) -> dict[str, dict]:
     """Run the shard jobs, journalling each finished shard; return results by name.
+
+    ``handed``: the jobs as they are handed out (default ``jobs``), when their shared
+    curves are attached on the way (:meth:`SharedStiffness.attach`).
 
     On an error the finished shards stay journalled and the manifest names the
     failure (or, when ``leave_nothing`` and no shard finished, the new folder is
@@ -530,14 +564,13 @@ def _run_shards(out: Path, jobs: list[ShardJob], n_scenarios: int, manifest: dic
     results: dict[str, dict] = {}
     if not jobs:
         return results
-    from tqdm import tqdm
-
     journal = ShardJournal(out)
     todo = sum(len(j.scenarios) for j in jobs)
     try:
-        bar = tqdm(total=n_scenarios, initial=n_scenarios - todo, unit="rec",
-                   desc="gearcm generate", file=sys.stderr, disable=not progress)
-        stream = _run_dask(jobs, scheduler) if scheduler else _run_local(jobs, n_workers)
+        bar = _progress_bar(progress, total=n_scenarios, initial=n_scenarios - todo)
+        handed = jobs if handed is None else handed
+        stream = _run_dask(list(handed), scheduler) if scheduler else \
+            _run_local(handed, n_workers)
         with bar:
             for res in stream:
                 journal.record(res)
@@ -617,17 +650,15 @@ def generate(spec: DatasetSpec, out_dir: str | Path, *, simulate: Simulator | No
     # Without the FE map the calibration check and the shared TVMS need nothing this
     # process lacks (the MLL's θ is NumPy's): both are done here, while the fork server
     # imports, so that the workers start on the shards at once (the pool's TVMS held the
-    # first shard back 0.28 s at load 4, 0.46 s at load 9).  The FE map's interpolation
-    # imports scipy: those go to the pool, the check first, the TVMS computed once it lets
-    # the run go on.
+    # first shard back 0.28 s at load 4, 0.46 s at load 9); the TVMS shard by shard as
+    # the jobs are handed to the pool (SharedStiffness.attach).  The FE map's
+    # interpolation imports scipy: those go to the pool, the check first, the TVMS
+    # computed once it lets the run go on.
     here = not spec_uses_fe_map(spec.config)
     calibration = _check_calibration_on(scenarios, 1 if here else n_pool) if checked \
         else None
-    if stiffness is not None:
-        if here:
-            stiffness.compute()
-        else:
-            stiffness.start(n_pool)
+    if stiffness is not None and not here:
+        stiffness.start(n_pool)
     _wait_calibration(calibration, stiffness)
     width = max(5, len(str(n_shards - 1)))
     names = [f"part-{k:0{width}d}" for k in range(n_shards)]
@@ -648,14 +679,15 @@ def generate(spec: DatasetSpec, out_dir: str | Path, *, simulate: Simulator | No
         str(out), "", (), spec.channels, info, spec.mcap_block, slot_ns,
         spec.parquet_compression, simulate))
     n_workers = 0 if scheduler else _worker_count(workers, len(jobs))
+    handed: Iterable[ShardJob] = jobs
     if stiffness is not None:
         if n_workers > 1 and n_workers == n_pool:   # the started pool
-            jobs = stiffness.attach(jobs)
+            handed = stiffness.attach(jobs)
         else:
             stiffness.cancel()
     results = _run_shards(out, jobs, len(scenarios), manifest, scheduler=scheduler,
                           n_workers=n_workers, progress=progress,
-                          leave_nothing=created and not kept)
+                          leave_nothing=created and not kept, handed=handed)
     shards = [{"first_index": k * per, **(results.get(name) or kept[name])}
               for k, name in enumerate(names)]
     manifest.update(complete=True, shards=shards)
