@@ -451,3 +451,82 @@ def test_atomic_writes_respect_the_umask_like_the_shards(tmp_path, umask):
         os.umask(old)
     modes = {p.name: stat.S_IMODE(p.stat().st_mode) for p in tmp_path.iterdir()}
     assert modes == dict.fromkeys(["report.json", "a.parquet", "a.mcap"], 0o666 & ~umask)
+
+
+PHYSICS_SPEC = """
+[dataset]
+seed = 5
+design = "grid"
+records_per_shard = 3
+[parameters]
+crack_level_pct = [0, 30]
+crack_angle_deg = [20]
+limiting_line = ["mll"]
+rpm = [1000, 1500]
+torque_nm = [8, 16]
+snr_db = ["none"]
+duration_s = [0.1]
+fs_hz = [25600]
+[output]
+mcap_block = 256
+"""
+
+
+def test_physics_shards_with_shared_tvms_give_the_bytes_of_one_worker(tmp_path):
+    """The physics chain on two workers: the tooth states several shards share are computed
+    by the command shard by shard as the jobs go out (SharedStiffness.attach) and the
+    command commits the shards the workers wrote; the files equal one worker's, which
+    shares nothing and commits where it writes."""
+    from synth.dataset.execute import shared_stiffness
+
+    spec = loads_spec(PHYSICS_SPEC)
+    scenarios = spec.scenarios()
+    shared = shared_stiffness(scenarios, spec.records_per_shard, simulate_scenario, 2)
+    assert shared is not None and shared.shared          # the test exercises the sharing
+    one = generate(spec, tmp_path / "one", workers=1)
+    two = generate(spec, tmp_path / "two", workers=2)
+    assert one["workers"] == 1 and two["workers"] == 2 and two["shards_written"] == 3
+    assert tree_bytes(tmp_path / "one") == tree_bytes(tmp_path / "two")
+    assert not [p for p in (tmp_path / "two").rglob("*.tmp")]
+
+
+def test_shared_curves_are_attached_job_by_job(tmp_path):
+    """SharedStiffness.attach computes a job's shared curves only when that job is handed
+    out, each curve once, and gives every job the curves of its own shared states (those
+    of periodic_stiffness)."""
+    import pickle
+
+    import synth.dataset.execute as ex
+    from synth.chain import periodic_stiffness
+
+    spec = loads_spec(PHYSICS_SPEC)
+    scenarios, per = spec.scenarios(), spec.records_per_shard
+    shared = ex.shared_stiffness(scenarios, per, simulate_scenario, 2)
+    template = ex.ShardJob(str(tmp_path), "", (), spec.channels, {}, 256, 10**9, "zstd",
+                           simulate_scenario)
+    jobs = [ex.replace(template, name=f"part-{k}", scenarios=tuple(scenarios[i:i + per]))
+            for k, i in enumerate(range(0, len(scenarios), per))]
+    asked = []
+    real = ex.stiffness_curves
+
+    def counted(keys):
+        asked.append(list(keys))
+        return real(keys)
+
+    ex.stiffness_curves = counted
+    try:
+        handed = shared.attach(jobs)
+        first = next(handed)
+        # only the first job's curves so far (of 3 shards' states)
+        assert asked and set(asked[0]) <= set(shared.keys[first.scenarios[0].index])
+        assert len(asked) == 1 and len(asked[0]) < len(shared.shared)
+        rest = list(handed)
+    finally:
+        ex.stiffness_curves = real
+    flat = [k for keys in asked for k in keys]
+    assert len(flat) == len(set(flat)) == len(shared.shared)
+    for job in [first, *rest]:
+        own = set(shared.keys[job.scenarios[0].index]) & set(shared.shared)
+        assert {k for k, _ in job.stiffness} == own
+        for key, curve in job.stiffness:
+            assert pickle.dumps(curve) == pickle.dumps(periodic_stiffness(*key))

@@ -147,3 +147,38 @@ def test_generate_starts_its_fork_server_before_the_parser_quietly(monkeypatch, 
     generate.start_workers_early([])
     assert len(started) == 1
     assert capsys.readouterr() == ("", "")
+
+
+def _touch(path) -> str:
+    from pathlib import Path
+
+    Path(path).touch()
+    return str(path)
+
+
+def test_jobs_of_an_iterator_are_handed_out_as_they_are_made(tmp_path):
+    """run_unordered submits each job as the iterable yields it: the first runs while the
+    iterator makes the second (which waits for it), and an error in making a job cancels
+    the others and is raised; the pool serves the next stage."""
+    import time
+
+    def made_one_by_one():
+        first = tmp_path / "first"
+        yield first
+        deadline = time.monotonic() + 60
+        while not first.exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert first.exists(), "the first job did not run before the second was made"
+        yield tmp_path / "second"
+
+    def failing():
+        yield tmp_path / "a"
+        raise ValueError("cannot make job b")
+
+    shutdown_pools()
+    assert sorted(run_unordered(_touch, made_one_by_one(), 2)) == sorted(
+        str(tmp_path / n) for n in ("first", "second"))
+    with pytest.raises(ValueError, match="cannot make job b"):
+        list(run_unordered(_touch, failing(), 2))
+    assert list(run_ordered(abs, [-1, 2], 2)) == [1, 2]
+    shutdown_pools()
