@@ -42,8 +42,10 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:   # imported where a pool is made: the fork server starts without it
+    from concurrent.futures import ProcessPoolExecutor
 
 _POOLS: dict[int, ProcessPoolExecutor] = {}
 _POOL_LOCK = threading.RLock()
@@ -160,6 +162,10 @@ def shared_pool(workers: int, modules: Sequence[str] = ()) -> ProcessPoolExecuto
     with _POOL_LOCK:     # prestart's thread and the caller may both ask first
         pool = _POOLS.get(workers)
         if pool is None:
+            # here, not at module level: concurrent.futures (with logging) costs 10-19 ms,
+            # which `gearcm generate` would pay before it starts the fork server
+            from concurrent.futures import ProcessPoolExecutor
+
             pool = ProcessPoolExecutor(max_workers=workers, mp_context=_context(modules),
                                        initializer=init_worker, initargs=(os.getpid(),))
             _POOLS[workers] = pool
@@ -294,6 +300,8 @@ def _results(fn: Callable[[Any], Any], jobs: Iterable[Any], workers: int,
         for job in jobs:
             yield fn(job)
         return
+    from concurrent.futures import as_completed
+
     futures = _submit_all(fn, jobs, workers)
     try:
         for fut in (futures if ordered else as_completed(futures)):

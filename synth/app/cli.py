@@ -28,8 +28,6 @@ import copy
 import json
 import os
 import sys
-import tempfile
-import traceback
 from importlib import import_module
 from importlib.util import find_spec
 from typing import Any
@@ -332,6 +330,9 @@ def _one_line(text: str) -> str:
 
 def _write_traceback(exc: BaseException, command: str, argv: list[str]) -> str | None:
     """Write the traceback of an unexpected error to a file; its path, or None if that fails."""
+    import tempfile
+    import traceback
+
     text = (f"gearcm {' '.join(argv)}\ngearcm {__version__}, Python "
             f"{sys.version.split()[0]}\n\n"
             + "".join(traceback.format_exception(type(exc), exc, exc.__traceback__)))
@@ -357,6 +358,8 @@ def report_error(exc: BaseException, command: str, argv: list[str], debug: bool)
         print(f"{command}: interrupted", file=sys.stderr)
         return 130
     if debug:
+        import traceback  # here: every command would pay its import (~5 ms) at start-up
+
         traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
     if isinstance(exc, InputError):
         print(f"{command}: error: {_one_line(exc)}", file=sys.stderr)
