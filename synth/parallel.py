@@ -144,6 +144,8 @@ def init_worker(parent_pid: int) -> None:
 START_METHOD = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() \
     else "spawn"
 _PRELOAD: list[str] = []
+#: What every pool's workers run (ProcessPoolExecutor's worker loop).
+POOL_MODULE = "concurrent.futures.process"
 
 
 def _context(modules: Sequence[str] = ()):
@@ -151,7 +153,10 @@ def _context(modules: Sequence[str] = ()):
     server imports before it forks (later calls cannot change them: the server runs)."""
     ctx = multiprocessing.get_context(START_METHOD)
     if START_METHOD == "forkserver" and not _PRELOAD:
-        _PRELOAD.extend(modules or ("synth.parallel",))
+        # the pool's worker function lives in concurrent.futures.process: imported once
+        # by the server, not by each worker as it unpickles its process (this module
+        # imports it only where it makes a pool)
+        _PRELOAD.extend((*(modules or ("synth.parallel",)), POOL_MODULE))
         ctx.set_forkserver_preload(list(_PRELOAD))
     return ctx
 

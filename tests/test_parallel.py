@@ -64,13 +64,15 @@ def test_the_fork_server_started_early_serves_the_pool_and_ends_with_it():
     """start_server runs the server before any pool; shutdown_pools ends and reaps it."""
     from multiprocessing import forkserver
 
-    from synth.parallel import START_METHOD, process_alive, start_server
+    from synth.parallel import POOL_MODULE, START_METHOD, process_alive, start_server
 
     if START_METHOD != "forkserver":
         pytest.skip("no fork server on this platform")
     shutdown_pools()
     assert start_server(("synth.parallel",))
     pid = forkserver._forkserver._forkserver_pid
+    # the pools' worker loop is preloaded (synth.parallel imports it only to make a pool)
+    assert POOL_MODULE in forkserver._forkserver._preload_modules
     assert pid is not None and process_alive(pid)
     assert not start_server(("synth.parallel",))          # one server at a time
     assert os.getpid() not in set(run_unordered(_pid, range(4), 2))
