@@ -3,9 +3,11 @@
 Work is cut into shards of ``dataset.records_per_shard`` consecutive
 scenarios.  A shard is one task: simulate its records, write
 ``parquet/part-NNNNN.parquet`` and ``mcap/part-NNNNN.mcap`` under temporary
-names, fsync, rename.  A shard's bytes depend only on the spec, the simulator
-and the package version, never on which worker ran it or when, so 1 or N
-local processes and a Dask cluster give identical files.
+names, fsync, rename (on local workers the command's process makes the fsync
+and the rename of what a worker wrote, so that no worker waits on the disk).
+A shard's bytes depend only on the spec, the simulator and the package
+version, never on which worker ran it or when, so 1 or N local processes and a
+Dask cluster give identical files.
 
 Resuming: ``manifest.json`` is written first (``complete: false``) and again
 at the end; in between, each finished shard's digests go to the shard journal
