@@ -81,6 +81,14 @@ baseline-relative features:
   simulated twin of the gearbox at the record's operating point (perfect gears, no
   path: :mod:`learn.twin`, the table's ``twin_profile`` column) in place of the static
   one, so that each harmonic is read against its own dynamic factor;
+- ``b_resid_path_median``, ``b_resid_path_max``, ``b_resid_path_ls`` (with ``noise`` and
+  ``path``; feature set ``resid-path``, in place of :data:`PATH_WEIGHTED`): each band's
+  residual above its noise over the machine's own baseline energy in that band,
+  ρ_h = (R_h − N_h) / B_h, in which the housing's gain at the band cancels (the crack's
+  sidebands and the gear errors' pass the same orders of the path), read without the path
+  as weights: the median and largest ρ_h over the bands where the crack stands out of the
+  noise, and a noise-weighted least squares (:func:`path_referenced`; measured: README,
+  Learning, "One level on every machine: the path band by band");
 - ``b_distance``: the operating-point distance d to the matched baseline.
 
 **Leak rule.** A record is never referenced to a baseline that holds it:
@@ -126,6 +134,16 @@ STIFFNESS_FEATURES = ("b_resid_stiffness", "b_resid_stiffness_band")
 #: The same against a simulated twin's dynamic profile at the record's operating point
 #: instead of the static one (:mod:`learn.twin`, column ``twin_profile``).
 TWIN_FEATURES = ("b_resid_twin", "b_resid_twin_band")
+#: Each band's residual over the machine's own baseline in that band, read without the path's
+#: weights (:func:`path_referenced`).
+PATH_FEATURES = ("b_resid_path_median", "b_resid_path_max", "b_resid_path_ls")
+#: The residual features that sum the bands with the machine's path as their weights (the
+#: baseline's energy B_h, or B_h / N_h): the feature set ``resid-path`` leaves them out of its
+#: design (``b_resid_band_snr`` stays the detection statistic).
+PATH_WEIGHTED = ("b_resid_energy", "b_resid_band_energy", "b_resid_band_snr")
+#: A band votes in ``b_resid_path_median`` / ``_max`` where its residual exceeds its noise
+#: by this factor (:func:`path_referenced`).
+PATH_SNR = 3.0
 #: Per-record column of the twin's profiles (φ^dyn_1 … φ^dyn_H, β^dyn_1 … β^dyn_H), written
 #: by :func:`learn.twin.add_twin_columns`.
 TWIN_COLUMN = "twin_profile"
@@ -335,6 +353,44 @@ def _residual_over_noise(rb: np.ndarray, bb: np.ndarray, nn: np.ndarray
     wtot = float(w.sum())
     return (float(rb[live].sum()) / tot if tot > 0 else np.nan,
             float(np.sum(w * rb[live] / nn[live])) / wtot if wtot > 0 else np.nan)
+
+
+def path_referenced(rb: np.ndarray, bb: np.ndarray, nn: np.ndarray, cc: np.ndarray,
+                    min_snr: float = PATH_SNR) -> tuple[float, float, float]:
+    """(``b_resid_path_median``, ``b_resid_path_max``, ``b_resid_path_ls``): the residual
+    of each mesh-harmonic band over the machine's own baseline in that band.
+
+    With R_h, B_h, N_h, c_h of :func:`residual_bands` (the residual's energy, the matched
+    baseline's, the noise energy and the order bins counted in band h) and the excess
+    X_h = R_h − N_h, ρ_h = X_h / B_h: the crack's sidebands, the baseline's harmonic and the
+    gear errors' sidebands around it pass the same orders of the housing, so its gain at the
+    band cancels in ρ_h (``benchmarks/machine_spread.py``: over the machines ln X_h spreads
+    2–3.7 level steps at one operating point and band, ln ρ_h 0.3–0.7).  The features that
+    sum the bands weight them by the machine's path (B_h, or B_h / N_h), so the path comes
+    back through the weights; these read the ρ_h three ways:
+
+    .. math:: g = \\frac{\\sum_h w_h X_h}{\\sum_h w_h B_h}, \\quad w_h = B_h c_h / N_h^2,
+              \\qquad \\operatorname{median}_{h \\in K} ρ_h, \\qquad \\max_{h \\in K} ρ_h
+
+    (g the least-squares scale of X_h on the template B_h, each band weighted by the
+    variance N_h² / c_h of its noise; K the bands whose excess exceeds ``min_snr`` times
+    their noise, X_h > ``min_snr`` N_h, each one vote however much of it the path passes).
+    Healthy records read g ≈ 0 and, where no band stands out, 0 for the other two (returned
+    in the order of :data:`PATH_FEATURES`: median, largest, g).  NaN
+    (all three) where no band has noise."""
+    rb, bb, nn, cc = (np.asarray(v, dtype=float) for v in (rb, bb, nn, cc))
+    live = (nn > 0) & (cc > 0)
+    if not live.any():
+        return (np.nan, np.nan, np.nan)
+    x = rb - nn
+    w = np.where(live, bb * cc / np.where(live, nn, 1.0) ** 2, 0.0)
+    den = float(np.sum(w * bb))
+    ls = float(np.sum(w * x)) / den if den > 0 else np.nan
+    votes = live & (bb > 0) & (x > min_snr * nn)
+    if not votes.any():
+        return (0.0, 0.0, ls)
+    rho = x[votes] / bb[votes]
+    return (float(np.median(rho)), float(np.max(rho)), ls)
 
 
 def _order_bands(size: int, teeth: int) -> np.ndarray:
@@ -685,10 +741,11 @@ class HealthyBaseline:
                    frozenset(record_keys(baseline)), machine)
 
     def feature_names(self, *, residual: bool = True, noise: bool = False,
-                      stiffness: bool = False, twin: bool = False) -> list[str]:
+                      stiffness: bool = False, twin: bool = False,
+                      path: bool = False) -> list[str]:
         """Names of the baseline-relative features :meth:`reference` returns (``stiffness``:
         :data:`STIFFNESS_FEATURES` with the noise features; ``twin``: :data:`TWIN_FEATURES`
-        with them)."""
+        with them; ``path``: :data:`PATH_FEATURES` with them)."""
         positive = self._positive()
         out = [f"bz_{f}" for f in self.features]
         out += [f"br_{f}" for f in self.features if positive[f]]
@@ -700,6 +757,8 @@ class HealthyBaseline:
                     out += list(STIFFNESS_FEATURES)
                 if twin:
                     out += list(TWIN_FEATURES)
+                if path:
+                    out += list(PATH_FEATURES)
         else:
             out.append("b_distance")
         return out
@@ -788,7 +847,7 @@ class HealthyBaseline:
 
     def reference(self, table: pd.DataFrame, *, residual: bool = True,
                   noise: bool = False, stiffness: bool = False,
-                  twin: bool = False) -> pd.DataFrame:
+                  twin: bool = False, path: bool = False) -> pd.DataFrame:
         """Baseline-relative features of every record of ``table`` (same row order).
 
         ``noise``: also the residual against the noise measured in the records
@@ -800,6 +859,8 @@ class HealthyBaseline:
         ``resid-snr-stiffness``).  ``twin``: with ``noise``, also :data:`TWIN_FEATURES`
         (the same with each record's twin profile, column :data:`TWIN_COLUMN`
         of ``table``: :func:`learn.twin.add_twin_columns`; feature set ``resid-snr-twin``).
+        ``path``: with ``noise``, also :data:`PATH_FEATURES` (:func:`path_referenced`, from
+        the same bands as the noise features; feature set ``resid-path``).
 
         Raises
         ------
@@ -860,6 +921,8 @@ class HealthyBaseline:
         with_twin = with_noise and twin
         twins = _twin_values(table) if with_twin else None
         tw = np.full((n, len(TWIN_FEATURES)), np.nan)
+        with_path = with_noise and path
+        pth = np.full((n, len(PATH_FEATURES)), np.nan)
         slopes: dict[tuple, np.ndarray] = {}
         cache: dict[tuple, tuple] = {}
         for i in range(n):
@@ -912,8 +975,11 @@ class HealthyBaseline:
                                              f"orders, the baseline's {b_leak.size}")
                         lines = (lk, b_leak)
                     ratio = getattr(self, "line_noise_ratio", LINE_NOISE_RATIO)
-                    snr[i] = noise_referenced(a, avg, int(teeth[i]), nz + b_noise, lines,
-                                              ratio)
+                    # noise_referenced's bands, kept for the path features (the same bits)
+                    bands = residual_bands(a, avg, int(teeth[i]), nz + b_noise, lines, ratio)
+                    snr[i] = _residual_over_noise(*bands[:3])
+                    if with_path:
+                        pth[i] = path_referenced(*bands)
                     if with_stiff or with_twin:
                         sk = (t_machine[i], pts[0][0], int(teeth[i]))
                         if sk not in slopes:
@@ -937,9 +1003,12 @@ class HealthyBaseline:
                 out.update({f: stiff[:, j] for j, f in enumerate(STIFFNESS_FEATURES)})
             if with_twin:
                 out.update({f: tw[:, j] for j, f in enumerate(TWIN_FEATURES)})
+            if with_path:
+                out.update({f: pth[:, j] for j, f in enumerate(PATH_FEATURES)})
         out["b_distance"] = dist
         return pd.DataFrame(out, index=table.index)[self.feature_names(
-            residual=residual, noise=noise, stiffness=with_stiff, twin=with_twin)]
+            residual=residual, noise=noise, stiffness=with_stiff, twin=with_twin,
+            path=with_path)]
 
     def _slope(self, rows: np.ndarray, rpm: float, teeth: int, harmonics: int) -> np.ndarray:
         """:func:`load_slope` at the mesh orders of the baseline records ``rows`` at ``rpm``."""

@@ -26,8 +26,11 @@ MODES = ("plain", "baseline")
 #: dynamic profile per harmonic (learn.baseline.TWIN_FEATURES, learn.twin; the model stores
 #: the twin and computes the ``twin_profile`` column of a table without it: gearcm run
 #: --feature-set resid-snr-twin, gearcm train --twin-spec; not the default).
+#: ``resid-path``: ``resid-snr`` with each band's residual over the machine's own baseline in
+#: that band, read without the path's weights (learn.baseline.PATH_FEATURES), in place of the
+#: residual features that sum the bands with the path's weights (learn.baseline.PATH_WEIGHTED).
 FEATURE_SETS = ("all", "order", "core", "core-snr", "resid-snr", "resid-snr-stiffness",
-                "resid-snr-twin", "raw")
+                "resid-snr-twin", "resid-path", "raw")
 #: Nominal crack level of each default severity class [%] (:class:`learn.data.SeverityBins`).
 DEFAULT_LEVELS_PCT: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0)
 #: CLI names of the splits by operating condition (:data:`learn.splits.SPLITS`).

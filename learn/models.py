@@ -89,9 +89,9 @@ CORE_FEATURES = ("ord_residual_rms", "ord_difference_rms", "ord_energy_ratio",
                  "energy_ratio", "fm4", "rms", "kurtosis", "crest_factor")
 FEATURE_SETS = choices.FEATURE_SETS
 #: Feature sets that read the residual over the noise measured in the records (baseline mode).
-NOISE_SETS = ("core-snr", "resid-snr", "resid-snr-stiffness", "resid-snr-twin")
+NOISE_SETS = ("core-snr", "resid-snr", "resid-snr-stiffness", "resid-snr-twin", "resid-path")
 #: Feature sets of the TSA residual alone (:func:`residual_design`; baseline mode).
-RESIDUAL_SETS = ("resid-snr", "resid-snr-stiffness", "resid-snr-twin")
+RESIDUAL_SETS = ("resid-snr", "resid-snr-stiffness", "resid-snr-twin", "resid-path")
 #: Design columns the ``resid-snr`` set leaves out besides the referenced record statistics
 #: (``bz_*``, ``br_*``): the distance to the matched baseline point says where the baseline
 #: was taken, not what the record holds.
@@ -264,7 +264,7 @@ class TrainedModel:
             try:
                 rel = baseline.reference(table, noise=self.reads_noise,
                                          stiffness=self.reads_stiffness,
-                                         twin=self.reads_twin)
+                                         twin=self.reads_twin, path=self.reads_path)
             except ValueError as exc:
                 if not self.reads_twin or "twin_profile" not in str(exc):
                     raise
@@ -311,6 +311,14 @@ class TrainedModel:
         from learn.baseline import TWIN_FEATURES
 
         return any(n in TWIN_FEATURES for n in (self.design_names or []))
+
+    @property
+    def reads_path(self) -> bool:
+        """Whether the design holds the path-cancelled residuals (feature set
+        ``resid-path``: learn.baseline.PATH_FEATURES)."""
+        from learn.baseline import PATH_FEATURES
+
+        return any(n in PATH_FEATURES for n in (self.design_names or []))
 
     @property
     def twin_description(self):
@@ -757,12 +765,15 @@ def unfitted_model(table: pd.DataFrame, *, kind: str = DEFAULT_KIND,
         scale = baseline.scale.to_dict()
         design = baseline.feature_names(noise=feature_set in NOISE_SETS,
                                         stiffness=feature_set == "resid-snr-stiffness",
-                                        twin=feature_set == "resid-snr-twin")
+                                        twin=feature_set == "resid-snr-twin",
+                                        path=feature_set == "resid-path")
         if feature_set in NOISE_SETS and not any(n in design for n in _noise_features()):
             raise InputError(f"feature set {feature_set!r} needs the order-domain TSA and its "
                              "noise (columns ord_tsa, ord_tsa_noise) in the baseline records")
         if feature_set in RESIDUAL_SETS:
             design = residual_design(design)
+        if feature_set == "resid-path":
+            design = path_design(design)
     else:
         baseline, scale = None, None
     return (TrainedModel(None, None, names, bins, kind, {"dropped_nan_features": dropped},
@@ -780,6 +791,21 @@ def residual_design(names: Sequence[str]) -> list[str]:
     the severity model now"), yet a forest spends most of its splits on them; measured on
     gearcm run's table over three dataset seeds (README, Learning)."""
     return [n for n in names if n.startswith("b_") and n not in NOT_RESIDUAL]
+
+
+def path_design(names: Sequence[str]) -> list[str]:
+    """The ``resid-path`` design: ``names`` without the residual features that sum the bands
+    with the machine's path as their weights (:data:`learn.baseline.PATH_WEIGHTED`).
+
+    Why: over the machines one level's residual in one mesh-harmonic band spreads 2–3.7 level
+    steps at an operating point, over the band's own baseline energy 0.3–0.7
+    (``benchmarks/machine_spread.py``), and a sum over the bands weighted by the path brings
+    the machine back; with the path-cancelled ratios (:data:`learn.baseline.PATH_FEATURES`) in
+    their place the machine and transfer-path splits gain on three dataset seeds (README,
+    Learning)."""
+    from learn.baseline import PATH_WEIGHTED
+
+    return [n for n in names if n not in PATH_WEIGHTED]
 
 
 def _noise_features() -> tuple[str, ...]:

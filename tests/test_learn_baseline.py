@@ -850,3 +850,95 @@ def test_a_tone_no_record_resolves_from_a_whole_order_is_left_out(monkeypatch):
     assert values(0.0, 0.3)[:, 1].min() > 20
     assert np.array_equal(values(0.0, 0.0), clean)
     assert np.array_equal(values(0.1, 0.0), clean_crack)
+
+
+def _path_machine(rng, gains, rho, p=2048, z=36, harmonics=20):
+    """One revolution's baseline and cracked averages of a machine whose housing passes
+    band h with gain ``gains[h]`` (flat within the band): the baseline a mesh harmonic and
+    error sidebands of random phases per band, the crack sidebands of random phases whose
+    energy in band h is ``rho[h]`` times the baseline's there."""
+    o = np.arange(p // 2 + 1)
+    band = np.where(o >= z // 2, np.floor(o / z + 0.5).astype(int) - 1, -1)
+    base = np.zeros(o.size, dtype=complex)
+    crack = np.zeros(o.size, dtype=complex)
+    for h in range(harmonics):
+        sel = np.flatnonzero(band == h)
+        base[(h + 1) * z] = 1.0
+        side = sel[sel != (h + 1) * z][:6]
+        base[side] = 0.3 * np.exp(2j * np.pi * rng.random(side.size))
+        c = np.exp(2j * np.pi * rng.random(sel.size)) * (sel != (h + 1) * z)
+        crack[sel] = c * np.sqrt(rho[h] * np.sum(np.abs(base[sel]) ** 2)
+                                 / np.sum(np.abs(c) ** 2))
+        base[sel] *= gains[h]
+        crack[sel] *= gains[h]
+    return np.fft.irfft(base, n=p), np.fft.irfft(base + crack, n=p)
+
+
+def test_the_path_features_read_each_bands_ratio_whatever_the_housing():
+    """A crack whose residual in every band is ρ times the baseline's energy there reads ρ
+    in all three path features through any housing gains per band (closed form: the gain
+    cancels in each band's ratio and no weight depends on it), where the band-weighted
+    noise-referenced residual moves with the gains; a healthy record reads 0."""
+    from learn import baseline as bl
+
+    rng = np.random.default_rng(11)
+    z, h = 36, 20
+    rho = np.full(h, 0.02)
+    noise = np.full(h, 1e-9)
+    reads, snr = [], []
+    for _ in range(3):
+        gains = 10.0 ** rng.uniform(-2, 1, h)
+        base, cracked = _path_machine(rng, gains, rho)
+        bands = bl.residual_bands(cracked, base, z, noise)
+        reads.append(bl.path_referenced(*bands))
+        snr.append(bl.noise_referenced(cracked, base, z, noise)[1])
+        healthy = bl.path_referenced(*bl.residual_bands(base, base, z, noise))
+        assert healthy == pytest.approx((0.0, 0.0, 0.0), abs=1e-6)
+    assert np.array(reads) == pytest.approx(0.02, rel=1e-4)
+    assert max(snr) / min(snr) > 1.5       # the contrast: the path weights move the other
+
+
+def test_the_path_features_count_only_bands_above_their_noise():
+    """Bands whose excess is below ``min_snr`` times their noise do not vote in the median
+    and the maximum (a band of large ratio but little energy is left out); the least-squares
+    scale weights each band by its noise variance (by hand, three bands)."""
+    from learn.baseline import path_referenced
+
+    R = np.array([2.0, 10.0, 1.5])          # excess 1, 9, 0.5 over noise 1
+    B = np.array([10.0, 30.0, 1.0])         # ratios 0.1, 0.3, 0.5
+    N = np.ones(3)
+    c = np.array([36.0, 36.0, 36.0])
+    med, top, ls = path_referenced(R, B, N, c, min_snr=3.0)
+    w = B * c / N ** 2
+    assert ls == pytest.approx(np.sum(w * (R - N)) / np.sum(w * B))
+    assert (med, top) == pytest.approx((0.3, 0.3))      # only the second band votes
+    assert path_referenced(R, B, N, c, min_snr=0.4)[:2] == pytest.approx((0.3, 0.5))
+    assert path_referenced(R, B, np.zeros(3), c) == (pytest.approx(np.nan, nan_ok=True),) * 3
+
+
+def test_the_path_feature_set_adds_its_columns_and_leaves_the_others_bit_for_bit():
+    """``resid-path``: the ``resid-snr`` design with :data:`PATH_FEATURES` in place of
+    :data:`PATH_WEIGHTED`, computed again at prediction; every other column of
+    ``reference`` is the same bits with and without them."""
+    from learn import baseline as bl
+
+    points = [(6.0, 0, 0), (10.0, 0, 0), (14.0, 0, 0)] + \
+        [(T, lv, 1) for T in (6.0, 10.0, 14.0) for lv in (0, 50) for _ in range(3)]
+    t = _stiffness_table(5, points, 1e-3, 1e-6)
+    base, rest = t[t.repeat == 0], t[t.repeat == 1]
+    hb = HealthyBaseline.from_table(base, ["f0"])
+    default = hb.reference(rest, noise=True)
+    got = hb.reference(rest, noise=True, path=True)
+    assert list(got.columns) == hb.feature_names(noise=True, path=True)
+    pd.testing.assert_frame_equal(got.drop(columns=list(bl.PATH_FEATURES)), default)
+    cracked = rest.crack_level_pct.to_numpy() > 0
+    assert (got.loc[cracked, "b_resid_path_max"] > 0).all()
+    plain = train(rest, kind="rf-balanced", search=False, mode="baseline", baseline=base,
+                  features=["f0"], feature_set="resid-snr")
+    path = train(rest, kind="rf-balanced", search=False, mode="baseline", baseline=base,
+                 features=["f0"], feature_set="resid-path")
+    assert path.design_names == [n for n in plain.design_names
+                                 if n not in bl.PATH_WEIGHTED] + list(bl.PATH_FEATURES)
+    assert set(bl.PATH_WEIGHTED) < set(plain.design_names)
+    assert path.reads_path and not plain.reads_path
+    assert (path.predict_class(rest, hb) == cracked * 5).all()

@@ -49,7 +49,7 @@ DEFAULT_KIND = "rf-balanced"
 FEATURE_SET = "resid-snr"
 #: Feature sets ``--feature-set`` offers (opt-in variants of the pipeline's residual design;
 #: ``resid-snr-twin`` adds each record's simulated-twin profile to the table, learn.twin).
-RUN_FEATURE_SETS = ("resid-snr", "resid-snr-stiffness", "resid-snr-twin")
+RUN_FEATURE_SETS = ("resid-snr", "resid-snr-stiffness", "resid-snr-twin", "resid-path")
 GOAL_F1 = 0.9
 GOAL_OVER_RF = 0.03
 GOAL_AUC_20 = 0.95
