@@ -54,26 +54,29 @@ STEP_LEVELS = (20.0, 30.0, 40.0, 50.0)
 
 
 def captured_bands(table: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
-    """(scored records, their referenced features, per-band arrays R, B, M, N, c, rM
-    [records × bands]): the arguments of every ``noise_referenced`` call that
-    :meth:`HealthyBaseline.reference` makes, read again band by band."""
+    """(scored records, their referenced features, per-band arrays R, B, M, N, c, rM, beta
+    [records × bands]): the arguments of every ``residual_bands`` call that
+    :meth:`HealthyBaseline.reference` makes for the noise features (one a record), read
+    again band by band."""
     import learn.baseline as lb
     from learn.commands.run import BASELINE_SELECT
 
     base, rest = lb.split_baseline(table, BASELINE_SELECT)
     calls: list[tuple] = []
-    original = lb.noise_referenced
+    original = lb.residual_bands
 
     def spy(average, baseline, teeth, noise, lines=None, ratio=lb.LINE_NOISE_RATIO):
         calls.append((average, baseline, teeth, noise, lines, ratio))
         return original(average, baseline, teeth, noise, lines, ratio)
 
-    lb.noise_referenced = spy
+    hb = lb.HealthyBaseline.from_table(base, [])
+    lb.residual_bands = spy
     try:
-        ref = lb.HealthyBaseline.from_table(base, []).reference(
-            rest, noise=True, twin=lb.TWIN_COLUMN in rest.columns)
+        ref = hb.reference(rest, noise=True)
     finally:
-        lb.noise_referenced = original
+        lb.residual_bands = original
+    if lb.TWIN_COLUMN in rest.columns:   # the twin's features, read without the spy
+        ref = hb.reference(rest, noise=True, twin=True)
     if len(calls) != len(rest):
         raise SystemExit(f"{len(calls)} residual calls for {len(rest)} records")
     out: dict[str, list] = {k: [] for k in ("R", "B", "M", "N", "c", "rM", "beta")}

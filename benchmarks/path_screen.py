@@ -111,12 +111,12 @@ def ratio_bands(b: dict, bands: int = 10) -> dict[str, np.ndarray]:
 
 
 CANDIDATES = {
-    "ratio_ls": lambda b: {"b_ratio_ls": ratio_ls(b)},
+    "ratio_ls": lambda b: {"b_resid_path_ls": ratio_ls(b)},
     "ratio_sum": lambda b: {"b_ratio_sum": ratio_sum(b)},
-    "ratio_median": lambda b: {"b_ratio_median": ratio_median(b)},
-    "ratio_max": lambda b: {"b_ratio_max": ratio_max(b)},
-    "ratio_robust": lambda b: {"b_ratio_median": ratio_median(b), "b_ratio_max": ratio_max(b),
-                               "b_ratio_ls": ratio_ls(b)},
+    "ratio_median": lambda b: {"b_resid_path_median": ratio_median(b)},
+    "ratio_max": lambda b: {"b_resid_path_max": ratio_max(b)},
+    "ratio_robust": lambda b: {"b_resid_path_median": ratio_median(b),
+                               "b_resid_path_max": ratio_max(b), "b_resid_path_ls": ratio_ls(b)},
     "ratio_bands": ratio_bands,
     "twin_B": lambda b: {"b_twin_B": twin_scale(b, "B")},
     "twin_M": lambda b: {"b_twin_M": twin_scale(b, "M")},
@@ -124,6 +124,8 @@ CANDIDATES = {
 CANDIDATES["ratio_twin"] = lambda b: {**CANDIDATES["ratio_robust"](b), **CANDIDATES["twin_B"](b)}
 CANDIDATES["swap_twin"] = CANDIDATES["twin_B"]
 CANDIDATES["swap_ratio_twin"] = CANDIDATES["ratio_twin"]
+#: ``swap_ratio`` is the feature set ``resid-path`` (learn.baseline.path_referenced, the same
+#: columns in the same order: ``gearcm run --feature-set resid-path`` gives its figures).
 CANDIDATES["swap_ratio"] = CANDIDATES["ratio_robust"]
 #: Candidates that read the table's twin profile (learn.twin.add_twin_columns).
 NEEDS_TWIN = ("twin_B", "twin_M", "ratio_twin", "swap_twin", "swap_ratio_twin")
@@ -155,18 +157,20 @@ class Patch:
 
         def reference(hb, table, **kw):
             calls = []
-            original = lb.noise_referenced
+            original = lb.residual_bands
 
             def spy(*args):
                 calls.append(args)
                 return original(*args)
 
-            lb.noise_referenced = spy
+            # the noise features' bands, one call a record (the screened sets read no
+            # stiffness or twin feature, whose functions would call it again)
+            lb.residual_bands = spy
             lb.HealthyBaseline.feature_names = patch.orig_names
             try:
                 out = patch.orig_ref(hb, table, **kw)
             finally:
-                lb.noise_referenced = original
+                lb.residual_bands = original
                 lb.HealthyBaseline.feature_names = feature_names
             if kw.get("noise") and calls:
                 bands = _bands_of(calls)
