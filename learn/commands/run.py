@@ -42,12 +42,15 @@ HELP = "the main job: generate a realistic dataset, extract features, train, eva
 #: weights and leaves of at least 3 records.
 DEFAULT_KIND = "rf-balanced"
 #: The pipeline's features: the residual of each record's TSA against the machine's
-#: baseline, over the baseline's energy and over the noise measured in the record (the
-#: ``b_*`` features of learn.baseline; the referenced record statistics of ``core`` left
-#: out).  Against ``rf`` on ``core-snr`` (the pipeline before), three dataset seeds, every
-#: split better on average and pooled better on each seed (README, Learning).
-FEATURE_SET = "resid-snr"
-#: Feature sets ``--feature-set`` offers (opt-in variants of the pipeline's residual design;
+#: baseline, over the noise measured in the record, its shape, and each mesh-harmonic band's
+#: residual over the machine's own baseline in that band read without the path as weights
+#: (``resid-path``: the ``b_*`` features of learn.baseline without the three that sum the
+#: bands with the path's weights, learn.baseline.PATH_WEIGHTED).  Against ``resid-snr`` (the
+#: pipeline before; ``rf`` on ``core-snr`` before that), paired on four dataset seeds
+#: (20261217-20, the last one not screened): pooled better on each, the machine and
+#: transfer-path splits better on average (README, Learning).
+FEATURE_SET = "resid-path"
+#: Feature sets ``--feature-set`` offers (variants of the pipeline's residual design;
 #: ``resid-snr-twin`` adds each record's simulated-twin profile to the table, learn.twin).
 RUN_FEATURE_SETS = ("resid-snr", "resid-snr-stiffness", "resid-snr-twin", "resid-path")
 GOAL_F1 = 0.9
@@ -94,9 +97,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-detectability", action="store_true",
                         help="leave out the detectability map")
     parser.add_argument("--feature-set", choices=RUN_FEATURE_SETS, default=FEATURE_SET,
-                        help="the pipeline's feature set (default %(default)s; "
-                             "resid-snr-twin: with the residual read against a simulated "
-                             "twin of the spec's gearbox per mesh harmonic, README)")
+                        help="the pipeline's feature set (default %(default)s; resid-snr: "
+                             "the pipeline before, with the residual sums the machine's path "
+                             "weights; resid-snr-twin: with the residual read against a "
+                             "simulated twin of the spec's gearbox per mesh harmonic, README)")
 
 
 def run_spec(spec: Path, *, gearbox: str | None = None, limiting_line: str | None = None,
