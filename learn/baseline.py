@@ -365,9 +365,9 @@ def path_referenced(rb: np.ndarray, bb: np.ndarray, nn: np.ndarray, cc: np.ndarr
     X_h = R_h − N_h, ρ_h = X_h / B_h: the crack's sidebands, the baseline's harmonic and the
     gear errors' sidebands around it pass the same orders of the housing, so its gain at the
     band cancels in ρ_h (``benchmarks/machine_spread.py``: over the machines ln X_h spreads
-    2–3.7 level steps at one operating point and band, ln ρ_h 0.3–0.7).  The features that
-    sum the bands weight them by the machine's path (B_h, or B_h / N_h), so the path comes
-    back through the weights; these read the ρ_h three ways:
+    1.8–3.7 level steps at one operating point and band, ln ρ_h 0.3–0.7, four dataset
+    seeds).  The features that sum the bands weight them by the machine's path (B_h, or
+    B_h / N_h), so the path comes back through the weights; these read the ρ_h three ways:
 
     .. math:: g = \\frac{\\sum_h w_h X_h}{\\sum_h w_h B_h}, \\quad w_h = B_h c_h / N_h^2,
               \\qquad \\operatorname{median}_{h \\in K} ρ_h, \\qquad \\max_{h \\in K} ρ_h

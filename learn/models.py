@@ -797,8 +797,8 @@ def path_design(names: Sequence[str]) -> list[str]:
     """The ``resid-path`` design: ``names`` without the residual features that sum the bands
     with the machine's path as their weights (:data:`learn.baseline.PATH_WEIGHTED`).
 
-    Why: over the machines one level's residual in one mesh-harmonic band spreads 2–3.7 level
-    steps at an operating point, over the band's own baseline energy 0.3–0.7
+    Why: over the machines one level's residual in one mesh-harmonic band spreads 1.8–3.7
+    level steps at an operating point, over the band's own baseline energy 0.3–0.7
     (``benchmarks/machine_spread.py``), and a sum over the bands weighted by the path brings
     the machine back; with the path-cancelled ratios (:data:`learn.baseline.PATH_FEATURES`) in
     their place the machine and transfer-path splits gain on three dataset seeds (README,
