@@ -87,8 +87,8 @@ baseline-relative features:
   ρ_h = (R_h − N_h) / B_h, in which the housing's gain at the band cancels (the crack's
   sidebands and the gear errors' pass the same orders of the path), read without the path
   as weights: the median and largest ρ_h over the bands where the crack stands out of the
-  noise, and a noise-weighted least squares (:func:`path_referenced`; measured: README,
-  Learning, "One level on every machine: the path band by band");
+  noise, and a noise-weighted least squares (:func:`path_referenced`; measured:
+  docs/measurements-learning.md, "One level on every machine: the path band by band");
 - ``b_distance``: the operating-point distance d to the matched baseline.
 
 **Leak rule.** A record is never referenced to a baseline that holds it:
