@@ -237,8 +237,7 @@ FIXED_POINT_MAX_RATE = 0.85
 
 
 def _fixed_point_then_gmres(matvec, b: np.ndarray, x0: np.ndarray, *, atol: float,
-                            max_matvecs: int = 800, precondition=None
-                            ) -> tuple[np.ndarray, float, int]:
+                            max_matvecs: int = 800) -> tuple[np.ndarray, float, int]:
     """A x = b (A = I + B) by the fixed-point iteration x ← x + (b − A x) while it
     contracts, then :func:`_gmres` from its last iterate; as :func:`_gmres`'s result.
 
@@ -249,146 +248,23 @@ def _fixed_point_then_gmres(matvec, b: np.ndarray, x0: np.ndarray, *, atol: floa
     Each step's residual is the true one, so the stopping test is exact.  Where the
     geometric-mean contraction of the last three steps exceeds
     :data:`FIXED_POINT_MAX_RATE` (near a resonance, or a stalling contact set) GMRES
-    finishes the solve — or, with ``precondition`` (a callable returning r ↦ M⁻¹ r, made
-    only when needed: :func:`band_preconditioner`), the preconditioned iteration
-    x ← x + M⁻¹(b − A x) takes over first, and GMRES only where that slows down too."""
+    finishes the solve."""
     x = x0.copy()
     r = b - matvec(x)
     count = 1
     norms = [float(_norm(r))]
-    step = None                        # r ↦ the update: r itself, then M⁻¹ r
-    if precondition is not None and getattr(precondition, "ready", False):
-        step = precondition()
     while norms[-1] > atol and count < max_matvecs:
         rate = (norms[-1] / norms[-4]) ** (1 / 3) if len(norms) >= 4 else \
             norms[-1] / norms[-2] if len(norms) >= 2 else 0.0
         if rate > FIXED_POINT_MAX_RATE:
-            if precondition is not None and step is None:
-                step = precondition()
-                norms = norms[-1:]     # the preconditioned iteration's own rate from here
-                continue
             y, rnorm, more = _gmres(matvec, b, x, atol=atol,
                                     max_matvecs=max(1, max_matvecs - count))
             return y, rnorm, count + more
-        x += r if step is None else step(r)
+        x += r
         r = b - matvec(x)
         count += 1
         norms.append(float(_norm(r)))
     return x, norms[-1], count
-
-
-#: the resonant band of :func:`band_preconditioner`: harmonics 0 … Q, Q the highest whose
-#: receptance |h_q| is at least this fraction of the largest (on a 1496 rpm field node,
-#: resonance at q = 41 with 22 % of the span out of contact: 0.1 → Q = 74, spectral radius
-#: of the preconditioned iteration 0.66; 0.05 → Q = 98, 0.33; 0.03 → Q = 126, 0.23;
-#: the plain iteration 0.92)
-BAND_GAIN = 0.05
-#: most harmonics in the band (the factorisation grows as its cube: 128 → 257 unknowns)
-BAND_MAX = 128
-#: block size of :class:`_BlockLU`
-LU_BLOCK = 48
-REUSE = False
-
-
-def band_block(op: BalanceOperator, Q: int) -> np.ndarray:
-    """The packed operator of one scenario restricted to the harmonics 0 … Q, as a dense
-    real (2Q+1, 2Q+1) matrix (rows and columns Re δ_0 … Re δ_Q, Im δ_1 … Im δ_Q).
-
-    From the convolution of :meth:`BalanceOperator.convolve`: with F_p the DFT of the
-    fluctuation on the operator's grid (N points, F_{−p} = conj F_p) and X_j = (1 + iβω_j)δ_j,
-    (A δ)_q = δ_q + h_q/N [F_q X_0 + Σ_{j≥1} (F_{q−j} X_j + F_{q+j} conj X_j)]
-    (the q ≥ 0 half of the real signal's two-sided sum): exact to rounding where 2Q < N − Q
-    (no alias; tested against the operator's columns)."""
-    K, N = op.K, op.N
-    Q = int(Q)
-    if not 1 <= Q <= K or 3 * Q >= N:
-        raise InputError(f"band_block: band 0 … {Q} outside 1 … {K} or aliased on {N} points")
-    src = op.owner[0]
-    h = op.h[src][: Q + 1]
-    damp = op.damp[src][: Q + 1]
-    F = _rfft(op.dk_t[src])[: 2 * Q + 1] / N                  # F_p, p = 0 … 2Q
-    q = np.arange(Q + 1)
-    diff = q[:, None] - q[None, :]
-    Fm = F[np.abs(diff)]
-    Fm = np.where(diff >= 0, Fm, Fm.conj())                    # F_{q−j}
-    G = h[:, None] * Fm * damp[None, :]                        # ∂/∂X_j
-    Hc = h[:, None] * F[q[:, None] + q[None, :]] * damp.conj()[None, :]   # ∂/∂conj X_j
-    alpha = G + Hc                                             # ∂c_q/∂Re δ_j
-    beta = 1j * (G - Hc)                                       # ∂c_q/∂Im δ_j
-    alpha[:, 0] = G[:, 0]                                      # X_0 is real: no conj term
-    n = 2 * Q + 1
-    M = np.empty((n, n))
-    M[: Q + 1, : Q + 1] = alpha.real
-    M[: Q + 1, Q + 1:] = beta.real[:, 1:]
-    M[Q + 1:, : Q + 1] = alpha.imag[1:]
-    M[Q + 1:, Q + 1:] = beta.imag[1:, 1:]
-    M[np.diag_indices(n)] += 1.0
-    return M
-
-
-class _BlockLU:
-    """M = L U by blocks of :data:`LU_BLOCK` (no pivoting across blocks, the diagonal
-    blocks inverted with pivoting), the products by einsum: no threaded BLAS, so the
-    factors' bits do not depend on the process's BLAS thread count (LAPACK's getrf does
-    above ~140 unknowns: OpenBLAS factors those in parallel, with other rounding), and
-    at ~7 GFlop/s about the time of a single-threaded getrf at 200 unknowns.  Only a
-    preconditioner: an inexact factor (no pivoting across blocks) slows the iteration,
-    never changes what it converges to."""
-
-    def __init__(self, M: np.ndarray) -> None:
-        A = np.array(M, dtype=float)
-        n = A.shape[0]
-        self.cuts = list(range(0, n, LU_BLOCK)) + [n]
-        self.inv, self.low, self.up = [], [], []
-        for k in range(len(self.cuts) - 1):
-            a, e = self.cuts[k], self.cuts[k + 1]
-            # a diagonal block of at most LU_BLOCK unknowns: LAPACK's serial path
-            inv = np.linalg.inv(A[a:e, a:e])
-            low = np.einsum("ij,jk->ik", A[e:, a:e], inv)        # L_ik = A_ik A_kk⁻¹
-            up = A[a:e, e:].copy()
-            A[e:, e:] -= np.einsum("ik,kj->ij", low, up)        # the Schur complement
-            self.inv.append(inv)
-            self.low.append(low)
-            self.up.append(up)
-
-    def solve(self, r: np.ndarray) -> np.ndarray:
-        y = np.array(r, dtype=float)
-        cuts = self.cuts
-        for k in range(len(cuts) - 1):                          # L y = r (unit blocks)
-            a, e = cuts[k], cuts[k + 1]
-            y[e:] -= np.einsum("ik,k->i", self.low[k], y[a:e])
-        for k in range(len(cuts) - 2, -1, -1):                  # U x = y
-            a, e = cuts[k], cuts[k + 1]
-            y[a:e] = np.einsum("ij,j->i", self.inv[k], y[a:e] - np.einsum(
-                "ij,j->i", self.up[k], y[e:]))
-        return y
-
-
-def band_preconditioner(op: BalanceOperator):
-    """r ↦ M⁻¹ r, M = I + P(A − I)P with P the harmonics 0 … Q of the resonant band
-    (:data:`BAND_GAIN`, :data:`BAND_MAX`): the operator's dense block there
-    (:func:`band_block`) factored once (:class:`_BlockLU`), the identity elsewhere.
-
-    Why: near a structural resonance h_q is large over a band of harmonics, and the
-    fluctuation (the lost contact's, ~20 % of the span) couples them to each other and,
-    through the mesh orders, to q = 0 and the harmonics one or two mesh orders away —
-    the slow modes of the fixed-point map live there (a 1496 rpm field node: its 6
-    eigenvalues above 0.9 in q = 7 … 56).  Solving that block exactly leaves the
-    weakly coupled rest to the iteration (docs/realism.md §5.2)."""
-    K = op.K
-    h = np.abs(op.h[op.owner[0]])
-    top = float(h[1:].max())
-    Q = int(np.nonzero(h >= BAND_GAIN * top)[0].max())
-    Q = max(1, min(Q, BAND_MAX, K, (op.N - 1) // 3))
-    lu = _BlockLU(band_block(op, Q))
-    rows = np.concatenate([np.arange(Q + 1), K + 1 + np.arange(Q)])
-
-    def apply(r: np.ndarray) -> np.ndarray:
-        out = r.copy()
-        out[rows] = lu.solve(r[rows])
-        return out
-
-    return apply
 
 
 def _single_matvec(op: BalanceOperator):
@@ -624,8 +500,7 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
                       max_matvecs: int = MAX_MATVECS, band_products: bool = False,
                       loose_first: bool = True, fixed_point: bool = False,
                       loose_tol: float = LOOSE_TOL,
-                      max_solve_matvecs: int | None = None,
-                      precondition: bool = False) -> SeparatedBalance:
+                      max_solve_matvecs: int | None = None) -> SeparatedBalance:
     """Steady orbit with tooth separation by the active-set harmonic balance (module docstring).
 
     Parameters
@@ -720,18 +595,6 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
     converged = False
     residual = 0.0
     kb = k_bar
-    held: dict = {}
-
-    def kept_preconditioner(op):
-        # REUSE: the first contact set that needs it factors the band; the later sets of
-        # this solve use that factor from their first step
-        def make():
-            if "pc" not in held or not REUSE:
-                held["pc"] = band_preconditioner(op)
-            return held["pc"]
-        make.ready = REUSE and "pc" in held
-        return make
-
     # all in contact: the linear problem, solved once
     loose = bool(loose_first) and not a.all()
     while True:
@@ -757,10 +620,8 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
         if max_solve_matvecs is not None:
             budget = min(budget, int(max_solve_matvecs))
         atol = (float(loose_tol) if loose else tol) * scale
-        extra = {"precondition": kept_preconditioner(op)} if fixed_point and precondition \
-            else {}
         y, rnorm, count = solve(_single_matvec(op), b, pack(delta[None])[0], atol=atol,
-                                max_matvecs=budget, **extra)
+                                max_matvecs=budget)
         matvecs += count
         sets += 1
         if max_solve_matvecs is not None and count >= max_solve_matvecs and rnorm > atol:

@@ -164,8 +164,6 @@ SEPARATED_TOL_FACTOR = 30.0
 #: contracts, GMRES after (:func:`synth.contact_balance.separated_balance`'s
 #: ``fixed_point``)
 FIXED_POINT = True
-#: the resonant band preconditioner where the fixed-point iteration slows (prototype)
-BAND_PRECONDITIONER = True
 #: the extrapolation's weights to the next node from the n previous ones (nearest first)
 _EXTRAPOLATION = {1: (1.0,), 2: (2.0, -1.0), 3: (3.0, -3.0, 1.0), 4: (4.0, -6.0, 4.0, -1.0)}
 
@@ -530,8 +528,7 @@ class _NodeSolver:
             grid = self.grid(m)
             T = float(torque_nodes(self.torque_nm, j))
             kw = dict(order=grid.K, grid=grid, tol=self.tol * SEPARATED_TOL_FACTOR,
-                      band_products=True, fixed_point=FIXED_POINT,
-                      precondition=BAND_PRECONDITIONER)
+                      band_products=True, fixed_point=FIXED_POINT)
             # from the linear solution a slow (not a wandering) solve gets the retry's
             # budget; from a neighbour's orbit the contact set is nearly right: straight to
             # the tolerance
