@@ -78,5 +78,58 @@ def test_a_failed_check_still_prints_its_json_report(tmp_path, capsys):
     assert main(["inspect", str(path), "--validate", "--json"]) == 2
     out, err = capsys.readouterr()
     report = json.loads(out)["validation"]
+    assert json.loads(out)["error"]["exit_status"] == 2
     assert report["ok"] is False and report["checks"]["json_payloads"] == "failed"
     assert len(err.strip().splitlines()) == 1 and "fails validation" in err
+
+
+def _one_json_line(out: str) -> dict:
+    assert out.endswith("\n") and out.count("\n") == 1, out[:300]
+    obj = json.loads(out)
+    assert isinstance(obj, dict)
+    return obj
+
+
+@pytest.mark.parametrize("exc, status, kind", [
+    (InputError("--torque = -1 is outside"), 2, "input"),
+    (FileNotFoundError(2, "No such file or directory", "spec.toml"), 2, "input"),
+    (ValueError("internal invariant broken"), 1, "internal"),
+    (KeyboardInterrupt(), 130, "interrupted"),
+])
+def test_json_failure_is_still_one_json_object(monkeypatch, capsys, tmp_path, exc, status,
+                                               kind):
+    """A script reading --json gets one object on failure too: the error line and the exit
+    status, so that it never parses an empty stdout; stderr keeps its one line."""
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    import tempfile
+    monkeypatch.setattr(tempfile, "tempdir", None)
+    monkeypatch.setattr(stiffness, "run", _boom(exc))
+    assert main(["stiffness", "--json"]) == status
+    out, err = capsys.readouterr()
+    obj = _one_json_line(out)
+    assert obj["error"]["exit_status"] == status and obj["error"]["kind"] == kind
+    assert obj["error"]["command"] == "gearcm stiffness"
+    line = err.strip().splitlines()
+    assert len(line) == 1 and obj["error"]["message"] in line[0]
+
+
+@pytest.mark.parametrize("argv", [["stiffness", "--json", "--bogus"],
+                                  ["stiffness", "--json", "--torque", "x"],
+                                  ["--json", "stiffness"],
+                                  ["paper", "--json", "fourier", "--terms", "x"]])
+def test_json_usage_error_is_one_json_object(capsys, argv):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    out, err = capsys.readouterr()
+    obj = _one_json_line(out)
+    assert obj["error"]["exit_status"] == 2 and obj["error"]["kind"] == "usage"
+    assert len(err.strip().splitlines()) == 1 and obj["error"]["message"] in err
+
+
+def test_help_with_json_is_not_an_error(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["stiffness", "--json", "--help"])
+    assert info.value.code == 0
+    assert "usage:" in capsys.readouterr().out
+

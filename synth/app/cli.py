@@ -301,7 +301,32 @@ class OneLineErrorParser(argparse.ArgumentParser):
     every other gearcm error; sub-parsers inherit the class."""
 
     def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
+        line = f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)"
+        if _json_requested:
+            _print_json_error(self.prog, 2, "usage", line)
+        self.exit(2, line + "\n")
+
+
+#: Set by :func:`main` when its argv asks for --json: a usage error then prints its JSON too.
+_json_requested = False
+
+
+def _wants_json(argv: list[str]) -> bool:
+    end = argv.index("--") if "--" in argv else len(argv)
+    return "--json" in argv[:end]
+
+
+def _print_json_error(command: str, status: int, kind: str, line: str,
+                      result: dict | None = None) -> None:
+    """With --json, a failure is still one JSON object on stdout: the command's partial
+    ``result`` if any, and ``error`` (the stderr line, its kind and the exit status), so that
+    a script never has to parse an empty stdout."""
+    obj = dict(_to_jsonable(result or {}))
+    obj["error"] = {"command": command, "kind": kind, "exit_status": status,
+                    "message": line.split(": error: ", 1)[-1]}
+    json.dump(obj, sys.stdout)
+    sys.stdout.write("\n")
+    sys.stdout.flush()
 
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
@@ -344,42 +369,51 @@ def _write_traceback(exc: BaseException, command: str, argv: list[str]) -> str |
     return name
 
 
-def report_error(exc: BaseException, command: str, argv: list[str], debug: bool) -> int:
+def report_error(exc: BaseException, command: str, argv: list[str], debug: bool,
+                 json_result: dict | None = None) -> int:
     """The CLI's one error boundary: print one line for ``exc`` and return the exit status.
 
     Expected errors (exit 2): :class:`synth.exceptions.InputError` (bad options, specs,
     damaged or wrongly typed files, jobs over their cap) and errors of the file
     system or machine (permissions, a full disk, missing paths, out of memory).
     Anything else is a bug (exit 1): a short line, and the full traceback in a
-    file (or on stderr with ``--debug``).  Ctrl-C exits with 130.
+    file (or on stderr with ``--debug``).  Ctrl-C exits with 130.  With
+    ``json_result`` (the command ran with --json) the line is also printed as one
+    JSON object on stdout, holding ``json_result`` and ``error``.
     """
+    status, kind, line = _classify(exc, command, argv, debug)
+    print(line, file=sys.stderr)
+    if json_result is not None:
+        _print_json_error(command, status, kind, line, json_result)
+    return status
+
+
+def _classify(exc: BaseException, command: str, argv: list[str],
+              debug: bool) -> tuple[int, str, str]:
+    """(exit status, kind, the one line) of an error; writes a bug's traceback."""
     if isinstance(exc, KeyboardInterrupt):
-        print(f"{command}: interrupted", file=sys.stderr)
-        return 130
+        return 130, "interrupted", f"{command}: interrupted"
     if debug:
         traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
     if isinstance(exc, InputError):
-        print(f"{command}: error: {_one_line(exc)}", file=sys.stderr)
-        return 2
+        return 2, "input", f"{command}: error: {_one_line(exc)}"
     if is_environment_error(exc):
-        print(f"{command}: error: {_one_line(describe_os_error(exc))}", file=sys.stderr)
-        return 2
+        return 2, "input", f"{command}: error: {_one_line(describe_os_error(exc))}"
     if isinstance(exc, MemoryError):
-        print(f"{command}: error: not enough memory for this job ({_one_line(exc) or 'no detail'}"
-              "); make it smaller", file=sys.stderr)
-        return 2
+        return 2, "input", (f"{command}: error: not enough memory for this job "
+                            f"({_one_line(exc) or 'no detail'}); make it smaller")
     if debug:
         where = "traceback shown above"
     else:
         path = _write_traceback(exc, command, argv)
         where = (f"full traceback in {path} (or rerun with --debug)" if path else
                  "rerun with --debug to see the traceback")
-    print(f"{command}: internal error (a bug in gearcm, not in your input): "
-          f"{type(exc).__name__}: {_one_line(exc)[:300]}; {where}", file=sys.stderr)
-    return 1
+    return 1, "internal", (f"{command}: internal error (a bug in gearcm, not in your input): "
+                           f"{type(exc).__name__}: {_one_line(exc)[:300]}; {where}")
 
 
 def main(argv: list[str] | None = None) -> int:
+    global _json_requested
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = _take_debug(argv)
     if argv[:1] == ["generate"]:
@@ -388,8 +422,12 @@ def main(argv: list[str] | None = None) -> int:
         from synth.app.commands.generate import start_workers_early
 
         start_workers_early(argv[1:])
-    parser = build_parser(argv)
-    args = parser.parse_args(argv)
+    _json_requested = _wants_json(argv)
+    try:
+        parser = build_parser(argv)
+        args = parser.parse_args(argv)
+    finally:
+        _json_requested = False
     command = f"gearcm {args.command}"
     try:
         result = args._run(args)
@@ -398,14 +436,10 @@ def main(argv: list[str] | None = None) -> int:
             sys.stdout.write("\n")
         return 0
     except ReportedFailure as exc:
-        if args.json:
-            json.dump(_to_jsonable(exc.result or {}), sys.stdout)
-            sys.stdout.write("\n")
-        return report_error(exc, command, argv, debug)
-    except Exception as exc:  # the one boundary: classify, never a raw traceback
-        return report_error(exc, command, argv, debug)
-    except KeyboardInterrupt as exc:
-        return report_error(exc, command, argv, debug)
+        return report_error(exc, command, argv, debug,
+                            (exc.result or {}) if args.json else None)
+    except (Exception, KeyboardInterrupt) as exc:  # the one boundary: never a raw traceback
+        return report_error(exc, command, argv, debug, {} if args.json else None)
 
 
 if __name__ == "__main__":  # pragma: no cover
