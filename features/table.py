@@ -287,8 +287,9 @@ def _float32_lists(rows: list) -> pa.Array:
         children=[_numbers(flat)])
 
 
-def _read_error(path: str, exc: Exception) -> ValueError:
-    return ValueError(f"{path}: cannot read the Parquet shard ({type(exc).__name__}: {exc}); "
+def _read_error(path: str, exc: Exception) -> InputError:
+    # the user's damaged file (exit 2), not a bug: with --no-verify no digest caught it first
+    return InputError(f"{path}: cannot read the Parquet shard ({type(exc).__name__}: {exc}); "
                       "the file is corrupt or truncated, regenerate the dataset shard")
 
 

@@ -144,6 +144,11 @@ def world(tmp_path_factory):
     data = bytearray(p.read_bytes())
     data[len(data) // 2] ^= 1
     p.write_bytes(bytes(data))
+    zeroed = _manifest_variant(w, "zeroed", lambda m: None)
+    p = zeroed / "parquet" / "part-00001.parquet"
+    data = bytearray(p.read_bytes())
+    data[len(data) // 2:len(data) // 2 + 200] = bytes(200)  # a compressed page's bytes lost
+    p.write_bytes(bytes(data))
     gone = _manifest_variant(w, "missing_shard", lambda m: None)
     (gone / "mcap" / "part-00001.mcap").unlink()
     link = _manifest_variant(w, "symlink_out", lambda m: None)
@@ -434,7 +439,8 @@ for name, culprit in [("traversal", "manifest"), ("absolute", "manifest"),
                       ("shards_dict", "manifest"), ("no_identity", "manifest"),
                       ("incomplete", "incomplete"), ("other_format", "manifest"),
                       ("not_json", "manifest"), ("deep", "manifest"), ("list", "manifest"),
-                      ("flipped", "part-00001.parquet"), ("missing_shard", "part-00001.mcap"),
+                      ("flipped", "part-00001.parquet"), ("zeroed", "part-00001.parquet"),
+                      ("missing_shard", "part-00001.mcap"),
                       ("symlink_out", "part-00000.parquet"), ("no_manifest", "no_manifest"),
                       ("manifest_dir", "manifest")]:
     case(f"dataset-{name}", ["features", f"{V}/{name}", OUT, *F], culprit)
@@ -443,6 +449,9 @@ case("dataset-is-file", ["features", f"{W}/a_file", OUT, *F], "a_file")
 case("dataset-is-features", ["features", FT, OUT, *F], "manifest")
 case("dataset-missing-shard-no-verify", ["features", f"{V}/missing_shard", OUT, "--no-verify",
                                         *F], "part-00001.mcap")
+# without the manifest's digests, the damaged shard itself is named (the user's file, exit 2)
+case("dataset-zeroed-no-verify", ["features", f"{V}/zeroed", OUT, "--no-verify", *F],
+     "part-00001.parquet")
 case("features-channel", ["features", DS, OUT, "--channel", "nope", *F], "nope")
 case("features-tach", ["features", DS, OUT, "--tach-channel", "nope", *F], "nope")
 case("features-out-is-dataset", ["features", DS, DS, *F], "dataset folder")
