@@ -347,12 +347,17 @@ def ingest(files: Sequence[str | Path], out_dir: str | Path,
 
     from synth import __version__
     from synth.dataset.execute import shard_paths, write_shard_pair
-    from synth.dataset.manifest import MANIFEST, write_manifest
+    from synth.dataset.manifest import write_manifest
+    from synth.folders import check_folder, prepare_folder
 
     o = IngestOptions() if options is None else options
     out = Path(out_dir)
-    if out.exists() and any(out.iterdir()) and not overwrite:
+    if out.is_dir() and any(out.iterdir()) and not overwrite:
         raise ValueError(f"{out} is not empty; use --overwrite or another folder")
+    if overwrite:
+        # before reading anything: --overwrite replaces a dataset folder only, never a feature
+        # table, another command's folder or the user's own files
+        check_folder(out, "dataset")
     if not files:
         raise ValueError("no recording files given")
     rows = []
@@ -364,11 +369,8 @@ def ingest(files: Sequence[str | Path], out_dir: str | Path,
             rpm = _speed_rpm(tach, rec.fs_hz, o.pulses_per_rev, name) if rec.tach is not None \
                 else float(o.rpm)
             rows.append((name, rec, x, tach, rpm))
-    if out.exists() and overwrite:
-        for sub in ("parquet", "mcap"):
-            for p in (out / sub).glob("part-*"):
-                p.unlink()
-        (out / MANIFEST).unlink(missing_ok=True)
+    # the recordings read: only now replace the old dataset (whole, as gearcm generate does)
+    prepare_folder(out, "dataset", overwrite=overwrite)
     (out / "parquet").mkdir(parents=True, exist_ok=True)
     (out / "mcap").mkdir(parents=True, exist_ok=True)
     level = 0.0 if o.healthy else (np.nan if o.crack_level_pct is None

@@ -191,3 +191,37 @@ def test_read_recording_lists_channels():
         read_recording("x.mat")
     with pytest.raises(ValueError, match="no tachometer channel and no stated speed"):
         IngestOptions(tach_channel=None)
+
+
+def _files(folder):
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*")
+            if p.is_file()}
+
+
+def test_overwrite_replaces_only_a_dataset_folder(tmp_path, capsys):
+    """--overwrite replaces a dataset folder whole; a feature table, another command's folder
+    or the user's own folder is refused untouched (it used to lose its manifest and MCAP
+    shards, and took the dataset's files beside what was left)."""
+    t, x, tach = recording(0.0, seconds=2.0)
+    path = write("csv", tmp_path / "a.csv", t, x, tach)
+    ds = tmp_path / "ds"
+    argv = ["ingest", str(path), "--teeth", str(Z), "--out"]
+    assert main([*argv, str(ds)]) == 0
+    ft = tmp_path / "ft"
+    extract_features(ds, ft, workers=1, options=FeatureOptions(methods=False))
+    mine = tmp_path / "mine"
+    (mine / "mcap").mkdir(parents=True)
+    (mine / "mcap" / "part-00000.mcap").write_bytes(b"my recording")
+    (mine / "manifest.json").write_text("{}")
+    for folder in (ft, mine):
+        before = _files(folder)
+        capsys.readouterr()
+        assert main([*argv, str(folder), "--overwrite"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and str(folder) in err, err
+        assert _files(folder) == before
+    # a dataset folder is replaced whole: nothing of the old one is left beside the new
+    (ds / "notes.txt").write_text("old")
+    assert main([*argv, str(ds), "--overwrite"]) == 0
+    assert not (ds / "notes.txt").exists() and (ds / "gearcm-folder.json").is_file()
+    assert main([*argv, str(ds)]) == 2  # without --overwrite a non-empty folder is refused
