@@ -182,6 +182,14 @@ def _read_wav(path: Path) -> tuple[dict[str, np.ndarray], float | None]:
     return found, float(rate)
 
 
+def _is_number(text: object) -> bool:
+    try:
+        float(str(text))
+    except ValueError:
+        return False
+    return True
+
+
 def _read_csv(path: Path) -> tuple[dict[str, np.ndarray], float | None]:
     import pandas as pd
 
@@ -190,6 +198,14 @@ def _read_csv(path: Path) -> tuple[dict[str, np.ndarray], float | None]:
     except Exception as exc:  # pandas raises several parser errors
         raise ValueError(f"{path}: not a readable CSV file ({type(exc).__name__}: {exc})") \
             from None
+    names = [str(c).strip() for c in df.columns]
+    if all(_is_number(c) for c in names) and names != [str(i) for i in range(len(names))]:
+        # pandas took the first samples for the column names: say so rather than lose them
+        # (columns named 0, 1, ... are a header: pandas writes integer column names so)
+        raise ValueError(f"{path}: no header row (the first line holds numbers); add a first "
+                         "line naming the columns, e.g. time_s,accel_y,tach")
+    if len(df) == 0:
+        raise ValueError(f"{path}: no samples (only a header line)")
     found = {}
     for c in df.columns:
         col = pd.to_numeric(df[c], errors="coerce")

@@ -149,6 +149,8 @@ def test_stated_speed_instead_of_a_tachometer(tmp_path):
     ("non-uniform time", "not uniformly sampled"),
     ("not a wav", "not a readable WAV file"),
     ("no pulses", "constant: it has no pulses"),
+    ("no header", "no header row"),
+    ("header only", "no samples"),
 ])
 def test_bad_files_get_one_line_errors(tmp_path, capsys, case, message):
     t, x, tach = recording(0.0, seconds=2.0)
@@ -178,6 +180,13 @@ def test_bad_files_get_one_line_errors(tmp_path, capsys, case, message):
     elif case == "not a wav":
         path = tmp_path / "a.wav"
         path.write_bytes(b"RIFF0000WAVEjunk" * 10)
+    elif case == "no header":  # the first sample must not silently become a column name
+        path = tmp_path / "a.csv"
+        np.savetxt(path, np.column_stack([x, tach]), delimiter=",")
+        argv += ["--fs", str(FS), "--channel", "0", "--tach-channel", "1"]
+    elif case == "header only":
+        path = tmp_path / "a.csv"
+        path.write_text("time_s,accel_y,tach\n")
     else:
         path = write("csv", tmp_path / "a.csv", t, x, np.zeros_like(tach))
     code = main(["ingest", str(path), "--out", str(tmp_path / "ds"), *argv])
