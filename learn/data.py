@@ -243,6 +243,7 @@ def read_feature_table(path: str | Path) -> pd.DataFrame:
         except Exception as exc:  # pyarrow raises several types for unreadable files
             raise InputError(f"{f}: cannot read the feature table: {exc}") from None
         meta = tbl.schema.metadata or {}
+        _refuse_dataset_shard(f, meta)
         if KEY_COLUMN not in tbl.column_names and b"gearcm" in meta and \
                 "scenario_id" in tbl.column_names:
             try:
@@ -268,6 +269,18 @@ def read_feature_table(path: str | Path) -> pd.DataFrame:
     if "scenario_index" in df.columns:
         df = df.sort_values("scenario_index", kind="stable")
     return df.reset_index(drop=True)
+
+
+def _refuse_dataset_shard(path: Path, meta: dict) -> None:
+    """A dataset's shard (labels and binary waveforms) read as a feature table would fail deep
+    in the feature selection: name what it is and the step that makes a table of it."""
+    try:
+        fmt = json.loads(meta[b"gearcm"]).get("format", "") if b"gearcm" in meta else ""
+    except (ValueError, AttributeError):
+        return
+    if isinstance(fmt, str) and fmt.startswith("gearcm-dataset/"):
+        raise InputError(f"{path}: a dataset shard (gearcm generate / ingest), not a feature "
+                         "table; compute its features first: gearcm features DATASET OUT")
 
 
 def _numbers_as_text(column: pd.Series) -> bool:

@@ -479,7 +479,10 @@ for name, path, culprit in [
         ("no-target", f"{T}/no_target.parquet", "crack_level_pct"),
         ("nan-feature", f"{T}/nan_feature.parquet", "rms"),
         ("dataset-as-table", f"{V}/no_manifest", "no_manifest"),
-        ("mcap-as-table", SHARD, "part-00000.mcap")]:
+        ("mcap-as-table", SHARD, "part-00000.mcap"),
+        # a dataset (its waveforms are binary columns) is not a feature table: say so
+        ("dataset-folder-as-table", DS, "gearcm features"),
+        ("dataset-shard-as-table", f"{DS}/parquet/part-00000.parquet", "gearcm features")]:
     case(f"table-{name}", ["train", path, "--out", f"{OUT}/m.skops", *TR], culprit)
 for name, extra, culprit in [
         ("features-unknown", ["--features", "nope"], "nope"),
@@ -526,6 +529,7 @@ case("evaluate-out-is-dataset", ["evaluate", MODEL, FT, "--out", DS], "dataset")
 case("evaluate-out-is-file", ["evaluate", MODEL, FT, "--out", f"{W}/a_file"], "a_file")
 case("evaluate-table-corrupt", ["evaluate", MODEL, f"{T}/corrupt.parquet", "--out", OUT],
      "corrupt.parquet")
+case("evaluate-table-is-dataset", ["evaluate", MODEL, DS, "--out", OUT], "gearcm features")
 case("evaluate-table-missing-features", ["evaluate", MODEL, f"{T}/no_target.parquet",
                                          "--out", OUT], "crack_level_pct")
 
