@@ -529,6 +529,9 @@ case("evaluate-out-is-dataset", ["evaluate", MODEL, FT, "--out", DS], "dataset")
 case("evaluate-out-is-file", ["evaluate", MODEL, FT, "--out", f"{W}/a_file"], "a_file")
 case("evaluate-table-corrupt", ["evaluate", MODEL, f"{T}/corrupt.parquet", "--out", OUT],
      "corrupt.parquet")
+# a plain model uses no baseline: a given one would be ignored without a word
+case("predict-baseline-plain-model", ["predict", MODEL, FT, "--baseline", FT, "--out", OUT],
+     "--baseline")
 case("evaluate-table-is-dataset", ["evaluate", MODEL, DS, "--out", OUT], "gearcm features")
 case("evaluate-table-missing-features", ["evaluate", MODEL, f"{T}/no_target.parquet",
                                          "--out", OUT], "crack_level_pct")

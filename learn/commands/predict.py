@@ -76,6 +76,10 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
     from synth.files import atomic_write_bytes
 
     trained = load_model(model)
+    if baseline is not None and trained.mode != "baseline":
+        raise ValueError(f"--baseline: {model} is a {trained.mode}-mode model, which reads no "
+                         "baseline (gearcm train --mode baseline makes one that does); leave "
+                         "--baseline out")
     data = Path(data)
     out = Path(out) if out is not None else (data if data.is_dir() else data.parent) / \
         "predictions"
