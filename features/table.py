@@ -84,6 +84,7 @@ from synth import __version__
 from synth.dataset.journal import (
     DIGEST_KEYS,
     ShardJournal,
+    journal_recorded,
     kept_shard_problem,
     read_journal,
     write_shard_pair,
@@ -776,6 +777,7 @@ def extract_features(dataset: str | Path, out_dir: str | Path, *,
     recorded = read_journal(out)
     if theirs is not None and theirs.get("complete"):
         recorded = {s["name"]: s for s in theirs.get("shards", [])}
+        journal_recorded(out, recorded)
     manifest = {"format": FORMAT, "identity": identity, "source_identity": info["source_identity"],
                 "feature_names": names, "n_rows": plan.n_records, "complete": False}
     atomic_write_bytes(out / MANIFEST, _manifest_bytes(manifest))

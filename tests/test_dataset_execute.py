@@ -231,6 +231,32 @@ def test_complete_dataset_rerun_is_a_no_op(reference, tmp_path):
     assert tree_bytes(out) == tree_bytes(reference)
 
 
+def test_an_interrupted_rerun_of_a_complete_dataset_keeps_its_digests(reference, tmp_path,
+                                                                       monkeypatch):
+    """A rerun rewrites the manifest as incomplete before its work: the complete manifest's
+    digests go to the journal first, so that a rerun interrupted then still resumes every
+    good shard instead of simulating the whole dataset again."""
+    import shutil
+
+    import synth.dataset.execute as ex
+
+    out = tmp_path / "again"
+    shutil.copytree(reference, out)
+    (out / "mcap" / "part-00001.mcap").unlink()   # one shard to redo, so the rerun has work
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as m:
+        m.setattr(ex, "_run_shards", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            generate(loads_spec(SPEC), out, simulate=doubles.fake_simulate, workers=1)
+    assert json.loads((out / "manifest.json").read_text())["complete"] is False
+    summary = generate(loads_spec(SPEC), out, simulate=doubles.fake_simulate, workers=1)
+    assert (summary["shards_resumed"], summary["shards_written"]) == (2, 1)
+    assert tree_bytes(out) == tree_bytes(reference)
+
+
 def test_another_specs_folder_is_refused_unless_overwrite(reference, tmp_path):
     import shutil
     out = tmp_path / "other"

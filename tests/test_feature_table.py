@@ -344,6 +344,33 @@ def test_rerun_after_interruption_resumes(dataset, table, tmp_path):
     assert tree_bytes(copy) == tree_bytes(out)
 
 
+def test_an_interrupted_rerun_of_a_complete_table_keeps_its_digests(dataset, table, tmp_path,
+                                                                     monkeypatch):
+    """The rerun's incomplete manifest replaces the complete one's digests: they go to the
+    journal first, so that an interruption then costs only the shards still to do."""
+    import shutil
+
+    import features.table as ft
+
+    out, _ = table
+    copy = tmp_path / "ft"
+    shutil.copytree(out, copy)
+    (copy / "features" / "part-00001.parquet").unlink()
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+        yield
+
+    with monkeypatch.context() as m:
+        m.setattr(ft, "_run", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            extract_features(dataset, copy, workers=1)
+    assert json.loads((copy / "manifest.json").read_text())["complete"] is False
+    summary = extract_features(dataset, copy, workers=1)
+    assert summary["shards_written"] == 1 and summary["shards_resumed"] == 2
+    assert tree_bytes(copy) == tree_bytes(out)
+
+
 def test_refuses_a_folder_holding_something_else(dataset, table, tmp_path):
     out, _ = table
     with pytest.raises(ValueError, match="another dataset or options"):

@@ -44,6 +44,7 @@ from synth.checks import (
 from synth.dataset.journal import (
     DIGEST_KEYS,
     ShardJournal,
+    journal_recorded,
     kept_shard_problem,
     read_journal,
     remove_journal,
@@ -619,6 +620,8 @@ def generate(spec: DatasetSpec, out_dir: str | Path, *, simulate: Simulator | No
     created = not out.exists()
     old = prepare_output(out, identity, overwrite)
     recorded = recorded_shards(out, old)
+    if old is not None and old.get("complete"):
+        journal_recorded(out, recorded)
     manifest = {"format": FORMAT, "identity": identity, "spec": spec.config,
                 "n_scenarios": len(scenarios), "records_per_shard": per,
                 "channels": list(spec.channels), "complete": False}

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +49,14 @@ def read_journal(out: Path) -> dict[str, dict]:
     return entries
 
 
+def journal_recorded(out: Path, recorded: dict[str, dict]) -> None:
+    """Journal a complete manifest's digests before the manifest is rewritten as incomplete:
+    a rerun interrupted from then on resumes from them instead of redoing every shard."""
+    remove_journal(out)
+    with ShardJournal(out) as journal:
+        journal.record_all(recorded.values())
+
+
 def remove_journal(out: Path) -> None:
     """Delete a finished run's journal (the complete manifest now holds its entries)."""
     (Path(out) / JOURNAL).unlink(missing_ok=True)
@@ -62,7 +70,12 @@ class ShardJournal:
         self._f = open(self.path, "a", encoding="utf-8")
 
     def record(self, entry: dict) -> None:
-        self._f.write(json.dumps(entry, sort_keys=True, separators=(",", ":")) + "\n")
+        self.record_all([entry])
+
+    def record_all(self, entries: Iterable[dict]) -> None:
+        """Several entries with one fsync (a rerun's digests of a complete manifest)."""
+        self._f.write("".join(json.dumps(e, sort_keys=True, separators=(",", ":")) + "\n"
+                              for e in entries))
         self._f.flush()
         os.fsync(self._f.fileno())
 
