@@ -683,6 +683,10 @@ case("run-spec-binary", ["run", "--spec", f"{W}/specs/binary.toml", "--out", OUT
 case("run-out-is-file", ["run", "--out", f"{W}/a_file"], "a_file")
 case("run-out-is-dataset", ["run", "--out", DS], "dataset")
 case("paper-unknown", ["paper", "figure99"], "figure99")
+# the cantilever's FE mesh is capped as gearcm fe's, before gmsh starts (1e-6 ran for hours)
+for name, value in (("tiny", "1e-6"), ("zero", "0"), ("nan", "nan"), ("huge", "1e9")):
+    case(f"paper-cantilever-refine-{name}", ["paper", "cantilever", "--refine", value,
+                                            "--no-figure", "--out", OUT], "--refine")
 case("command-unknown", ["frobnicate"], "frobnicate")
 case("option-unknown", ["stiffness", "--frobnicate"], "--frobnicate")
 

@@ -88,18 +88,25 @@ MIN_REFINE = 0.25
 MAX_POSITIONS = 100
 
 
+def check_refine(value: float, name: str, *, force: bool = False) -> None:
+    """Refuse a mesh-size factor that is no number or, without ``force``, finer than the cap."""
+    import math as _m
+
+    if not _m.isfinite(value) or value <= 0 or value > 100:
+        raise UserError(f"{name} = {value!r} must be a mesh-size factor in (0, 100]")
+    if value < MIN_REFINE and not force:
+        raise UserError(f"{name} = {value:g} makes a mesh about {1 / value**2:.0f} times the "
+                        f"default; below the cap {MIN_REFINE} (fe.MIN_REFINE), use --force "
+                        "to run it anyway")
+
+
 def _check_sizes(args) -> None:
     """Refuse meshes and studies that would run for hours, before gmsh starts."""
     import math as _m
 
     for name, values in (("--refine", [args.refine]), ("--factors", args.factors)):
         for v in values:
-            if not _m.isfinite(v) or v <= 0 or v > 100:
-                raise UserError(f"{name} = {v!r} must be a mesh-size factor in (0, 100]")
-            if v < MIN_REFINE and not args.force:
-                raise UserError(f"{name} = {v:g} makes a mesh about {1 / v**2:.0f} times the "
-                                f"default; below the cap {MIN_REFINE} (fe.MIN_REFINE), use "
-                                "--force to run it anyway")
+            check_refine(v, name, force=args.force)
     for v in args.patch_sizes_mm + [args.patch_half_width_mm]:
         if not _m.isfinite(v) or not 1e-4 <= v <= 1.0:
             raise UserError(f"patch half-width {v!r} mm must be in [0.0001, 1] mm "

@@ -8,6 +8,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from synth.app.cli import add_force_option
+from synth.app.commands.fe import check_refine
+
 NAME = "cantilever"
 HELP = "Appendix A / Fig. 2: cracked cantilever, straight vs oblique limiting line vs FE"
 
@@ -23,9 +26,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plane", choices=("stress", "strain"), default="stress",
                         help="plane stress or plane strain")
     parser.add_argument("--no-figure", action="store_true", help="write the table only")
+    add_force_option(parser)
 
 
 def run(args: argparse.Namespace) -> dict:
+    # the mesh's cap, before gmsh starts (as gearcm fe's: elements grow as 1/refine^2)
+    check_refine(args.refine, "--refine", force=args.force)
     from synth.paper.cantilever import (
         DEPTH_RATIOS,
         LOAD,
