@@ -522,6 +522,7 @@ for name, extra, culprit in [
         ("held-out-words", ["--split", "speed", "--held-out", "fast"], "--held-out"),
         ("held-out-unknown", ["--split", "speed", "--held-out", "7777"], "7777"),
         ("repeats-negative", ["--importance-repeats", "-1"], "--importance-repeats"),
+        ("repeats-huge", ["--importance-repeats", "100000000"], "--importance-repeats"),
         ("snr-min-alone", ["--snr-train-min", "10"], "--snr-train-min"),
         ("seed-negative", ["--seed", "-1"], "--seed")]:
     case(f"evaluate-{name}", E + extra, culprit)
@@ -581,6 +582,8 @@ for name, extra, culprit in [
         ("episodes-one", ["--episodes", "1"], "--episodes"),
         ("episodes-huge", ["--episodes", "1000000000"], "--episodes"),
         ("max-steps-zero", ["--max-steps", "0"], "--max-steps"),
+        ("episode-steps-zero", ["--episode-steps", "0"], "--episode-steps"),
+        ("episode-steps-huge", ["--episode-steps", "1000000000"], "--episode-steps"),
         ("seed-negative", ["--seed", "-1"], "--seed"),
         ("rpm-nan", ["--rpm", "nan"], "--rpm"),
         ("rpm-range-nan", ["--rpm", "800:1500:nan"], "--rpm"),

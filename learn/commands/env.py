@@ -42,7 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="evaluation episodes: fast (response surface) or exact "
                              "(simulate every record); tuning is always fast")
     parser.add_argument("--episode-steps", type=int, default=None,
-                        help="intervals per episode (default: the registration's 200)")
+                        help="intervals per episode (at most 100000 without --force; default: the "
+                             "registration's 200)")
     parser.add_argument("--tune-episodes", type=int, default=16,
                         help="episodes per candidate when tuning the baselines")
     for name in ("revenue", "inspect-cost", "replace-cost", "failure-cost"):
@@ -83,6 +84,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 #: Most episodes per policy (and per tuning candidate) without --force.
 MAX_EPISODES = 10_000
+#: Most intervals per episode without --force (500 x the registration's 200).
+MAX_EPISODE_STEPS = 100_000
 
 
 def _check(args, rpms, record) -> None:
@@ -92,6 +95,11 @@ def _check(args, rpms, record) -> None:
     check_count("--episodes", args.episodes, MAX_EPISODES, "env.MAX_EPISODES", args.force)
     check_count("--tune-episodes", args.tune_episodes, MAX_EPISODES, "env.MAX_EPISODES",
                 args.force)
+    if args.episode_steps is not None:
+        if args.episode_steps < 1:
+            raise UserError(f"--episode-steps must be >= 1, got {args.episode_steps}")
+        check_count("--episode-steps", args.episode_steps, MAX_EPISODE_STEPS,
+                    "env.MAX_EPISODE_STEPS", args.force)
     if args.snr_db is not None:
         check_value("snr_db", args.snr_db, "--snr-db")
     for t in args.torque or ():

@@ -32,6 +32,8 @@ from synth.app.progress import progress_bar
 
 NAME = "evaluate"
 HELP = "score a severity model on a feature table, per held-out operating condition"
+#: Most permutation-importance repeats (scikit-learn's default is 5).
+MAX_IMPORTANCE_REPEATS = 1000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -64,7 +66,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="refit folds with the model's chosen hyper-parameters instead of "
                              "a nested search")
     parser.add_argument("--importance-repeats", type=int, default=5,
-                        help="permutation-importance repeats (0: none; default %(default)s)")
+                        help="permutation-importance repeats (0: none; at most "
+                             f"{MAX_IMPORTANCE_REPEATS}; default %(default)s)")
     parser.add_argument("--seed", type=non_negative_int("--seed"), default=0,
                         help="permutation seed (a whole number >= 0)")
     parser.add_argument("--out", default=None,
@@ -274,8 +277,10 @@ def detectability_files(model, table, out, *, baseline_select: str = "auto",
 
 
 def run(args: argparse.Namespace) -> dict:
-    if args.importance_repeats < 0:
-        raise UserError(f"--importance-repeats must be >= 0, got {args.importance_repeats}")
+    if not 0 <= args.importance_repeats <= MAX_IMPORTANCE_REPEATS:
+        # each repeat rescores every feature column: 1e8 ran for ever
+        raise UserError(f"--importance-repeats must be in [0, {MAX_IMPORTANCE_REPEATS}], got "
+                        f"{args.importance_repeats}")
     if args.snr_train_min is not None and args.split != "snr":
         raise UserError("--snr-train-min goes with --split snr")
     if args.workers is not None and args.workers < 1:
