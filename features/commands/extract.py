@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output folder (instead of OUT; default: OUT)")
     parser.add_argument("--workers", type=int, default=None,
                         help="worker processes, one dataset shard each at a time "
-                             "(default: os.cpu_count())")
+                             "(default: usable cores)")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace a feature table of another dataset or options in OUT")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")

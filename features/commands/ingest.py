@@ -54,7 +54,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="crack level of every record in percent (default: unknown)")
     parser.add_argument("--healthy", action="store_true",
                         help="the recordings are the machine's healthy baseline (commissioning)")
-    parser.add_argument("--unit", default="", help="unit of the vibration channel, e.g. m/s^2")
+    parser.add_argument("--unit", default="",
+                        help="unit of the vibration channel, e.g. m/s^2 (default: none stated)")
     parser.add_argument("--max-mb", type=float, default=1024.0,
                         help="refuse files larger than this many MiB (default %(default)s)")
     parser.add_argument("--overwrite", action="store_true", help="replace OUT's content")

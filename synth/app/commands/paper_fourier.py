@@ -28,7 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="TVMS positions per mesh period (n = 36 × this samples)")
     parser.add_argument("--out", type=Path, default=Path("gearcm-out/paper/fourier"),
                         help="output folder")
-    parser.add_argument("--no-figure", action="store_true")
+    parser.add_argument("--no-figure", action="store_true",
+                        help="write the tables only, no figure")
 
 
 def run(args: argparse.Namespace) -> dict:

@@ -30,7 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="processes (default: usable cores)")
     parser.add_argument("--out", type=Path, default=Path("gearcm-out/paper-stiffness"),
                         help="output folder")
-    parser.add_argument("--no-figure", action="store_true")
+    parser.add_argument("--no-figure", action="store_true",
+                        help="write the tables only, no figure")
 
 
 def run(args: argparse.Namespace) -> dict:

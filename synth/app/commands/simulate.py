@@ -76,7 +76,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="TVMS positions per mesh period")
     parser.add_argument("--out", type=Path, default=Path("gearcm-out/simulate"),
                         help="output folder")
-    parser.add_argument("--no-figure", action="store_true")
+    parser.add_argument("--no-figure", action="store_true",
+                        help="write the signals and tables only, no figures")
     parser.add_argument("--realism", default=None, metavar="FILE|PRESET",
                         help="realistic signals: a [realism] TOML file or a shipped preset "
                              "(test-bench, field, run-up, ideal); writes realism.png (ideal vs "

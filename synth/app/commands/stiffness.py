@@ -97,7 +97,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output folder")
     parser.add_argument("--json-curve", action="store_true",
                         help="with --json, also print the per-model arrays")
-    parser.add_argument("--no-figure", action="store_true")
+    parser.add_argument("--no-figure", action="store_true", help="write the table only, no figure")
     add_force_option(parser)
 
 
