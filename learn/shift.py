@@ -967,10 +967,11 @@ def shift_markdown(report: dict) -> str:
                           f"{r['auc_ci95'][1]:.3f}]" for r in po["auc_vs_healthy"])]
     if report.get("detector"):
         d = report["detector"]
+        aucs = ", ".join(f"{r['level_pct']:g} %: {r['auc']:.3f} [{r['auc_ci95'][0]:.3f}, "
+                         f"{r['auc_ci95'][1]:.3f}]" for r in d["auc_vs_healthy"]) or \
+            "n/a (no healthy record among the scored ones at the goal SNR)"
         lines += ["", f"Detection statistic `{d['statistic']}` ({d['what']}), AUC healthy vs "
-                  "each level at the goal SNR: " + ", ".join(
-                      f"{r['level_pct']:g} %: {r['auc']:.3f} [{r['auc_ci95'][0]:.3f}, "
-                      f"{r['auc_ci95'][1]:.3f}]" for r in d["auc_vs_healthy"])]
+                  "each level at the goal SNR: " + aucs]
     lines += ["", "Per held-out condition (macro-F1):", ""]
     for name, e in report["splits"].items():
         if "skipped" in e:

@@ -190,3 +190,17 @@ def test_probability_step_of_the_model_kinds():
                                           RandomForestClassifier(n_estimators=250))) == 0.002
     assert probability_step(HistGradientBoostingClassifier()) is None
     assert probability_step(OrdinalClassifier()) is None   # calibrated: no vote steps
+
+
+def test_shift_report_says_why_the_detector_has_no_auc():
+    """With every healthy record in the baseline (gearcm generate default) no healthy record is
+    scored: the report says so instead of ending its AUC sentence on a bare colon."""
+    from learn.shift import shift_markdown
+
+    report = {"recipes": [{"name": "model"}], "n_scored": 24, "n_baseline": 6,
+              "baseline_select": "one", "baseline_scope": "all", "interval": "bootstrap",
+              "goal": {"macro_f1": 0.9, "snr_db": 20.0, "pipeline_over_rf": 0.03},
+              "splits": {}, "detector": {"statistic": "b_resid_band_snr", "what": "residual",
+                                         "n": 12, "auc_vs_healthy": []}}
+    line = next(x for x in shift_markdown(report).splitlines() if "Detection statistic" in x)
+    assert not line.rstrip().endswith(":") and "no healthy record" in line
