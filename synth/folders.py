@@ -4,8 +4,9 @@ Every folder a gearcm command writes carries a kind marker, ``gearcm-folder.json
 (``{"kind": "dataset"}``, byte-identical for every folder of a kind).  The
 kinds: ``dataset`` (``gearcm generate``), ``features`` (``gearcm features``),
 ``report`` (``gearcm evaluate``), ``run`` (``gearcm run``) and the folders of
-``stiffness``, ``simulate`` and ``fe``.  Folders written before the marker
-existed are recognised by their ``manifest.json`` format.
+``stiffness``, ``simulate``, ``fe`` and ``paper`` (every ``gearcm paper`` item).
+Folders written before the marker existed are recognised by their
+``manifest.json`` format.
 
 Rules (:func:`prepare_folder`):
 
@@ -31,14 +32,14 @@ from synth.exceptions import InputError
 from synth.files import atomic_write_bytes
 
 MARKER = "gearcm-folder.json"
-KINDS = ("dataset", "features", "report", "run", "stiffness", "simulate", "fe")
+KINDS = ("dataset", "features", "report", "run", "stiffness", "simulate", "fe", "paper")
 #: manifest.json format -> kind, for folders written before the marker.
 _MANIFEST_KINDS = {"gearcm-dataset/1": "dataset", "gearcm-dataset/2": "dataset",
                    "gearcm-features/1": "features"}
 _WHAT = {"dataset": "dataset (gearcm generate)", "features": "feature table (gearcm features)",
          "report": "evaluation report (gearcm evaluate)", "run": "gearcm run folder",
          "stiffness": "gearcm stiffness folder", "simulate": "gearcm simulate folder",
-         "fe": "gearcm fe folder"}
+         "fe": "gearcm fe folder", "paper": "gearcm paper folder"}
 
 
 class FolderKindError(InputError):

@@ -686,6 +686,19 @@ case("run-spec-binary", ["run", "--spec", f"{W}/specs/binary.toml", "--out", OUT
 case("run-out-is-file", ["run", "--out", f"{W}/a_file"], "a_file")
 case("run-out-is-dataset", ["run", "--out", DS], "dataset")
 case("paper-unknown", ["paper", "figure99"], "figure99")
+# a paper figure's tables never land in another command's folder (a feature table, a dataset)
+PF = ["--limiting-line", "straight", "--positions-per-period", "20", "--terms", "101",
+      "--no-figure"]
+case("paper-fourier-out-is-features", ["paper", "fourier", *PF, "--out", FT], "feature table")
+case("paper-fourier-out-is-dataset", ["paper", "fourier", *PF, "--out", DS], "dataset")
+case("paper-cantilever-out-is-features", ["paper", "cantilever", "--depth-ratio", "0.1",
+                                          "--no-figure", "--out", FT], "feature table")
+case("paper-indicators-out-is-dataset", ["paper", "indicators", "--crack-level", "0", "50",
+                                         "--duration", "0.3", "--no-figure", "--out", DS],
+     "dataset")
+case("paper-stiffness-out-is-features", ["paper", "stiffness", "--levels", "50", "--angles",
+                                         "20", "--body", "rigid", "--no-figure", "--out", FT],
+     "feature table")
 # the cantilever's FE mesh is capped as gearcm fe's, before gmsh starts (1e-6 ran for hours)
 for name, value in (("tiny", "1e-6"), ("zero", "0"), ("nan", "nan"), ("huge", "1e9")):
     case(f"paper-cantilever-refine-{name}", ["paper", "cantilever", "--refine", value,

@@ -42,6 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> dict:
+    # before the work: its tables never land in another command's folder
+    from synth.folders import check_folder, prepare_folder
+
+    check_folder(args.out, "paper", allow_unmarked=True)
     from features.paper_indicators import (
         INDICATORS,
         LEVELS_PCT,
@@ -73,7 +77,7 @@ def run(args: argparse.Namespace) -> dict:
     except NotImplementedError as exc:
         raise UserError(f"the simulator {sim_name} is not available: {exc}") from None
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    prepare_folder(out, "paper", allow_unmarked=True)
     result = {"operating_point": {"rpm": float(rpm[0]), "torque_nm": args.torque,
                                   "crack_angle_deg": args.crack_angle,
                                   "limiting_line": args.limiting_line, "body": args.body,

@@ -32,6 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> dict:
     # the mesh's cap, before gmsh starts (as gearcm fe's: elements grow as 1/refine^2)
     check_refine(args.refine, "--refine", force=args.force)
+    # before the work: its tables never land in another command's folder
+    from synth.folders import check_folder, prepare_folder
+
+    check_folder(args.out, "paper", allow_unmarked=True)
     from synth.paper.cantilever import (
         DEPTH_RATIOS,
         LOAD,
@@ -44,7 +48,7 @@ def run(args: argparse.Namespace) -> dict:
     result = cantilever_study(args.depth_ratio or DEPTH_RATIOS, material=Material(plane=args.plane),
                               refine=args.refine)
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    prepare_folder(out, "paper", allow_unmarked=True)
     result["table"] = str(write_table(result, out / "cantilever.csv"))
     if not args.no_figure:
         result["figure"] = str(plot_fig2(result, out / "fig2.png"))

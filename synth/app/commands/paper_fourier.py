@@ -33,6 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> dict:
+    # before the work: its tables never land in another command's folder
+    from synth.folders import check_folder, prepare_folder
+
+    check_folder(args.out, "paper", allow_unmarked=True)
     from synth.crack import Crack
     from synth.paper.fourier import fourier_study, plot_fig18, write_tables
     from synth.params import paper_pair
@@ -47,7 +51,7 @@ def run(args: argparse.Namespace) -> dict:
     except ValueError as exc:
         raise UserError(str(exc)) from exc
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    prepare_folder(out, "paper", allow_unmarked=True)
     fit = res["fit"]
     files = write_tables(res, out)
     if not args.no_figure:

@@ -35,12 +35,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> dict:
+    # before the work: its tables never land in another command's folder
+    from synth.folders import check_folder, prepare_folder
+
+    check_folder(args.out, "paper", allow_unmarked=True)
     from synth.paper.stiffness import study, summary, write_tables
 
     res = study(args.levels, args.angles, args.positions, args.refine, args.workers,
                 tuple(dict.fromkeys(args.body)))
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    prepare_folder(out, "paper", allow_unmarked=True)
     files = write_tables(res, out)
     if not args.no_figure:
         from synth.paper.stiffness_figures import write_figures
