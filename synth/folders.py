@@ -32,14 +32,18 @@ from synth.exceptions import InputError
 from synth.files import atomic_write_bytes
 
 MARKER = "gearcm-folder.json"
-KINDS = ("dataset", "features", "report", "run", "stiffness", "simulate", "fe", "paper")
+#: ``calibration`` (``gearcm calibrate --out``) is only checked, never marked: its folders are
+#: the lookup's, the shipped tables' among them.
+KINDS = ("dataset", "features", "report", "run", "stiffness", "simulate", "fe", "paper",
+         "calibration")
 #: manifest.json format -> kind, for folders written before the marker.
 _MANIFEST_KINDS = {"gearcm-dataset/1": "dataset", "gearcm-dataset/2": "dataset",
                    "gearcm-features/1": "features"}
 _WHAT = {"dataset": "dataset (gearcm generate)", "features": "feature table (gearcm features)",
          "report": "evaluation report (gearcm evaluate)", "run": "gearcm run folder",
          "stiffness": "gearcm stiffness folder", "simulate": "gearcm simulate folder",
-         "fe": "gearcm fe folder", "paper": "gearcm paper folder"}
+         "fe": "gearcm fe folder", "paper": "gearcm paper folder",
+         "calibration": "folder of calibration tables (gearcm calibrate)"}
 
 
 class FolderKindError(InputError):

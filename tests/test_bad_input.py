@@ -676,7 +676,9 @@ for name, extra, culprit in [
         ("refine-tiny", ["--refine", "1e-6"], "refine"),
         ("positions-zero", ["--n-positions", "0"], "n_positions"),
         ("workers-zero", ["--workers", "0"], "--workers"),
-        ("out-is-file", ["--out", f"{W}/a_file"], "a_file")]:
+        ("out-is-file", ["--out", f"{W}/a_file"], "a_file"),
+        ("out-is-features", ["--out", FT, "--levels", "50", "--angles", "20"], "feature table"),
+        ("out-is-dataset", ["--out", DS, "--levels", "50", "--angles", "20"], "dataset")]:
     case(f"calibrate-{name}", ["calibrate", "--out", OUT, *extra], culprit)
 
 # -- run, paper and the command line itself

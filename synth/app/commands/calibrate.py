@@ -110,6 +110,12 @@ def run(args: argparse.Namespace) -> dict:
     folder = shipped_table_dir() if args.replace_shipped else (args.out or user_table_dir())
     if Path(folder).exists() and not Path(folder).is_dir():
         raise UserError(f"--out {folder} is a file; give the folder for the tables")
+    if args.out is not None:
+        # the tables never land in another command's folder (a feature table, a dataset);
+        # a folder of tables or the user's own takes them, unmarked (the lookup reads it)
+        from synth.folders import check_folder
+
+        check_folder(args.out, "calibration", allow_unmarked=True)
     command = "gearcm calibrate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     tables = {}
     for body, settings in settings_of.items():
