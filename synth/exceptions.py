@@ -16,6 +16,7 @@ computation is therefore never mistaken for the user's fault.
 from __future__ import annotations
 
 import errno
+import warnings
 
 
 class InputError(ValueError):
@@ -57,3 +58,20 @@ def describe_os_error(exc: OSError) -> str:
         reason = "no space left on the device"
     names = [n for n in (exc.filename, getattr(exc, "filename2", None)) if n]
     return f"{' -> '.join(str(n) for n in names)}: {reason}" if names else reason
+
+
+_python_formatwarning = warnings.formatwarning
+
+
+def format_warning(message, category, filename, lineno, line=None) -> str:
+    """gearcm's own warnings (classes of synth, features, learn) as one line, as its errors
+    are: ``gearcm: warning: TEXT [Class]``; any other as Python shows it (file, line, source)."""
+    if category.__module__.split(".")[0] in ("synth", "features", "learn"):
+        text = " ".join(str(message).split())
+        return f"gearcm: warning: {text} [{category.__name__}]\n"
+    return _python_formatwarning(message, category, filename, lineno, line)
+
+
+def one_line_warnings() -> None:
+    """Show warnings with :func:`format_warning` in this process (the CLI and its workers)."""
+    warnings.formatwarning = format_warning

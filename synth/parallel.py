@@ -132,8 +132,11 @@ def tune_allocator() -> bool:
 
 
 def init_worker(parent_pid: int) -> None:
-    """The shared pools' worker initializer: :func:`tune_allocator`, then
+    """The shared pools' worker initializer: one-line warnings, :func:`tune_allocator`, then
     :func:`watch_parent`."""
+    from synth.exceptions import one_line_warnings
+
+    one_line_warnings()   # a worker's warning reads as the command's own (synth.exceptions)
     tune_allocator()
     watch_parent(parent_pid)
 

@@ -133,3 +133,29 @@ def test_help_with_json_is_not_an_error(capsys):
     assert info.value.code == 0
     assert "usage:" in capsys.readouterr().out
 
+
+
+def test_gearcm_warnings_are_one_line_without_source(tmp_path):
+    """A gearcm warning on the command line reads as the errors do: one line naming it, not
+    Python's file path and source line (gearcm run --quick showed two such pairs)."""
+    import os
+    import subprocess
+    import sys
+
+    argv = [sys.executable, "-c", "from synth.app.cli import main; raise SystemExit(main())",
+            "stiffness", "--body", "rigid", "--crack-level", "50", "--crack-angle", "40",
+            "--limiting-line", "mll", "--no-figure", "--out", str(tmp_path / "st")]
+    env = dict(os.environ, MPLBACKEND="Agg")
+    done = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    lines = [x for x in done.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith("gearcm: warning: ") and "rigid" in lines[0]
+    assert "CrackIntoRigidBodyWarning" in lines[0] and ".py:" not in lines[0]
+
+
+def test_other_warnings_keep_pythons_format():
+    from synth.exceptions import format_warning
+
+    text = format_warning(DeprecationWarning("old"), DeprecationWarning, "/x/y.py", 3)
+    assert "/x/y.py:3: DeprecationWarning: old" in text

@@ -43,7 +43,13 @@ from synth.choices import (
     DEFAULT_CRACK_MODEL,
 )
 from synth.conventions import DEFAULT_FS_HZ
-from synth.exceptions import InputError, ReportedFailure, describe_os_error, is_environment_error
+from synth.exceptions import (
+    InputError,
+    ReportedFailure,
+    describe_os_error,
+    is_environment_error,
+    one_line_warnings,
+)
 
 # Nothing heavy at module level (see the module docstring): numpy only where it computes.
 
@@ -416,6 +422,8 @@ def main(argv: list[str] | None = None) -> int:
     global _json_requested
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = _take_debug(argv)
+    if not debug:
+        one_line_warnings()
     if argv[:1] == ["generate"]:
         # before the plug-ins' discovery (importlib.metadata and the entry points, ~60 ms):
         # the fork server's imports are the first shard's critical path
