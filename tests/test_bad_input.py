@@ -272,6 +272,8 @@ def world(tmp_path_factory):
     foreign.mkdir()
     (foreign / "notes.txt").write_text("mine")
     (w / "a_file").write_text("a file, not a folder")
+    (w / "rec.csv").write_text("time_s,accel_y\n" + "".join(f"{i / 25600},{(i % 7) / 7}\n"
+                                                           for i in range(25600)))
     return {"root": w, "shard": shard, "feat_parquet": feat_parquet, "http": _Hits.hits,
             "server": server}
 
@@ -530,6 +532,10 @@ case("evaluate-out-is-dataset", ["evaluate", MODEL, FT, "--out", DS], "dataset")
 case("evaluate-out-is-file", ["evaluate", MODEL, FT, "--out", f"{W}/a_file"], "a_file")
 case("evaluate-table-corrupt", ["evaluate", MODEL, f"{T}/corrupt.parquet", "--out", OUT],
      "corrupt.parquet")
+# ingest's file-size cap: a number of MiB > 0 (inf overflowed into an internal error)
+for value in ("inf", "nan", "-1", "0"):
+    case(f"ingest-max-mb-{value}", ["ingest", f"{W}/rec.csv", "--rpm", "1000", "--out", OUT,
+                                    "--max-mb", value], "--max-mb")
 # a plain model uses no baseline: a given one would be ignored without a word
 case("predict-baseline-plain-model", ["predict", MODEL, FT, "--baseline", FT, "--out", OUT],
      "--baseline")

@@ -62,8 +62,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> dict:
+    import math
+
     from ..ingest import IngestOptions, ingest
 
+    if not (math.isfinite(args.max_mb) and args.max_mb > 0):
+        raise UserError(f"--max-mb must be a positive number of MiB, got {args.max_mb!r}")
     try:
         opts = IngestOptions(channel=args.channel,
                              tach_channel=None if args.rpm is not None else args.tach_channel,
