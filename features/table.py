@@ -84,6 +84,7 @@ from synth import __version__
 from synth.dataset.journal import (
     DIGEST_KEYS,
     ShardJournal,
+    journal_recorded,
     kept_shard_problem,
     read_journal,
     write_shard_pair,
@@ -287,8 +288,9 @@ def _float32_lists(rows: list) -> pa.Array:
         children=[_numbers(flat)])
 
 
-def _read_error(path: str, exc: Exception) -> ValueError:
-    return ValueError(f"{path}: cannot read the Parquet shard ({type(exc).__name__}: {exc}); "
+def _read_error(path: str, exc: Exception) -> InputError:
+    # the user's damaged file (exit 2), not a bug: with --no-verify no digest caught it first
+    return InputError(f"{path}: cannot read the Parquet shard ({type(exc).__name__}: {exc}); "
                       "the file is corrupt or truncated, regenerate the dataset shard")
 
 
@@ -775,6 +777,7 @@ def extract_features(dataset: str | Path, out_dir: str | Path, *,
     recorded = read_journal(out)
     if theirs is not None and theirs.get("complete"):
         recorded = {s["name"]: s for s in theirs.get("shards", [])}
+        journal_recorded(out, recorded)
     manifest = {"format": FORMAT, "identity": identity, "source_identity": info["source_identity"],
                 "feature_names": names, "n_rows": plan.n_records, "complete": False}
     atomic_write_bytes(out / MANIFEST, _manifest_bytes(manifest))

@@ -144,6 +144,11 @@ def world(tmp_path_factory):
     data = bytearray(p.read_bytes())
     data[len(data) // 2] ^= 1
     p.write_bytes(bytes(data))
+    zeroed = _manifest_variant(w, "zeroed", lambda m: None)
+    p = zeroed / "parquet" / "part-00001.parquet"
+    data = bytearray(p.read_bytes())
+    data[len(data) // 2:len(data) // 2 + 200] = bytes(200)  # a compressed page's bytes lost
+    p.write_bytes(bytes(data))
     gone = _manifest_variant(w, "missing_shard", lambda m: None)
     (gone / "mcap" / "part-00001.mcap").unlink()
     link = _manifest_variant(w, "symlink_out", lambda m: None)
@@ -267,6 +272,8 @@ def world(tmp_path_factory):
     foreign.mkdir()
     (foreign / "notes.txt").write_text("mine")
     (w / "a_file").write_text("a file, not a folder")
+    (w / "rec.csv").write_text("time_s,accel_y\n" + "".join(f"{i / 25600},{(i % 7) / 7}\n"
+                                                           for i in range(25600)))
     return {"root": w, "shard": shard, "feat_parquet": feat_parquet, "http": _Hits.hits,
             "server": server}
 
@@ -434,7 +441,8 @@ for name, culprit in [("traversal", "manifest"), ("absolute", "manifest"),
                       ("shards_dict", "manifest"), ("no_identity", "manifest"),
                       ("incomplete", "incomplete"), ("other_format", "manifest"),
                       ("not_json", "manifest"), ("deep", "manifest"), ("list", "manifest"),
-                      ("flipped", "part-00001.parquet"), ("missing_shard", "part-00001.mcap"),
+                      ("flipped", "part-00001.parquet"), ("zeroed", "part-00001.parquet"),
+                      ("missing_shard", "part-00001.mcap"),
                       ("symlink_out", "part-00000.parquet"), ("no_manifest", "no_manifest"),
                       ("manifest_dir", "manifest")]:
     case(f"dataset-{name}", ["features", f"{V}/{name}", OUT, *F], culprit)
@@ -443,6 +451,9 @@ case("dataset-is-file", ["features", f"{W}/a_file", OUT, *F], "a_file")
 case("dataset-is-features", ["features", FT, OUT, *F], "manifest")
 case("dataset-missing-shard-no-verify", ["features", f"{V}/missing_shard", OUT, "--no-verify",
                                         *F], "part-00001.mcap")
+# without the manifest's digests, the damaged shard itself is named (the user's file, exit 2)
+case("dataset-zeroed-no-verify", ["features", f"{V}/zeroed", OUT, "--no-verify", *F],
+     "part-00001.parquet")
 case("features-channel", ["features", DS, OUT, "--channel", "nope", *F], "nope")
 case("features-tach", ["features", DS, OUT, "--tach-channel", "nope", *F], "nope")
 case("features-out-is-dataset", ["features", DS, DS, *F], "dataset folder")
@@ -470,7 +481,10 @@ for name, path, culprit in [
         ("no-target", f"{T}/no_target.parquet", "crack_level_pct"),
         ("nan-feature", f"{T}/nan_feature.parquet", "rms"),
         ("dataset-as-table", f"{V}/no_manifest", "no_manifest"),
-        ("mcap-as-table", SHARD, "part-00000.mcap")]:
+        ("mcap-as-table", SHARD, "part-00000.mcap"),
+        # a dataset (its waveforms are binary columns) is not a feature table: say so
+        ("dataset-folder-as-table", DS, "gearcm features"),
+        ("dataset-shard-as-table", f"{DS}/parquet/part-00000.parquet", "gearcm features")]:
     case(f"table-{name}", ["train", path, "--out", f"{OUT}/m.skops", *TR], culprit)
 for name, extra, culprit in [
         ("features-unknown", ["--features", "nope"], "nope"),
@@ -510,6 +524,7 @@ for name, extra, culprit in [
         ("held-out-words", ["--split", "speed", "--held-out", "fast"], "--held-out"),
         ("held-out-unknown", ["--split", "speed", "--held-out", "7777"], "7777"),
         ("repeats-negative", ["--importance-repeats", "-1"], "--importance-repeats"),
+        ("repeats-huge", ["--importance-repeats", "100000000"], "--importance-repeats"),
         ("snr-min-alone", ["--snr-train-min", "10"], "--snr-train-min"),
         ("seed-negative", ["--seed", "-1"], "--seed")]:
     case(f"evaluate-{name}", E + extra, culprit)
@@ -517,6 +532,14 @@ case("evaluate-out-is-dataset", ["evaluate", MODEL, FT, "--out", DS], "dataset")
 case("evaluate-out-is-file", ["evaluate", MODEL, FT, "--out", f"{W}/a_file"], "a_file")
 case("evaluate-table-corrupt", ["evaluate", MODEL, f"{T}/corrupt.parquet", "--out", OUT],
      "corrupt.parquet")
+# ingest's file-size cap: a number of MiB > 0 (inf overflowed into an internal error)
+for value in ("inf", "nan", "-1", "0"):
+    case(f"ingest-max-mb-{value}", ["ingest", f"{W}/rec.csv", "--rpm", "1000", "--out", OUT,
+                                    "--max-mb", value], "--max-mb")
+# a plain model uses no baseline: a given one would be ignored without a word
+case("predict-baseline-plain-model", ["predict", MODEL, FT, "--baseline", FT, "--out", OUT],
+     "--baseline")
+case("evaluate-table-is-dataset", ["evaluate", MODEL, DS, "--out", OUT], "gearcm features")
 case("evaluate-table-missing-features", ["evaluate", MODEL, f"{T}/no_target.parquet",
                                          "--out", OUT], "crack_level_pct")
 
@@ -565,6 +588,8 @@ for name, extra, culprit in [
         ("episodes-one", ["--episodes", "1"], "--episodes"),
         ("episodes-huge", ["--episodes", "1000000000"], "--episodes"),
         ("max-steps-zero", ["--max-steps", "0"], "--max-steps"),
+        ("episode-steps-zero", ["--episode-steps", "0"], "--episode-steps"),
+        ("episode-steps-huge", ["--episode-steps", "1000000000"], "--episode-steps"),
         ("seed-negative", ["--seed", "-1"], "--seed"),
         ("rpm-nan", ["--rpm", "nan"], "--rpm"),
         ("rpm-range-nan", ["--rpm", "800:1500:nan"], "--rpm"),
@@ -657,7 +682,9 @@ for name, extra, culprit in [
         ("refine-tiny", ["--refine", "1e-6"], "refine"),
         ("positions-zero", ["--n-positions", "0"], "n_positions"),
         ("workers-zero", ["--workers", "0"], "--workers"),
-        ("out-is-file", ["--out", f"{W}/a_file"], "a_file")]:
+        ("out-is-file", ["--out", f"{W}/a_file"], "a_file"),
+        ("out-is-features", ["--out", FT, "--levels", "50", "--angles", "20"], "feature table"),
+        ("out-is-dataset", ["--out", DS, "--levels", "50", "--angles", "20"], "dataset")]:
     case(f"calibrate-{name}", ["calibrate", "--out", OUT, *extra], culprit)
 
 # -- run, paper and the command line itself
@@ -667,6 +694,23 @@ case("run-spec-binary", ["run", "--spec", f"{W}/specs/binary.toml", "--out", OUT
 case("run-out-is-file", ["run", "--out", f"{W}/a_file"], "a_file")
 case("run-out-is-dataset", ["run", "--out", DS], "dataset")
 case("paper-unknown", ["paper", "figure99"], "figure99")
+# a paper figure's tables never land in another command's folder (a feature table, a dataset)
+PF = ["--limiting-line", "straight", "--positions-per-period", "20", "--terms", "101",
+      "--no-figure"]
+case("paper-fourier-out-is-features", ["paper", "fourier", *PF, "--out", FT], "feature table")
+case("paper-fourier-out-is-dataset", ["paper", "fourier", *PF, "--out", DS], "dataset")
+case("paper-cantilever-out-is-features", ["paper", "cantilever", "--depth-ratio", "0.1",
+                                          "--no-figure", "--out", FT], "feature table")
+case("paper-indicators-out-is-dataset", ["paper", "indicators", "--crack-level", "0", "50",
+                                         "--duration", "0.3", "--no-figure", "--out", DS],
+     "dataset")
+case("paper-stiffness-out-is-features", ["paper", "stiffness", "--levels", "50", "--angles",
+                                         "20", "--body", "rigid", "--no-figure", "--out", FT],
+     "feature table")
+# the cantilever's FE mesh is capped as gearcm fe's, before gmsh starts (1e-6 ran for hours)
+for name, value in (("tiny", "1e-6"), ("zero", "0"), ("nan", "nan"), ("huge", "1e9")):
+    case(f"paper-cantilever-refine-{name}", ["paper", "cantilever", "--refine", value,
+                                            "--no-figure", "--out", OUT], "--refine")
 case("command-unknown", ["frobnicate"], "frobnicate")
 case("option-unknown", ["stiffness", "--frobnicate"], "--frobnicate")
 

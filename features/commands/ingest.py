@@ -54,15 +54,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="crack level of every record in percent (default: unknown)")
     parser.add_argument("--healthy", action="store_true",
                         help="the recordings are the machine's healthy baseline (commissioning)")
-    parser.add_argument("--unit", default="", help="unit of the vibration channel, e.g. m/s^2")
+    parser.add_argument("--unit", default="",
+                        help="unit of the vibration channel, e.g. m/s^2 (default: none stated)")
     parser.add_argument("--max-mb", type=float, default=1024.0,
                         help="refuse files larger than this many MiB (default %(default)s)")
     parser.add_argument("--overwrite", action="store_true", help="replace OUT's content")
 
 
 def run(args: argparse.Namespace) -> dict:
+    import math
+
     from ..ingest import IngestOptions, ingest
 
+    if not (math.isfinite(args.max_mb) and args.max_mb > 0):
+        raise UserError(f"--max-mb must be a positive number of MiB, got {args.max_mb!r}")
     try:
         opts = IngestOptions(channel=args.channel,
                              tach_channel=None if args.rpm is not None else args.tach_channel,

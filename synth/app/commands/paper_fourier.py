@@ -28,10 +28,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="TVMS positions per mesh period (n = 36 × this samples)")
     parser.add_argument("--out", type=Path, default=Path("gearcm-out/paper/fourier"),
                         help="output folder")
-    parser.add_argument("--no-figure", action="store_true")
+    parser.add_argument("--no-figure", action="store_true",
+                        help="write the tables only, no figure")
 
 
 def run(args: argparse.Namespace) -> dict:
+    # before the work: its tables never land in another command's folder
+    from synth.folders import check_folder, prepare_folder
+
+    check_folder(args.out, "paper", allow_unmarked=True)
     from synth.crack import Crack
     from synth.paper.fourier import fourier_study, plot_fig18, write_tables
     from synth.params import paper_pair
@@ -46,7 +51,7 @@ def run(args: argparse.Namespace) -> dict:
     except ValueError as exc:
         raise UserError(str(exc)) from exc
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    prepare_folder(out, "paper", allow_unmarked=True)
     fit = res["fit"]
     files = write_tables(res, out)
     if not args.no_figure:
