@@ -36,6 +36,22 @@ class UntrustedModelError(InputError):
     """A model file holds types gearcm does not trust; it was not loaded."""
 
 
+#: The model's file name in a ``gearcm train --out`` folder (and in a ``gearcm run`` folder).
+MODEL_FILE = "model.skops"
+
+
+def model_path(path: str | Path) -> Path:
+    """The model file that ``path`` names: the file itself, or ``path/model.skops`` when
+    ``path`` is a folder (``gearcm train --out``, ``gearcm run --out``)."""
+    path = Path(path)
+    if path.is_dir():
+        if not (path / MODEL_FILE).is_file():
+            raise InputError(f"{path} is a folder without {MODEL_FILE}; give a gearcm train "
+                             "--out folder or a model file")
+        return path / MODEL_FILE
+    return path
+
+
 def save_model(model: TrainedModel, path: str | Path) -> Path:
     """Write a model with skops (to a temporary name, then renamed into place)."""
     path = check_model_path(path)
@@ -91,7 +107,7 @@ def load_model(path: str | Path) -> TrainedModel:
         (nothing from the file is instantiated in that case).
     ValueError : the file is not a skops archive or not a gearcm model.
     """
-    path = Path(path)
+    path = model_path(path)
     bad = untrusted_types(path)
     if bad:
         raise UntrustedModelError(

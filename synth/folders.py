@@ -35,7 +35,7 @@ MARKER = "gearcm-folder.json"
 #: ``calibration`` (``gearcm calibrate --out``) is only checked, never marked: its folders are
 #: the lookup's, the shipped tables' among them.
 KINDS = ("dataset", "features", "report", "run", "stiffness", "simulate", "fe", "paper",
-         "calibration")
+         "calibration", "model", "policy")
 #: manifest.json format -> kind, for folders written before the marker.
 _MANIFEST_KINDS = {"gearcm-dataset/1": "dataset", "gearcm-dataset/2": "dataset",
                    "gearcm-features/1": "features"}
@@ -43,7 +43,8 @@ _WHAT = {"dataset": "dataset (gearcm generate)", "features": "feature table (gea
          "report": "evaluation report (gearcm evaluate)", "run": "gearcm run folder",
          "stiffness": "gearcm stiffness folder", "simulate": "gearcm simulate folder",
          "fe": "gearcm fe folder", "paper": "gearcm paper folder",
-         "calibration": "folder of calibration tables (gearcm calibrate)"}
+         "calibration": "folder of calibration tables (gearcm calibrate)",
+         "model": "gearcm train model folder", "policy": "gearcm env train policy folder"}
 
 
 class FolderKindError(InputError):
@@ -162,6 +163,17 @@ def check_folder(out: str | Path, kind: str, *, allow_unmarked: bool = False) ->
     if have is not None and have != kind:
         raise FolderKindError(f"{out} holds a {describe(have)}, not a {describe(kind)}; give "
                               "another folder")
+
+
+def refuse_file_form(out: str | Path, suffix: str, example: str) -> None:
+    """Refuse an ``--out`` given in the old file form (``m.skops``, ``p.npz``).
+
+    ``--out`` is a folder for every gearcm command; a name ending in ``suffix`` is
+    almost surely the old form, so it is refused rather than made a folder of that name."""
+    if str(out).lower().endswith(suffix):
+        folder = Path(out).with_suffix("")
+        raise InputError(f"--out {out}: --out is a folder, not a {suffix} file; give e.g. "
+                         f"--out {folder} (the command writes {folder / example})")
 
 
 def remove_folder(out: Path) -> None:

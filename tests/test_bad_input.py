@@ -111,7 +111,7 @@ def world(tmp_path_factory):
                  "--no-progress"]) == 0
     assert main(["features", str(w / "ds"), str(w / "ft"), "--workers", "1", "--no-progress",
                  "--no-methods"]) == 0
-    assert main(["train", str(w / "ft"), "--out", str(w / "model.skops"), "--no-search",
+    assert main(["train", str(w / "ft"), "--out", str(w / "model"), "--no-search",
                  "--model", "logreg", "--levels", "0", "50"]) == 0
     shard = w / "ds" / "mcap" / "part-00000.mcap"
     feat_parquet = w / "ft" / "features" / "part-00000.parquet"
@@ -179,7 +179,7 @@ def world(tmp_path_factory):
     # --- models
     models = w / "models"
     models.mkdir()
-    src = w / "model.skops"
+    src = w / "model" / "model.skops"
 
     def set_class(doc, cls, module):
         doc["content"]["classifier"].update({"__class__": cls, "__module__": module})
@@ -300,7 +300,7 @@ def world_hash(world):
 
 W = "{W}"        # the fixture folder
 OUT = "{OUT}"    # this case's own output folder (does not exist yet)
-DS, FT, MODEL = f"{W}/ds", f"{W}/ft", f"{W}/model.skops"
+DS, FT, MODEL = f"{W}/ds", f"{W}/ft", f"{W}/model"  # a gearcm train --out folder
 SHARD = f"{W}/ds/mcap/part-00000.mcap"
 FTP = f"{W}/ft/features/part-00000.parquet"
 V, T, M, X = f"{W}/variants", f"{W}/tables", f"{W}/models", f"{W}/mcap"
@@ -485,7 +485,7 @@ for name, path, culprit in [
         # a dataset (its waveforms are binary columns) is not a feature table: say so
         ("dataset-folder-as-table", DS, "gearcm features"),
         ("dataset-shard-as-table", f"{DS}/parquet/part-00000.parquet", "gearcm features")]:
-    case(f"table-{name}", ["train", path, "--out", f"{OUT}/m.skops", *TR], culprit)
+    case(f"table-{name}", ["train", path, "--out", f"{OUT}/m", *TR], culprit)
 for name, extra, culprit in [
         ("features-unknown", ["--features", "nope"], "nope"),
         ("features-label", ["--features", "rpm"], "rpm"),
@@ -499,12 +499,18 @@ for name, extra, culprit in [
         ("group-by", ["--group-by", "nope"], "nope"),
         ("seed-negative", ["--seed", "-1"], "--seed"),
         ("model-kind", ["--model", "xgboost"], "--model")]:
-    case(f"train-{name}", ["train", FT, "--out", f"{OUT}/m.skops", "--no-search", *extra],
+    case(f"train-{name}", ["train", FT, "--out", f"{OUT}/m", "--no-search", *extra],
          culprit)
 case("train-out-is-folder", ["train", FT, "--out", W, *TR], "folder")
-case("train-out-is-table", ["train", FT, "--out", FTP, *TR], "not a gearcm model")
-case("train-out-is-spec", ["train", FT, "--out", f"{W}/spec.toml", *TR], "not a gearcm model")
-case("train-out-in-proc", ["train", FT, "--out", "/proc/gearcm-bad/m.skops", *TR], "/proc")
+case("train-out-is-table", ["train", FT, "--out", FTP, *TR], "not a folder")
+case("train-out-is-spec", ["train", FT, "--out", f"{W}/spec.toml", *TR], "not a folder")
+case("train-out-in-proc", ["train", FT, "--out", "/proc/gearcm-bad/m", *TR], "/proc")
+# --out is a folder everywhere: the old file form is refused with the new one named
+case("train-out-old-file-form", ["train", FT, "--out", f"{OUT}/m.skops", *TR],
+     "--out is a folder")
+case("env-train-out-old-file-form", ["env", "train", "--preset", "default", "--out",
+                                     f"{OUT}/p.npz"], "--out is a folder")
+case("model-folder-without-model", ["evaluate", DS, FT, "--out", OUT], "model.skops")
 
 # -- model files (gearcm evaluate, gearcm env --model)
 for name in ("custom_type", "unknown_loader", "function", "not_zip", "truncated", "no_schema",

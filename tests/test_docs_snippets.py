@@ -83,3 +83,12 @@ def test_command_lines_parse(doc):
             if exc.code != 0:  # 0: --help
                 bad.append(line)
     assert bad == [], f"{doc.name}: commands the parser refuses: {bad}"
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda d: d.name)
+def test_out_is_a_folder_in_the_commands_shown(doc):
+    """``--out`` is a folder for every command: ``gearcm train --out m.skops`` and
+    ``gearcm env train --out p.npz`` are the old file form, which gearcm now refuses."""
+    old = [line for line in _command_lines(doc)
+           if re.search(r"--out[ =]\S+\.(skops|npz)\b", line)]
+    assert old == [], f"{doc.name}: --out given as a file: {old}"

@@ -1,7 +1,7 @@
 """A newcomer's first hour: the README chain on defaults, NaN features, one JSON object per --json.
 
 The chain ``gearcm generate SPEC D && gearcm features D F && gearcm train F --out
-m.skops && gearcm evaluate m.skops F`` runs through :func:`synth.app.cli.main`
+M && gearcm evaluate M F`` runs through :func:`synth.app.cli.main`
 on a tiny spec with every other option at its default (the README runs it on
 ``default``); its outputs feed the other tests here.
 """
@@ -67,7 +67,7 @@ def chain(tmp_path_factory):
     root = tmp_path_factory.mktemp("first-hour")
     spec = root / "spec.toml"
     spec.write_text(TINY)
-    d, f, m = root / "D", root / "F", root / "m.skops"
+    d, f, m = root / "D", root / "F", root / "M"
     steps = {"generate": ["generate", spec, d, "--workers", "1"],
              "features": ["features", d, f, "--workers", "1"],
              "train": ["train", f, "--out", m],
@@ -91,19 +91,19 @@ def test_readme_chain_runs_on_defaults(chain):
     # table can make, the model's recipe beside the contrasts.
     assert report["evaluation"]["split"] == "shift" and report["n_scored"] > 0
     assert report["splits"] and all("skipped" in s or s for s in report["splits"].values())
-    assert chain["model"].is_file()
-    assert (chain["root"] / "m-report-shift" / "report.json").is_file()
+    assert (chain["model"] / "model.skops").is_file()
+    assert (chain["model"] / "model-report-shift" / "report.json").is_file()
 
 
 def test_nan_features_are_named_with_the_switch(chain, tmp_path):
     """With the methods' columns, the self-paired healthy records carry NaN method-2 shape
     indicators: training stops naming them and the switch; the switch leaves them out."""
-    code, out, err = gearcm(["train", chain["F"], "--out", tmp_path / "m.skops",
+    code, out, err = gearcm(["train", chain["F"], "--out", tmp_path / "m",
                              "--healthy-relative", "--no-search"])
     assert code == 2 and out == ""
     assert "--drop-nan-features" in err and all(c in err for c in METHOD2_SHAPE)
     assert "Traceback" not in err
-    code, out, err = gearcm(["train", chain["F"], "--out", tmp_path / "m.skops",
+    code, out, err = gearcm(["train", chain["F"], "--out", tmp_path / "m",
                              "--healthy-relative", "--drop-nan-features", "--no-search",
                              "--json"])
     assert code == 0, err

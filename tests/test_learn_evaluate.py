@@ -99,11 +99,11 @@ def test_cli_train_and_evaluate(tmp_path, capsys):
     df = feature_table(rpm=(800, 1000, 1200), torque_nm=(5.0, 10.0), repeats=3).drop(
         columns="load")
     df.to_parquet(tmp_path / "features.parquet")
-    model = tmp_path / "m.skops"
+    model = tmp_path / "m"
     assert main(["train", str(tmp_path / "features.parquet"), "--out", str(model),
                  "--model", "logreg", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["model"] == str(model) and out["n_features"] == 5 and out["search"]
+    assert out["model"] == str(model / "model.skops") and out["n_features"] == 5 and out["search"]
     assert load_model(model).kind == "logreg"
     assert main(["evaluate", str(model), str(tmp_path / "features.parquet"), "--split", "load",
                  "--importance-repeats", "1", "--out", str(tmp_path / "rep"), "--json"]) == 0
@@ -123,10 +123,10 @@ def test_cli_train_and_evaluate(tmp_path, capsys):
 def test_cli_bad_input(tmp_path, capsys, argv, message):
     df = feature_table(rpm=(800, 1000), repeats=1)
     df.to_parquet(tmp_path / "f.parquet")
-    assert main(["train", str(tmp_path / "f.parquet"), "--out", str(tmp_path / "m.skops"),
+    assert main(["train", str(tmp_path / "f.parquet"), "--out", str(tmp_path / "m"),
                  "--model", "svm", "--no-search"]) == 0
     capsys.readouterr()
-    assert main(["evaluate", str(tmp_path / "m.skops"), str(tmp_path / "f.parquet"),
+    assert main(["evaluate", str(tmp_path / "m"), str(tmp_path / "f.parquet"),
                  *argv]) == 2
     assert message in capsys.readouterr().err
 
@@ -136,13 +136,13 @@ def test_cli_missing_features_and_single_class(tmp_path, capsys):
     df.to_parquet(tmp_path / "f.parquet")
     df.drop(columns=["sev_b"]).to_parquet(tmp_path / "short.parquet")
     df[df.crack_level_pct == 10].to_parquet(tmp_path / "one.parquet")
-    assert main(["train", str(tmp_path / "one.parquet"), "--out", str(tmp_path / "x.skops"),
+    assert main(["train", str(tmp_path / "one.parquet"), "--out", str(tmp_path / "x"),
                  "--no-search"]) == 2
     assert "single severity class (10 %)" in capsys.readouterr().err
-    assert not (tmp_path / "x.skops").exists()
-    assert main(["train", str(tmp_path / "f.parquet"), "--out", str(tmp_path / "m.skops"),
+    assert not (tmp_path / "x" / "model.skops").exists()
+    assert main(["train", str(tmp_path / "f.parquet"), "--out", str(tmp_path / "m"),
                  "--model", "svm", "--no-search"]) == 0
-    assert main(["evaluate", str(tmp_path / "m.skops"), str(tmp_path / "short.parquet")]) == 2
+    assert main(["evaluate", str(tmp_path / "m"), str(tmp_path / "short.parquet")]) == 2
     assert "feature columns missing from the table: ['sev_b']" in capsys.readouterr().err
 
 

@@ -40,12 +40,12 @@ def test_generate_features_train_evaluate(tmp_path, capsys):
     assert main(["features", str(tmp_path / "ds"), str(tmp_path / "feat"), "--no-progress",
                  "--no-methods"]) == 0
     capsys.readouterr()
-    assert main(["train", str(tmp_path / "feat"), "--out", str(tmp_path / "m.skops"),
+    assert main(["train", str(tmp_path / "feat"), "--out", str(tmp_path / "m"),
                  "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["n_records"] == 36
     assert "shaft_frequency" in summary["features"] and "rpm" not in summary["features"]
-    assert main(["evaluate", str(tmp_path / "m.skops"), str(tmp_path / "feat"), "--split",
+    assert main(["evaluate", str(tmp_path / "m"), str(tmp_path / "feat"), "--split",
                  "speed", "--out", str(tmp_path / "rep"), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert [f["held_out"] for f in rep["per_condition"]] == ["rpm=900", "rpm=1100", "rpm=1300"]

@@ -351,14 +351,14 @@ def test_gearcm_train_stores_the_twin_of_its_spec(tmp_path):
     _twin_model_table().to_parquet(tmp_path / "plain.parquet")
     kw = dict(mode="baseline", feature_list=["f0"], search=False, baseline_select="repeat0",
               group_by="rpm", twin_spec=spec)
-    train_features(tmp_path / "plain.parquet", tmp_path / "m.skops",
+    train_features(tmp_path / "plain.parquet", tmp_path / "m",
                    feature_set="resid-snr-twin", **kw)
-    model = load_model(tmp_path / "m.skops")
+    model = load_model(tmp_path / "m")
     assert model.twin_description == TwinDescription.from_spec(load_spec(spec))
-    got = predict_files(tmp_path / "m.skops", tmp_path / "plain.parquet", tmp_path / "p")
+    got = predict_files(tmp_path / "m", tmp_path / "plain.parquet", tmp_path / "p")
     assert got["n_records"] == 4
     with pytest.raises(InputError, match="--twin-spec goes with"):
-        train_features(tmp_path / "plain.parquet", tmp_path / "n.skops",
+        train_features(tmp_path / "plain.parquet", tmp_path / "n",
                        feature_set="resid-snr", **kw)
 
 

@@ -2,9 +2,9 @@
 
     gearcm generate data/shift_spec.toml D          # 3456 records, 4 angles x 3 crack models
     gearcm features D F --no-methods
-    gearcm train F --out m.skops --model rf --mode baseline --feature-set core \\
+    gearcm train F --out M --model rf --mode baseline --feature-set core \\
         --no-search
-    gearcm evaluate m.skops F --detectability       # the domain-shift report and the map
+    gearcm evaluate M F --detectability       # the domain-shift report and the map
 
 Run it with ``python -m pytest -m slow tests/test_study_shift.py``; the report
 lands in ``$GEARCM_STUDY_OUT`` (default a temporary folder) as ``report.md``.
@@ -26,7 +26,7 @@ SPEC = Path(__file__).resolve().parents[1] / "data" / "shift_spec.toml"
 @pytest.mark.timeout(7200)  # a study: tens of minutes, not the suite's 10-minute cap
 def test_domain_shift_study(tmp_path):
     out = Path(os.environ.get("GEARCM_STUDY_OUT", tmp_path))
-    ds, ft, model = out / "dataset", out / "features", out / "model.skops"
+    ds, ft, model = out / "dataset", out / "features", out / "model"
     assert main(["generate", str(SPEC), str(ds)]) == 0
     assert main(["features", str(ds), str(ft), "--no-methods", "--no-progress"]) == 0
     assert main(["train", str(ft), "--out", str(model), "--model", "rf", "--mode",

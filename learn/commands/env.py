@@ -12,8 +12,8 @@ observable policy) and the part of the oracle's lead over the best simple
 baseline that each other policy closes.
 
 ``train`` trains a Stable-Baselines3 PPO policy (the optional extra
-``pip install "gearcm[rl]"``) on a preset and saves its weights (``.npz``,
-no pickle) for ``evaluate --learned``.
+``pip install "gearcm[rl]"``) on a preset and saves its weights to ``OUT/policy.npz``
+(no pickle) for ``evaluate --learned OUT``.
 """
 
 from __future__ import annotations
@@ -69,14 +69,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(its features must be ones the env observes; default: a "
                              "classifier trained on fast-mode surface samples)")
     parser.add_argument("--learned", type=Path, default=None,
-                        help="evaluate: a learned policy saved by gearcm env train "
-                             "(default: none)")
+                        help="evaluate: a learned policy saved by gearcm env train: its "
+                             "--out folder or the policy.npz file (default: none)")
     parser.add_argument("--no-oracle", action="store_true",
                         help="skip the oracle and the belief policy (no dynamic programming)")
     parser.add_argument("--timesteps", type=int, default=200000,
                         help="train: environment steps of PPO (default %(default)s)")
     parser.add_argument("--out", type=Path, default=None,
-                        help="train: where to write the policy (.npz; no default, train needs it)")
+                        help="train: folder to write the policy to (OUT/policy.npz; no default, "
+                             "train needs it)")
     parser.add_argument("--cache-dir", type=Path, default=None,
                         help="response-surface cache folder (default: the user cache)")
     add_force_option(parser)
@@ -224,16 +225,22 @@ def _train(args, presets) -> dict:
     if len(presets) != 1:
         raise UserError("gearcm env train takes one --preset")
     if args.out is None:
-        raise UserError("gearcm env train needs --out FILE.npz")
+        raise UserError("gearcm env train needs --out FOLDER (it writes FOLDER/policy.npz)")
     if args.timesteps < 1000:
         raise UserError(f"--timesteps must be >= 1000, got {args.timesteps}")
+    from learn.env.learned import POLICY_FILE
+    from synth.folders import check_folder, prepare_folder, refuse_file_form
+
+    refuse_file_form(args.out, ".npz", POLICY_FILE)
+    check_folder(args.out, "policy")  # refuse a wrong --out before the training, not after
     kw = _env_kwargs(args, presets[0])
     try:
         model = train_ppo(lambda: _make("fast", kw), args.timesteps, seed=args.seed,
                           progress=_say)
     except ImportError as exc:
         raise UserError(f"{exc}; install the optional extra: pip install 'gearcm[rl]'") from None
-    path = save_learned(model, args.out, preset=presets[0], timesteps=args.timesteps)
+    prepare_folder(args.out, "policy")
+    path = save_learned(model, args.out / POLICY_FILE, preset=presets[0], timesteps=args.timesteps)
     if not getattr(args, "json", False):
         print(f"wrote {path}")
     return {"preset": presets[0], "timesteps": args.timesteps, "out": str(path)}

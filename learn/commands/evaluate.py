@@ -37,7 +37,8 @@ MAX_IMPORTANCE_REPEATS = 1000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("model", metavar="MODEL", help="model file written by gearcm train")
+    parser.add_argument("model", metavar="MODEL",
+                        help="model written by gearcm train: its --out folder or the model file")
     parser.add_argument("features", metavar="FEATURES",
                         help="feature table: a .parquet file or a folder")
     parser.add_argument("--split", choices=["shift", "none", *SPLIT_NAMES], default="shift",
@@ -101,11 +102,12 @@ def evaluate_files(model: str | Path, features: str | Path, out: str | Path | No
     """
     from learn.data import read_feature_table
     from learn.evaluate import evaluate, write_report
-    from learn.persist import load_model
+    from learn.persist import load_model, model_path
     from learn.splits import SNRShift, make_split
     from synth.folders import check_folder
 
     split = None if split in (None, "none") else split
+    model = model_path(model)
     if out is None:
         out = Path(model).parent / f"{Path(model).stem}-report-{split or 'none'}"
     check_folder(out, "report", allow_unmarked=True)  # refuse a wrong folder before the work

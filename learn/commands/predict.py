@@ -33,7 +33,8 @@ KEEP = ("scenario_id", "scenario_index", "record_name", "rpm", "torque_nm", "snr
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("model", metavar="MODEL", help="model file written by gearcm train")
+    parser.add_argument("model", metavar="MODEL",
+                        help="model written by gearcm train: its --out folder or the model file")
     parser.add_argument("data", metavar="DATA",
                         help="feature table (.parquet or folder) or dataset folder")
     parser.add_argument("--baseline", default=None, metavar="TABLE",

@@ -1,9 +1,10 @@
-"""``gearcm train FEATURES --out MODEL``: fit a severity model on a feature table.
+"""``gearcm train FEATURES --out OUT``: fit a severity model on a feature table.
 
 Fits a crack-level classifier (classes from ``--levels``, nearest level by
 default) and a crack-level regressor, with a hyper-parameter search whose
 inner cross-validation is grouped by operating condition (``--group-by``), and
-saves both with skops.  :func:`train_features` is the same as a Python call.
+saves both with skops to ``OUT/model.skops`` (a marked folder of kind ``model``).
+:func:`train_features` is the same as a Python call.
 """
 
 from __future__ import annotations
@@ -32,8 +33,9 @@ HELP = "train a crack-severity classifier and regressor on a feature table (skop
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("features", metavar="FEATURES",
                         help="feature table: a .parquet file or a folder (gearcm features output)")
-    parser.add_argument("--out", required=True, metavar="MODEL",
-                        help="model file to write (skops), e.g. model.skops")
+    parser.add_argument("--out", required=True, metavar="OUT",
+                        help="folder to write the model to (OUT/model.skops, skops); "
+                             "gearcm evaluate / predict take OUT or the file")
     parser.add_argument("--model", choices=MODEL_KINDS, default=DEFAULT_KIND,
                         help="estimator: hgb (histogram gradient boosting), rf (random "
                              "forest), rf-balanced (random forest, balanced class weights, "
@@ -96,16 +98,20 @@ def train_features(features: str | Path, out: str | Path, *, kind: str = DEFAULT
                    context: bool = False, feature_set: str = "all",
                    healthy_relative: bool = False, drop_nan_features: bool = False,
                    progress=None, twin_spec: str | Path | None = None) -> dict:
-    """Read a feature table, train, save the model to ``out``; returns the summary dict.
+    """Read a feature table, train, save the model to the folder ``out`` (``out/model.skops``);
+    returns the summary dict.
 
     ``twin_spec``: feature set ``resid-snr-twin``, the spec of the simulated twin's
     gearbox (:meth:`learn.twin.TwinDescription.from_spec`), stored in the model."""
     from learn.data import CONDITION_COLUMNS, SeverityBins, read_feature_table
     from learn.models import train
-    from learn.persist import check_model_path, save_model
+    from learn.persist import MODEL_FILE, check_model_path, save_model
+    from synth.folders import check_folder, prepare_folder, refuse_file_form
 
     bins = SeverityBins(tuple(levels_pct), None if edges_pct is None else tuple(edges_pct))
-    check_model_path(out)  # refuse a wrong --out before the training, not after
+    refuse_file_form(out, ".skops", MODEL_FILE)
+    check_folder(out, "model")  # refuse a wrong --out before the training, not after
+    check_model_path(Path(out) / MODEL_FILE)
     twin = _twin_of(twin_spec, feature_set, mode)
     table = read_feature_table(features)
     if group_by not in table.columns:
@@ -122,7 +128,8 @@ def train_features(features: str | Path, out: str | Path, *, kind: str = DEFAULT
                   baseline=baseline, context=context, feature_set=feature_set,
                   healthy_relative=healthy_relative, drop_nan_features=drop_nan_features,
                   progress=progress, twin=twin)
-    path = save_model(model, out)
+    prepare_folder(out, "model")
+    path = save_model(model, Path(out) / MODEL_FILE)
     info = model.info
     return {"model": str(path), "kind": kind, "n_records": info["n_records"],
             "n_features": len(model.feature_names), "features": model.feature_names,

@@ -96,6 +96,10 @@ def train_ppo(make_env: Callable, timesteps: int, seed: int = 0, n_envs: int = 4
     return model
 
 
+#: The policy's file name in a ``gearcm env train --out`` folder.
+POLICY_FILE = "policy.npz"
+
+
 def save_learned(model, path, **meta) -> Path:
     """Write the policy network's weights and the scaling as ``.npz`` (no pickle)."""
     sd = {k: v.detach().cpu().numpy() for k, v in model.policy.state_dict().items()
@@ -140,8 +144,11 @@ class LearnedPolicy:
 
 
 def load_learned(path, env) -> LearnedPolicy:
-    """A :class:`LearnedPolicy` from a file of :func:`save_learned`, checked against ``env``."""
+    """A :class:`LearnedPolicy` from a file of :func:`save_learned` (or the folder holding it
+    as ``policy.npz``, ``gearcm env train --out``), checked against ``env``."""
     path = Path(path)
+    if path.is_dir():
+        path = path / POLICY_FILE
     if not path.is_file():
         raise ValueError(f"no such file: {path}")
     try:
