@@ -8,6 +8,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from synth.exceptions import InputError
+
 
 def _new_temporary(path: Path) -> Path:
     """A new empty file beside ``path``, created exclusively with mode 0666 less the umask.
@@ -27,6 +29,39 @@ def _new_temporary(path: Path) -> Path:
     raise FileExistsError(f"no free temporary name beside {path}")
 
 
+#: Output folders of this process -> True when gearcm writes into it without owning it (a
+#: user's non-empty unmarked folder, synth.folders), False when it owns it; and the files this
+#: process wrote.  In a folder whose nearest listed ancestor is foreign, only files this
+#: process wrote may be replaced.
+_FOLDERS: dict[Path, bool] = {}
+_WRITTEN: set[Path] = set()
+
+
+class ForeignFileError(InputError):
+    """Refused: the file exists in a folder gearcm does not own and gearcm did not write it."""
+
+
+def protect_foreign_files(folder: str | Path, protect: bool = True) -> None:
+    """Mark ``folder`` as a user's (``protect``: a file in it that this process did not write
+    is never replaced) or as gearcm's own (synth.folders.prepare_folder)."""
+    _FOLDERS[Path(folder).resolve()] = protect
+
+
+def _refuse_foreign(path: Path) -> None:
+    """Refuse to replace a file gearcm did not write in a folder it does not own: the fixed
+    names of a command (tvms.csv, report.json) must never destroy a user's file."""
+    if not any(_FOLDERS.values()) or not path.exists():
+        return
+    real = path.resolve()
+    if real in _WRITTEN:
+        return
+    folder = next((f for f in real.parents if f in _FOLDERS), None)
+    if folder is not None and _FOLDERS[folder]:
+        raise ForeignFileError(f"{path} exists and gearcm did not write it: refusing to replace "
+                               f"it in {folder}, a folder that is not gearcm's; give a new or "
+                               "empty folder (or --overwrite, where the command has it)")
+
+
 def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:
     """Call ``write(tmp)`` on a temporary file beside ``path``, fsync it, then rename.
 
@@ -36,6 +71,7 @@ def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:
     The file's mode follows the user's umask, as for any new file.
     """
     path = Path(path)
+    _refuse_foreign(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _new_temporary(path)
     try:
@@ -49,6 +85,8 @@ def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    if any(_FOLDERS.values()):
+        _WRITTEN.add(path.resolve())
     return path
 
 

@@ -13,7 +13,10 @@ Rules (:func:`prepare_folder`):
 - a new or empty folder is claimed for the kind;
 - a folder of another kind is refused, with ``--overwrite`` too;
 - a non-empty folder without a marker is refused (unless the command only
-  adds its own fixed file names, ``allow_unmarked``);
+  adds its own fixed file names, ``allow_unmarked``); such a folder stays the
+  user's: it is not marked, and a file in it that the command did not write is
+  never replaced (refused, exit 2; :func:`synth.files.protect_foreign_files`)
+  unless ``overwrite``;
 - ``--overwrite`` on a folder of the same kind replaces all of its contents
   at once: the old folder is renamed aside (one atomic rename), a fresh one
   made in its place, and only then is the old one deleted.  If the rename is
@@ -29,13 +32,13 @@ import uuid
 from pathlib import Path
 
 from synth.exceptions import InputError
-from synth.files import atomic_write_bytes
+from synth.files import atomic_write_bytes, protect_foreign_files
 
 MARKER = "gearcm-folder.json"
 #: ``calibration`` (``gearcm calibrate --out``) is only checked, never marked: its folders are
 #: the lookup's, the shipped tables' among them.
 KINDS = ("dataset", "features", "report", "run", "stiffness", "simulate", "fe", "paper",
-         "calibration", "model", "policy")
+         "calibration", "model", "policy", "predictions")
 #: manifest.json format -> kind, for folders written before the marker.
 _MANIFEST_KINDS = {"gearcm-dataset/1": "dataset", "gearcm-dataset/2": "dataset",
                    "gearcm-features/1": "features"}
@@ -44,7 +47,8 @@ _WHAT = {"dataset": "dataset (gearcm generate)", "features": "feature table (gea
          "stiffness": "gearcm stiffness folder", "simulate": "gearcm simulate folder",
          "fe": "gearcm fe folder", "paper": "gearcm paper folder",
          "calibration": "folder of calibration tables (gearcm calibrate)",
-         "model": "gearcm train model folder", "policy": "gearcm env train policy folder"}
+         "model": "gearcm train model folder", "policy": "gearcm env train policy folder",
+         "predictions": "gearcm predict folder"}
 
 
 class FolderKindError(InputError):
@@ -121,6 +125,7 @@ def prepare_folder(out: str | Path, kind: str, *, overwrite: bool = False,
         raise ValueError(f"kind = {kind!r}; allowed: {KINDS}")
     out = Path(out)
     _check_writable_target(out)
+    protect_foreign_files(out, False)
     if not out.exists():
         out.mkdir(parents=True)
         atomic_write_bytes(out / MARKER, marker_bytes(kind))
@@ -135,7 +140,9 @@ def prepare_folder(out: str | Path, kind: str, *, overwrite: bool = False,
                 f"{out} is not empty and is not a gearcm {describe(kind)}; "
                 + ("--overwrite replaces only a folder of the same kind, so " if overwrite
                    else "") + "give a new or empty folder")
-        atomic_write_bytes(out / MARKER, marker_bytes(kind))
+        # Not marked: the folder stays the user's (a marker would let a later --overwrite
+        # delete the user's files); its files are protected from the fixed names written.
+        protect_foreign_files(out, not overwrite)
         return "existing"
     if have != kind:
         raise FolderKindError(f"{out} holds a {describe(have)}, not a {describe(kind)}; "
@@ -149,14 +156,23 @@ def prepare_folder(out: str | Path, kind: str, *, overwrite: bool = False,
     return "existing"
 
 
-def check_folder(out: str | Path, kind: str, *, allow_unmarked: bool = False) -> None:
+def check_folder(out: str | Path, kind: str, *, allow_unmarked: bool = False,
+                 writes: tuple[str, ...] = (), overwrite: bool = False) -> None:
     """The refusals of :func:`prepare_folder` without touching anything: call it before
-    long work whose results go to ``out``, so that a wrong folder is refused first."""
+    long work whose results go to ``out``, so that a wrong folder is refused first.
+
+    ``writes``: file names the command will write into ``out``; in a folder gearcm does not
+    own, one that exists already is refused here, before the work (unless ``overwrite``)."""
     out = Path(out)
     _check_writable_target(out)
     if not out.is_dir():
         return
     have = folder_kind(out)
+    taken = [n for n in writes if (out / n).exists()]
+    if have is None and taken and not overwrite:
+        raise FolderKindError(f"{out / taken[0]} exists and gearcm did not write it: refusing "
+                              f"to replace it in {out}, a folder that is not gearcm's; give a "
+                              "new or empty folder (or --overwrite, where the command has it)")
     if have is None and any(out.iterdir()) and not allow_unmarked:
         raise FolderKindError(f"{out} is not empty and is not a gearcm {describe(kind)}; give "
                               "a new or empty folder")

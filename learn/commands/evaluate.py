@@ -110,7 +110,8 @@ def evaluate_files(model: str | Path, features: str | Path, out: str | Path | No
     model = model_path(model)
     if out is None:
         out = Path(model).parent / f"{Path(model).stem}-report-{split or 'none'}"
-    check_folder(out, "report", allow_unmarked=True)  # refuse a wrong folder before the work
+    # refuse a wrong folder before the work
+    check_folder(out, "report", allow_unmarked=True, writes=("report.md", "report.json"))
     trained = load_model(model)
     table = _with_twin(trained, read_feature_table(features), baseline_select)
     if split == "shift":

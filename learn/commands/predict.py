@@ -84,7 +84,10 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
     data = Path(data)
     out = Path(out) if out is not None else (data if data.is_dir() else data.parent) / \
         "predictions"
-    out.mkdir(parents=True, exist_ok=True)
+    from synth.folders import check_folder, prepare_folder
+
+    check_folder(out, "predictions", allow_unmarked=True, writes=("predictions.parquet",))
+    prepare_folder(out, "predictions", allow_unmarked=True)
     table = _table(data, out / "features", workers)
     hb, n_base, off_point = None, 0, 0
     if trained.mode == "baseline":

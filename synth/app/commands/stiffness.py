@@ -225,7 +225,8 @@ def run(args: argparse.Namespace) -> dict:
     check_count("--positions-per-period", args.positions_per_period, MAX_POSITIONS_PER_PERIOD,
                 "stiffness.MAX_POSITIONS_PER_PERIOD", args.force)
     check_value("torque_nm", args.torque, "--torque")
-    check_folder(args.out, "stiffness", allow_unmarked=True)
+    check_folder(args.out, "stiffness", allow_unmarked=True,
+                 writes=("tvms.parquet", "tvms.csv", *(() if args.no_figure else ("tvms.png",))))
     result = compute(args)
     pair, curves = result["pair"], result["curves"]
     out: Path = args.out
