@@ -512,6 +512,20 @@ case("env-train-out-old-file-form", ["env", "train", "--preset", "default", "--o
                                      f"{OUT}/p.npz"], "--out is a folder")
 case("model-folder-without-model", ["evaluate", DS, FT, "--out", OUT], "model.skops")
 
+# -- long value lists: the job size is estimated and capped before any work (--force lifts it)
+case("calibrate-levels-long", ["calibrate", "--levels", *[f"{v / 100:g}" for v in
+                                                           range(100, 3001)], "--out", OUT],
+     "calibrate.MAX_CONFIGS")
+case("paper-stiffness-levels-long", ["paper", "stiffness", "--levels",
+                                     *[f"{v / 10:g}" for v in range(10, 401)], "--out", OUT],
+     "paper_stiffness.MAX_CONFIGS")
+case("paper-cantilever-depths-long", ["paper", "cantilever", "--depth-ratio",
+                                      *[f"{v / 1000:g}" for v in range(10, 901)], "--out", OUT],
+     "paper_cantilever.MAX_DEPTHS")
+case("fe-factors-long", ["fe", "--study", "convergence", "--factors",
+                         *[f"{v / 100:g}" for v in range(100, 301)], "--out", OUT],
+     "fe.MAX_FACTORS")
+
 # -- model files (gearcm evaluate, gearcm env --model)
 for name in ("custom_type", "unknown_loader", "function", "not_zip", "truncated", "no_schema",
              "other_object"):

@@ -26,6 +26,11 @@ from synth.app.commands.stiffness import add_pair_arguments, build_pair
 from synth.calibration_settings import CalibrationSettings
 from synth.choices import BODY_MODELS
 
+#: Most FE configurations (bodies x levels x angles; the default grid is 2 x 10 x 7 = 140) without
+#: --force: each is a full FE run over --n-positions load points (minutes on two cores), so a
+#: long --levels list ran for days.
+MAX_CONFIGS = 400
+
 NAME = "calibrate"
 HELP = "calibrate the crack models (FE map, limiting lines' θ) against the FE, per body"
 
@@ -56,7 +61,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default: none, the pair options)")
     parser.add_argument("--force", action="store_true",
                         help="run above the size caps (--refine below 0.25, more than 100 "
-                             "positions)")
+                             "positions, more than 400 body x level x angle configurations)")
     add_pair_arguments(parser)
 
 
@@ -91,6 +96,10 @@ def run(args: argparse.Namespace) -> dict:
     except ValueError as exc:
         raise UserError(f"calibration settings: {exc}") from None
     from synth.app.commands.fe import MAX_POSITIONS, MIN_REFINE
+    from synth.checks import check_count
+
+    check_count("--body x --levels x --angles", len(bodies) * len(args.levels) * len(args.angles),
+                MAX_CONFIGS, "calibrate.MAX_CONFIGS", args.force)
 
     if not args.force and (args.refine < MIN_REFINE or args.n_positions > MAX_POSITIONS):
         raise UserError(f"--refine {args.refine:g} / --n-positions {args.n_positions} are above "

@@ -86,6 +86,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 #: default mesh, ~0.6 M degrees of freedom) and most load positions.
 MIN_REFINE = 0.25
 MAX_POSITIONS = 100
+#: Most mesh factors of --study convergence without --force: each is a full FE study (the
+#: default is 3); a long list ran for days.
+MAX_FACTORS = 10
 
 
 def check_refine(value: float, name: str, *, force: bool = False) -> None:
@@ -111,6 +114,9 @@ def _check_sizes(args) -> None:
         if not _m.isfinite(v) or not 1e-4 <= v <= 1.0:
             raise UserError(f"patch half-width {v!r} mm must be in [0.0001, 1] mm "
                             "(--patch-half-width-mm / --patch-sizes-mm)")
+    from synth.checks import check_count
+
+    check_count("--factors", len(args.factors), MAX_FACTORS, "fe.MAX_FACTORS", args.force)
     if args.positions > MAX_POSITIONS and not args.force:
         raise UserError(f"--positions {args.positions} is above the cap of {MAX_POSITIONS} "
                         "(fe.MAX_POSITIONS); use --force to run it anyway")

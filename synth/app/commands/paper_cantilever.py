@@ -15,6 +15,11 @@ NAME = "cantilever"
 HELP = "Appendix A / Fig. 2: cracked cantilever, straight vs oblique limiting line vs FE"
 
 
+#: Most crack depths without --force (the paper's are 6): each is an FE solve of the
+#: cantilever, so a long --depth-ratio list ran for hours.
+MAX_DEPTHS = 50
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("gearcm-out/paper-cantilever"),
                         help="output folder")
@@ -32,6 +37,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> dict:
     # the mesh's cap, before gmsh starts (as gearcm fe's: elements grow as 1/refine^2)
     check_refine(args.refine, "--refine", force=args.force)
+    from synth.checks import check_count
+
+    check_count("--depth-ratio", len(args.depth_ratio or ()), MAX_DEPTHS,
+                "paper_cantilever.MAX_DEPTHS", args.force)
     # before the work: its tables never land in another command's folder
     from synth.folders import check_folder, prepare_folder
 

@@ -10,10 +10,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from synth.app.cli import add_force_option
 from synth.choices import BODY_MODELS, PAPER_STUDY_ANGLES, PAPER_STUDY_LEVELS
 
 NAME = "stiffness"
 HELP = "validation study: every crack model against FE on the strict metric, both bodies"
+#: Most FE configurations (bodies x levels x angles; the paper's grid is 2 x 4 x 3 = 24) without
+#: --force: each is an FE run over --positions load points, so a long --levels list ran for days.
+MAX_CONFIGS = 200
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,12 +36,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output folder")
     parser.add_argument("--no-figure", action="store_true",
                         help="write the tables only, no figure")
+    add_force_option(parser)
 
 
 def run(args: argparse.Namespace) -> dict:
     # before the work: its tables never land in another command's folder
+    from synth.checks import check_count
     from synth.folders import check_folder, prepare_folder
 
+    check_count("--body x --levels x --angles",
+                len(set(args.body)) * len(args.levels) * len(args.angles), MAX_CONFIGS,
+                "paper_stiffness.MAX_CONFIGS", args.force)
     check_folder(args.out, "paper", allow_unmarked=True)
     from synth.paper.stiffness import study, summary, write_tables
 
