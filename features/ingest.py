@@ -46,6 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
+from synth.crack import MAX_CRACK_LEVEL
+
 from .options import default_teeth
 
 FORMATS = ("wav", "csv", "tdms", "hdf5")
@@ -125,9 +127,10 @@ class IngestOptions:
             v = getattr(self, name)
             if v is not None and not (np.isfinite(v) and v > 0):
                 raise ValueError(f"IngestOptions.{name} = {v!r} must be a positive number")
-        if self.crack_level_pct is not None and not 0 <= self.crack_level_pct <= 100:
+        # the same range as every other command's crack level (synth.crack.MAX_CRACK_LEVEL)
+        if self.crack_level_pct is not None and not 0 <= self.crack_level_pct <= MAX_CRACK_LEVEL:
             raise ValueError(f"IngestOptions.crack_level_pct = {self.crack_level_pct!r} must be "
-                             "in [0, 100]")
+                             f"in [0, {MAX_CRACK_LEVEL:g}]")
         if self.healthy and self.crack_level_pct not in (None, 0, 0.0):
             raise ValueError("healthy recordings have crack level 0; drop crack_level_pct")
         if self.teeth is None:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import argparse
 
-from synth.app.cli import UserError
+from synth.app.cli import UserError, positive_number, ranged_float
 
 NAME = "ingest"
 # The formats of features.ingest, named here so that --help needs no numpy.
@@ -32,25 +32,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "CHANNEL; HDF5: dataset path); default %(default)s")
     parser.add_argument("--tach-channel", default="tach",
                         help="tachometer channel (default %(default)s); ignored with --rpm")
-    parser.add_argument("--rpm", type=float, default=None,
+    parser.add_argument("--rpm", type=ranged_float("rpm", "--rpm"), default=None,
                         help="stated constant speed of the tachometer's shaft in rpm (no "
                              "tachometer channel; default: from the tachometer channel)")
-    parser.add_argument("--torque", type=float, default=None,
+    parser.add_argument("--torque", type=ranged_float("torque_nm", "--torque"), default=None,
                         help="load in N m (if known; default: unknown)")
-    parser.add_argument("--fs", type=float, default=None,
+    parser.add_argument("--fs", type=ranged_float("fs_hz", "--fs"), default=None,
                         help="sampling rate in Hz (checked against the file's own; default: the "
                              "file's own, required for CSV without a time column)")
-    parser.add_argument("--pulses-per-rev", type=int, default=1,
+    parser.add_argument("--pulses-per-rev", type=positive_number("--pulses-per-rev", whole=True),
+                        default=1,
                         help="tachometer pulses per revolution (default %(default)s)")
-    parser.add_argument("--teeth", type=int, default=None,
+    parser.add_argument("--teeth", type=positive_number("--teeth", whole=True), default=None,
                         help="teeth of the gear on the tachometer's shaft (default: the "
                              "paper's pinion)")
-    parser.add_argument("--teeth-out", type=int, default=None,
+    parser.add_argument("--teeth-out", type=positive_number("--teeth-out", whole=True),
+                        default=None,
                         help="teeth of the mating gear (default: not recorded)")
-    parser.add_argument("--record-s", type=float, default=None,
+    parser.add_argument("--record-s", type=positive_number("--record-s"), default=None,
                         help="cut each recording into records of this many seconds "
                              "(default: one record per file)")
-    parser.add_argument("--crack-level", type=float, default=None,
+    parser.add_argument("--crack-level", type=ranged_float("crack_level_pct", "--crack-level"),
+                        default=None,
                         help="crack level of every record in percent (default: unknown)")
     parser.add_argument("--healthy", action="store_true",
                         help="the recordings are the machine's healthy baseline (commissioning)")
@@ -68,6 +71,8 @@ def run(args: argparse.Namespace) -> dict:
 
     if not (math.isfinite(args.max_mb) and args.max_mb > 0):
         raise UserError(f"--max-mb must be a positive number of MiB, got {args.max_mb!r}")
+    if args.healthy and args.crack_level not in (None, 0.0):
+        raise UserError("--healthy recordings have crack level 0; drop --crack-level")
     try:
         opts = IngestOptions(channel=args.channel,
                              tach_channel=None if args.rpm is not None else args.tach_channel,

@@ -26,6 +26,7 @@ import argparse
 import ast
 import copy
 import json
+import math
 import os
 import sys
 from importlib import import_module
@@ -91,15 +92,18 @@ def add_crack_options(parser: argparse.ArgumentParser, *, level_default: float |
     which says what they are in ``level_default_text``.
     """
     if multi_level:
-        parser.add_argument("--crack-level", type=float, nargs="+",
+        parser.add_argument("--crack-level", type=ranged_float("crack_level_pct", "--crack-level"),
+                            nargs="+",
                             default=None if level_default is None else [level_default],
                             help="crack level(s) in percent of the full crack"
                                  + (f" (default: {level_default_text})"
                                     if level_default_text else ""))
     else:
-        parser.add_argument("--crack-level", type=float, default=level_default,
+        parser.add_argument("--crack-level", type=ranged_float("crack_level_pct", "--crack-level"),
+                            default=level_default,
                             help="crack level in percent of the full crack")
-    parser.add_argument("--crack-angle", type=float, default=angle_default,
+    parser.add_argument("--crack-angle", type=ranged_float("crack_angle_deg", "--crack-angle"),
+                        default=angle_default,
                         help="crack angle from the tooth's y axis in degrees")
     parser.add_argument("--limiting-line", choices=CRACK_MODELS, default=model_default,
                         help="crack model: a limiting line of the cracked section or the FE "
@@ -195,6 +199,36 @@ def non_negative_int(option: str):
         if value < 0:
             raise argparse.ArgumentTypeError(f"{option} must be a whole number >= 0, "
                                              f"got {text!r}")
+        return value
+    return parse
+
+
+def ranged_float(name: str, option: str):
+    """An argparse ``type`` for a number inside ``synth.checks.RANGES[name]`` whose error names
+    ``option`` (``--crack-level``), not the dataclass field it becomes."""
+    def parse(text: str) -> float:
+        from synth.checks import check_value  # here: --help must not import numpy
+        from synth.exceptions import InputError
+
+        try:
+            return check_value(name, text, option)
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return parse
+
+
+def positive_number(option: str, *, whole: bool = False):
+    """An argparse ``type`` for a finite number > 0 (``whole``: a whole number >= 1) whose
+    error names ``option``."""
+    def parse(text: str) -> float | int:
+        kind = "whole number >= 1" if whole else "positive number"
+        try:
+            value = int(text) if whole else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{option} must be a {kind}, got {text!r}") \
+                from None
+        if not (math.isfinite(value) and value > 0):
+            raise argparse.ArgumentTypeError(f"{option} must be a {kind}, got {text!r}")
         return value
     return parse
 

@@ -20,6 +20,7 @@ from synth.app.cli import (
     add_force_option,
     add_operating_options,
     crack_mouth_term,
+    ranged_float,
 )
 from synth.choices import (
     BODY_MODELS,
@@ -69,9 +70,11 @@ def add_pair_arguments(parser: argparse.ArgumentParser) -> None:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_pair_arguments(parser)
     c = parser.add_argument_group("crack on pinion tooth 0")
-    c.add_argument("--crack-level", type=float, default=50.0,
+    c.add_argument("--crack-level", type=ranged_float("crack_level_pct", "--crack-level"),
+                   default=50.0,
                    help="crack level in percent of the full crack (0: healthy only)")
-    c.add_argument("--crack-angle", type=float, default=20.0, help="crack angle [deg]")
+    c.add_argument("--crack-angle", type=ranged_float("crack_angle_deg", "--crack-angle"),
+                   default=20.0, help="crack angle [deg]")
     c.add_argument("--limiting-line", choices=CRACK_MODELS, nargs="+", default=None,
                    help="crack model(s) to draw (default: every model with a calibration "
                         "table for the pair and body, else straight and parabolic)")
