@@ -47,8 +47,13 @@ from pathlib import Path
 import numpy as np
 
 from synth.crack import MAX_CRACK_LEVEL
+from synth.exceptions import InputError
 
 from .options import default_teeth
+
+
+class IngestError(InputError):
+    """A recording or an ingest option that cannot be read as stated (bad input, exit 2)."""
 
 FORMATS = ("wav", "csv", "tdms", "hdf5")
 SUFFIXES = {".wav": "wav", ".csv": "csv", ".txt": "csv", ".tdms": "tdms", ".h5": "hdf5",
@@ -126,38 +131,38 @@ class IngestOptions:
         for name in ("fs_hz", "rpm", "torque_nm", "record_s"):
             v = getattr(self, name)
             if v is not None and not (np.isfinite(v) and v > 0):
-                raise ValueError(f"IngestOptions.{name} = {v!r} must be a positive number")
+                raise IngestError(f"IngestOptions.{name} = {v!r} must be a positive number")
         # the same range as every other command's crack level (synth.crack.MAX_CRACK_LEVEL)
         if self.crack_level_pct is not None and not 0 <= self.crack_level_pct <= MAX_CRACK_LEVEL:
-            raise ValueError(f"IngestOptions.crack_level_pct = {self.crack_level_pct!r} must be "
-                             f"in [0, {MAX_CRACK_LEVEL:g}]")
+            raise IngestError(f"IngestOptions.crack_level_pct = {self.crack_level_pct!r} must be "
+                              f"in [0, {MAX_CRACK_LEVEL:g}]")
         if self.healthy and self.crack_level_pct not in (None, 0, 0.0):
-            raise ValueError("healthy recordings have crack level 0; drop crack_level_pct")
+            raise IngestError("healthy recordings have crack level 0; drop crack_level_pct")
         if self.teeth is None:
             object.__setattr__(self, "teeth", default_teeth())
         for name in ("pulses_per_rev", "teeth"):
             v = getattr(self, name)
             if int(v) != v or v < 1:
-                raise ValueError(f"IngestOptions.{name} = {v!r} must be a positive whole number")
+                raise IngestError(f"IngestOptions.{name} = {v!r} must be a positive whole number")
         if self.tach_channel is None and self.rpm is None:
-            raise ValueError("no tachometer channel and no stated speed: give the tachometer "
-                             "channel or rpm")
+            raise IngestError("no tachometer channel and no stated speed: give the tachometer "
+                              "channel or rpm")
 
 
 def _check_size(path: Path, max_bytes: int) -> None:
     if not path.is_file():
-        raise ValueError(f"{path}: no such file")
+        raise IngestError(f"{path}: no such file")
     size = path.stat().st_size
     if size > max_bytes:
-        raise ValueError(f"{path}: {size / 2**20:.1f} MiB is larger than the limit of "
-                         f"{max_bytes / 2**20:.1f} MiB (raise it with --max-mb, or cut the file)")
+        raise IngestError(f"{path}: {size / 2**20:.1f} MiB is larger than the limit of "
+                          f"{max_bytes / 2**20:.1f} MiB (raise it with --max-mb, or cut the file)")
     if size == 0:
-        raise ValueError(f"{path}: the file is empty")
+        raise IngestError(f"{path}: the file is empty")
 
 
 def _channel(found: dict[str, np.ndarray], name: str, path: Path, what: str) -> np.ndarray:
     if name not in found:
-        raise ValueError(f"{path}: no {what} channel {name!r}; channels: {sorted(found)}")
+        raise IngestError(f"{path}: no {what} channel {name!r}; channels: {sorted(found)}")
     return found[name]
 
 
@@ -171,7 +176,7 @@ def _read_wav(path: Path) -> tuple[dict[str, np.ndarray], float | None]:
             warnings.simplefilter("ignore", wavfile.WavFileWarning)
             rate, data = wavfile.read(str(path), mmap=False)
     except Exception as exc:  # scipy raises ValueError, OSError, even UnboundLocalError
-        raise ValueError(f"{path}: not a readable WAV file ({type(exc).__name__}: {exc})") \
+        raise IngestError(f"{path}: not a readable WAV file ({type(exc).__name__}: {exc})") \
             from None
     data = np.asarray(data)
     if data.ndim == 1:
@@ -199,34 +204,34 @@ def _read_csv(path: Path) -> tuple[dict[str, np.ndarray], float | None]:
     try:
         df = pd.read_csv(path)
     except Exception as exc:  # pandas raises several parser errors
-        raise ValueError(f"{path}: not a readable CSV file ({type(exc).__name__}: {exc})") \
+        raise IngestError(f"{path}: not a readable CSV file ({type(exc).__name__}: {exc})") \
             from None
     names = [str(c).strip() for c in df.columns]
     if all(_is_number(c) for c in names) and names != [str(i) for i in range(len(names))]:
         # pandas took the first samples for the column names: say so rather than lose them
         # (columns named 0, 1, ... are a header: pandas writes integer column names so)
-        raise ValueError(f"{path}: no header row (the first line holds numbers); add a first "
-                         "line naming the columns, e.g. time_s,accel_y,tach")
+        raise IngestError(f"{path}: no header row (the first line holds numbers); add a first "
+                          "line naming the columns, e.g. time_s,accel_y,tach")
     if len(df) == 0:
-        raise ValueError(f"{path}: no samples (only a header line)")
+        raise IngestError(f"{path}: no samples (only a header line)")
     found = {}
     for c in df.columns:
         col = pd.to_numeric(df[c], errors="coerce")
         if col.isna().any():
             bad = int(col.isna().sum())
-            raise ValueError(f"{path}: column {c!r} has {bad} empty or non-numeric value(s) "
-                             "(columns of different lengths?)")
+            raise IngestError(f"{path}: column {c!r} has {bad} empty or non-numeric value(s) "
+                              "(columns of different lengths?)")
         found[str(c).strip()] = col.to_numpy(dtype=np.float64)
     rate = None
     for t in TIME_COLUMNS:
         if t in found:
             dt = np.diff(found[t])
             if dt.size == 0 or not np.all(dt > 0):
-                raise ValueError(f"{path}: time column {t!r} is not strictly increasing")
+                raise IngestError(f"{path}: time column {t!r} is not strictly increasing")
             step = float(np.median(dt))
             if np.max(np.abs(dt - step)) > 1e-3 * step:
-                raise ValueError(f"{path}: time column {t!r} is not uniformly sampled (steps "
-                                 f"{dt.min():.6g} to {dt.max():.6g} s); resample it first")
+                raise IngestError(f"{path}: time column {t!r} is not uniformly sampled (steps "
+                                  f"{dt.min():.6g} to {dt.max():.6g} s); resample it first")
             # to 9 significant digits: a text time column carries no more, and a rate of
             # 12800.000000002 Hz would be another rate than the file means
             rate = float(f"{1.0 / step:.9g}")
@@ -238,12 +243,12 @@ def _read_tdms(path: Path) -> tuple[dict[str, np.ndarray], float | None]:
     try:
         from nptdms import TdmsFile
     except ImportError:
-        raise ValueError(f"{path}: reading TDMS needs npTDMS: pip install 'gearcm[daq]'") \
+        raise IngestError(f"{path}: reading TDMS needs npTDMS: pip install 'gearcm[daq]'") \
             from None
     try:
         tdms = TdmsFile.read(str(path))
     except Exception as exc:  # npTDMS raises several types on a bad file
-        raise ValueError(f"{path}: not a readable TDMS file ({type(exc).__name__}: {exc})") \
+        raise IngestError(f"{path}: not a readable TDMS file ({type(exc).__name__}: {exc})") \
             from None
     found, rates = {}, {}
     for group in tdms.groups():
@@ -261,7 +266,7 @@ def _read_hdf5(path: Path) -> tuple[dict[str, np.ndarray], float | None]:
     try:
         import h5py
     except ImportError:
-        raise ValueError(f"{path}: reading HDF5 needs h5py: pip install 'gearcm[daq]'") from None
+        raise IngestError(f"{path}: reading HDF5 needs h5py: pip install 'gearcm[daq]'") from None
     found, rates = {}, {}
     try:
         with h5py.File(str(path), "r") as f:
@@ -279,7 +284,7 @@ def _read_hdf5(path: Path) -> tuple[dict[str, np.ndarray], float | None]:
 
             f.visititems(visit)
     except OSError as exc:
-        raise ValueError(f"{path}: not a readable HDF5 file ({exc})") from None
+        raise IngestError(f"{path}: not a readable HDF5 file ({exc})") from None
     return found, rates or file_rate
 
 
@@ -290,8 +295,8 @@ def read_recording(path: str | Path, options: IngestOptions | None = None,
     path = Path(path)
     fmt = fmt or SUFFIXES.get(path.suffix.lower())
     if fmt not in FORMATS:
-        raise ValueError(f"{path}: unknown recording format {path.suffix!r}; known: "
-                         f"{sorted(SUFFIXES)} (or give the format)")
+        raise IngestError(f"{path}: unknown recording format {path.suffix!r}; known: "
+                          f"{sorted(SUFFIXES)} (or give the format)")
     _check_size(path, o.max_bytes)
     found, rate = {"wav": _read_wav, "csv": _read_csv, "tdms": _read_tdms,
                    "hdf5": _read_hdf5}[fmt](path)
@@ -300,26 +305,26 @@ def read_recording(path: str | Path, options: IngestOptions | None = None,
     if tach is None and o.rpm is None:
         why = "no tachometer channel" if o.tach_channel is None else \
             f"no tachometer channel {o.tach_channel!r} (channels: {sorted(found)})"
-        raise ValueError(f"{path}: {why} and no stated speed; give --tach-channel or --rpm")
+        raise IngestError(f"{path}: {why} and no stated speed; give --tach-channel or --rpm")
     if isinstance(rate, dict):
         rates = {rate.get(o.channel)} | ({rate.get(o.tach_channel)} if tach is not None else set())
         rates.discard(None)
         if len(rates) > 1:
-            raise ValueError(f"{path}: the vibration and tachometer channels have different "
-                             f"rates {sorted(rates)} Hz")
+            raise IngestError(f"{path}: the vibration and tachometer channels have different "
+                              f"rates {sorted(rates)} Hz")
         rate = rates.pop() if rates else None
     if rate is not None and o.fs_hz is not None and not np.isclose(rate, o.fs_hz, rtol=1e-6):
-        raise ValueError(f"{path}: the file is sampled at {rate:.6g} Hz, the stated rate is "
-                         f"{o.fs_hz:.6g} Hz (wrong rate?)")
+        raise IngestError(f"{path}: the file is sampled at {rate:.6g} Hz, the stated rate is "
+                          f"{o.fs_hz:.6g} Hz (wrong rate?)")
     fs = rate if rate is not None else o.fs_hz
     if fs is None:
-        raise ValueError(f"{path}: the file does not give its sampling rate; give --fs")
+        raise IngestError(f"{path}: the file does not give its sampling rate; give --fs")
     if tach is not None and tach.size != signal.size:
-        raise ValueError(f"{path}: the vibration channel has {signal.size} samples and the "
-                         f"tachometer {tach.size}: the channels must be sampled together")
+        raise IngestError(f"{path}: the vibration channel has {signal.size} samples and the "
+                          f"tachometer {tach.size}: the channels must be sampled together")
     for what, x in (("vibration", signal), ("tachometer", tach)):
         if x is not None and not np.all(np.isfinite(x)):
-            raise ValueError(f"{path}: the {what} channel holds NaN or infinite samples")
+            raise IngestError(f"{path}: the {what} channel holds NaN or infinite samples")
     return Recording(path.stem, float(fs), signal, tach, o.unit, str(path))
 
 
@@ -333,11 +338,11 @@ def _records(rec: Recording, o: IngestOptions) -> list[tuple[str, np.ndarray, np
     n = rec.signal.size
     tach = rec.tach if rec.tach is not None else stated_speed_tach(n, rec.fs_hz, o.rpm)
     if tach.max() == tach.min():
-        raise ValueError(f"{rec.source}: the tachometer channel is constant: it has no pulses")
+        raise IngestError(f"{rec.source}: the tachometer channel is constant: it has no pulses")
     length = n if o.record_s is None else int(round(o.record_s * rec.fs_hz))
     if length < 16 or length > n:
-        raise ValueError(f"{rec.source}: records of {o.record_s} s need {length} samples; the "
-                         f"recording has {n}")
+        raise IngestError(f"{rec.source}: records of {o.record_s} s need {length} samples; the "
+                          f"recording has {n}")
     out = []
     for k, start in enumerate(range(0, n - length + 1, length)):
         name = rec.name if length == n else f"{rec.name}#{k:04d}"
@@ -350,8 +355,8 @@ def _speed_rpm(tach: np.ndarray, fs: float, ppr: int, name: str) -> float:
 
     t = pulse_times(tach, fs)
     if t.size < 2 * ppr + 1:
-        raise ValueError(f"record {name}: {max((t.size - 1) // ppr, 0)} revolution(s) between "
-                         "tachometer pulses; a record needs at least two (longer records)")
+        raise IngestError(f"record {name}: {max((t.size - 1) // ppr, 0)} revolution(s) between "
+                          "tachometer pulses; a record needs at least two (longer records)")
     return float(60.0 * (t.size - 1) / ppr / (t[-1] - t[0]))
 
 
@@ -372,13 +377,13 @@ def ingest(files: Sequence[str | Path], out_dir: str | Path,
     o = IngestOptions() if options is None else options
     out = Path(out_dir)
     if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise ValueError(f"{out} is not empty; use --overwrite or another folder")
+        raise IngestError(f"{out} is not empty; use --overwrite or another folder")
     if overwrite:
         # before reading anything: --overwrite replaces a dataset folder only, never a feature
         # table, another command's folder or the user's own files
         check_folder(out, "dataset")
     if not files:
-        raise ValueError("no recording files given")
+        raise IngestError("no recording files given")
     rows = []
     digest = hashlib.sha256()
     for f in files:

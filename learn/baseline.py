@@ -110,6 +110,7 @@ import pandas as pd
 
 from learn import choices
 from learn.data import record_keys
+from synth.exceptions import InputError
 from synth.params import paper_pair
 
 #: Columns that must be equal for a baseline record to describe the same machine and
@@ -562,7 +563,7 @@ def _least_squares_scale(excess: np.ndarray, template: np.ndarray, variance: np.
 
 def _twin_values(table: pd.DataFrame) -> list:
     if TWIN_COLUMN not in table.columns:
-        raise ValueError(f"the table has no {TWIN_COLUMN!r} column for the twin-referenced "
+        raise InputError(f"the table has no {TWIN_COLUMN!r} column for the twin-referenced "
                          "residual: add it with learn.twin.add_twin_columns (gearcm run "
                          "--feature-set resid-snr-twin does)")
     return table[TWIN_COLUMN].tolist()
@@ -573,7 +574,7 @@ def _twin_profile(value, harmonics: int) -> tuple[np.ndarray, np.ndarray, np.nda
     (:data:`PROFILE_FLOOR`) where the twin resolves them."""
     v = np.asarray(value, dtype=float)
     if v.ndim != 1 or v.size % 2:
-        raise ValueError(f"{TWIN_COLUMN}: {v.shape} values, expected 2 H")
+        raise InputError(f"{TWIN_COLUMN}: {v.shape} values, expected 2 H")
     half = v.size // 2
     phi, beta = v[:min(harmonics, half)], v[half:half + min(harmonics, half)]
     kept = crack_profile(harmonics)[2][:phi.size] & np.isfinite(phi) & np.isfinite(beta)
@@ -642,13 +643,13 @@ def split_baseline(table: pd.DataFrame, select: str = "auto",
         (commissioning at a few points; the others match the nearest)
     """
     if select not in SELECTIONS:
-        raise ValueError(f"baseline selection {select!r}; allowed: {SELECTIONS}")
+        raise InputError(f"baseline selection {select!r}; allowed: {SELECTIONS}")
     healthy = table["crack_level_pct"].to_numpy(dtype=float) == 0.0
     select = resolve_selection(table, select)
     mask = healthy.copy()
     if select == "repeat0":
         if "repeat" not in table.columns:
-            raise ValueError("baseline selection 'repeat0' needs a repeat column")
+            raise InputError("baseline selection 'repeat0' needs a repeat column")
         mask &= table["repeat"].to_numpy() == 0
     elif select == "one":
         cols = [c for c in (*MACHINE_COLUMNS, *OPERATING_COLUMNS) if c in table.columns]
@@ -667,7 +668,7 @@ def split_baseline(table: pd.DataFrame, select: str = "auto",
                       strict=True))
         mask &= np.array([p in pts for p in op], dtype=bool)
     if not mask.any():
-        raise ValueError("no baseline records: the table has no healthy record for the "
+        raise InputError("no baseline records: the table has no healthy record for the "
                          f"selection {select!r}")
     return (table.loc[mask].reset_index(drop=True), table.loc[~mask].reset_index(drop=True))
 
@@ -722,13 +723,13 @@ class HealthyBaseline:
     def from_table(cls, baseline: pd.DataFrame, features: Sequence[str]) -> HealthyBaseline:
         """A baseline from healthy records (crack level 0) and the features to reference."""
         if len(baseline) == 0:
-            raise ValueError("the baseline holds no record")
+            raise InputError("the baseline holds no record")
         if "crack_level_pct" in baseline.columns and \
                 (baseline["crack_level_pct"].to_numpy(dtype=float) != 0).any():
-            raise ValueError("a healthy baseline holds only crack level 0 records")
+            raise InputError("a healthy baseline holds only crack level 0 records")
         for c in OPERATING_COLUMNS:
             if c not in baseline.columns:
-                raise ValueError(f"the baseline has no {c!r} column (operating point)")
+                raise InputError(f"the baseline has no {c!r} column (operating point)")
         feats = [f for f in features if f not in NOT_REFERENCED and f in baseline.columns]
         machine = tuple(c for c in MACHINE_COLUMNS if c in baseline.columns)
         extra = [AVERAGE_COLUMN] if AVERAGE_COLUMN in baseline.columns else []
@@ -877,7 +878,7 @@ class HealthyBaseline:
                 "records (learn.baseline.split_baseline)")
         missing = [f for f in self.features if f not in table.columns]
         if missing:
-            raise ValueError(f"the table lacks baseline-referenced features {missing[:5]}")
+            raise InputError(f"the table lacks baseline-referenced features {missing[:5]}")
         machine = tuple(c for c in self.machine_columns if c in table.columns)
         b_machine = _machine(self.table, machine)
         t_machine = _machine(table, machine)
@@ -889,7 +890,7 @@ class HealthyBaseline:
         tq = table["torque_nm"].to_numpy(dtype=float)
         with_avg = residual and AVERAGE_COLUMN in self.table.columns
         if with_avg and AVERAGE_COLUMN not in table.columns:
-            raise ValueError(f"the table has no {AVERAGE_COLUMN!r} column for the baseline "
+            raise InputError(f"the table has no {AVERAGE_COLUMN!r} column for the baseline "
                              "residual (gearcm features with the order domain writes it)")
         by_machine: dict[tuple, np.ndarray] = {}
         for i, m in enumerate(b_machine):
@@ -908,7 +909,7 @@ class HealthyBaseline:
         averages = table[AVERAGE_COLUMN].tolist() if with_avg else None
         with_noise = noise and with_avg and NOISE_COLUMN in self.table.columns
         if with_noise and NOISE_COLUMN not in table.columns:
-            raise ValueError(f"the table has no {NOISE_COLUMN!r} column for the baseline's "
+            raise InputError(f"the table has no {NOISE_COLUMN!r} column for the baseline's "
                              "noise-referenced residual (gearcm features writes it)")
         noises = table[NOISE_COLUMN].tolist() if with_noise else None
         # the lines' leak where both tables carry it (tables written before it: none)
@@ -930,7 +931,7 @@ class HealthyBaseline:
             if rows is None:
                 what = dict(zip(machine, t_machine[i], strict=True))
                 who = table["scenario_id"].iloc[i] if "scenario_id" in table else i
-                raise ValueError(f"record {who}: no baseline record of its machine / "
+                raise InputError(f"record {who}: no baseline record of its machine / "
                                  f"measurement {what}")
             d = operating_distance(rpm[i], tq[i], b_rpm[rows], b_tq[rows])
             best = rows[np.isclose(d, d.min(), rtol=0, atol=1e-12)]
@@ -959,19 +960,19 @@ class HealthyBaseline:
             if with_avg:
                 a = np.asarray(averages[i], dtype=float)
                 if a.shape != avg.shape:
-                    raise ValueError(f"record {i}: its {AVERAGE_COLUMN} has {a.size} points, the "
+                    raise InputError(f"record {i}: its {AVERAGE_COLUMN} has {a.size} points, the "
                                      f"baseline's {avg.size} (another gear pair or band)")
                 resid[i] = baseline_residual(a, avg, int(teeth[i]))
                 if with_noise:
                     nz = np.asarray(noises[i], dtype=float)
                     if nz.shape != b_noise.shape:
-                        raise ValueError(f"record {i}: its {NOISE_COLUMN} has {nz.size} bands, "
+                        raise InputError(f"record {i}: its {NOISE_COLUMN} has {nz.size} bands, "
                                          f"the baseline's {b_noise.size}")
                     lines = None
                     if with_leak:
                         lk = line_spectrum(leaks[i])
                         if lk.shape != b_leak.shape:
-                            raise ValueError(f"record {i}: its {LEAK_COLUMN} has {lk.size} "
+                            raise InputError(f"record {i}: its {LEAK_COLUMN} has {lk.size} "
                                              f"orders, the baseline's {b_leak.size}")
                         lines = (lk, b_leak)
                     ratio = getattr(self, "line_noise_ratio", LINE_NOISE_RATIO)

@@ -42,3 +42,19 @@ def test_ingest_crack_level_has_every_commands_range(tmp_path, capsys):
     assert gearcm([*argv, str(tmp_path / "a"), "--crack-level", "80"]) == 2
     assert "--crack-level" in capsys.readouterr().err
     assert main([*argv, str(tmp_path / "b"), "--crack-level", "50"]) == 0
+
+
+@pytest.mark.parametrize("command, target", [("ingest", "features.ingest.ingest"),
+                                             ("predict", "learn.commands.predict.predict_files")])
+def test_a_bug_is_not_reported_as_bad_input(command, target, tmp_path, monkeypatch, capsys):
+    """A plain ValueError inside the work is a bug (exit 1), not the user's input (exit 2)."""
+    def broken(*args, **kwargs):
+        raise ValueError("operands could not be broadcast together")
+
+    monkeypatch.setattr(target, broken)
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+    path = write("csv", tmp_path / "a.csv", *recording(0.0, seconds=2.0))
+    argv = {"ingest": ["ingest", str(path), "--out", str(tmp_path / "o")],
+            "predict": ["predict", str(tmp_path / "m"), str(path), "--out", str(tmp_path / "o")]}
+    assert main(argv[command]) == 1
+    assert "internal error" in capsys.readouterr().err

@@ -73,17 +73,16 @@ def run(args: argparse.Namespace) -> dict:
         raise UserError(f"--max-mb must be a positive number of MiB, got {args.max_mb!r}")
     if args.healthy and args.crack_level not in (None, 0.0):
         raise UserError("--healthy recordings have crack level 0; drop --crack-level")
-    try:
-        opts = IngestOptions(channel=args.channel,
-                             tach_channel=None if args.rpm is not None else args.tach_channel,
-                             fs_hz=args.fs, rpm=args.rpm, torque_nm=args.torque,
-                             pulses_per_rev=args.pulses_per_rev, teeth=args.teeth,
-                             teeth_out=args.teeth_out, record_s=args.record_s,
-                             crack_level_pct=args.crack_level, healthy=args.healthy,
-                             unit=args.unit, max_bytes=int(args.max_mb * 2**20))
-        summary = ingest(args.files, args.out, opts, fmt=args.format, overwrite=args.overwrite)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
+    # The options are checked by their argparse types (errors name the option); IngestOptions
+    # and ingest raise InputError for bad input.  Any other error is a bug, reported as one.
+    opts = IngestOptions(channel=args.channel,
+                         tach_channel=None if args.rpm is not None else args.tach_channel,
+                         fs_hz=args.fs, rpm=args.rpm, torque_nm=args.torque,
+                         pulses_per_rev=args.pulses_per_rev, teeth=args.teeth,
+                         teeth_out=args.teeth_out, record_s=args.record_s,
+                         crack_level_pct=args.crack_level, healthy=args.healthy,
+                         unit=args.unit, max_bytes=int(args.max_mb * 2**20))
+    summary = ingest(args.files, args.out, opts, fmt=args.format, overwrite=args.overwrite)
     if not args.json:
         print(f"{summary['records']} records from {len(summary['files'])} file(s) -> "
               f"{summary['out']}")

@@ -24,7 +24,7 @@ import json
 import sys
 from pathlib import Path
 
-from synth.app.cli import UserError
+from synth.exceptions import InputError
 
 NAME = "predict"
 HELP = "predict the crack severity of every record of a feature table or dataset"
@@ -78,7 +78,7 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
 
     trained = load_model(model)
     if baseline is not None and trained.mode != "baseline":
-        raise ValueError(f"--baseline: {model} is a {trained.mode}-mode model, which reads no "
+        raise InputError(f"--baseline: {model} is a {trained.mode}-mode model, which reads no "
                          "baseline (gearcm train --mode baseline makes one that does); leave "
                          "--baseline out")
     data = Path(data)
@@ -96,7 +96,7 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
         else:
             if "crack_level_pct" not in table.columns or \
                     not (table["crack_level_pct"].fillna(-1) == 0).any():
-                raise ValueError("this model compares with the machine's healthy baseline: "
+                raise InputError("this model compares with the machine's healthy baseline: "
                                  "give --baseline (healthy commissioning records)")
             base, table = split_baseline(table, "repeat0")
         n_base = len(base)
@@ -122,11 +122,9 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
 
 
 def run(args: argparse.Namespace) -> dict:
-    try:
-        summary = predict_files(args.model, args.data, args.out, baseline=args.baseline,
-                                workers=args.workers)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
+    # bad input raises InputError (exit 2); any other error is a bug and reported as one
+    summary = predict_files(args.model, args.data, args.out, baseline=args.baseline,
+                            workers=args.workers)
     if summary["off_baseline_point"]:
         # the residual of a record against another operating point's baseline is not a
         # crack's: say so, whatever the output format (stderr)
