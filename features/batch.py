@@ -38,7 +38,7 @@ from . import gear_metrics as gm
 from .indicators import INDICATOR_NAMES, as_signal, indicators
 from .indicators import percent_difference as _pdiff
 from .options import TACH_KINDS, FeatureOptions, default_teeth
-from .order import AngularPlan, angular_plan, band_limit, band_noise_and_leak, common_band
+from .order import AngularPlan, angular_plan, band_limit, band_noise_and_leak_batch, common_band
 from .resample import SplineSampler, spline_coefficients
 from .spectral import max_mesh_harmonic, peak_amplitudes
 from .tsa import TsaPlan, constant_speed_pulses, pulse_times, steady_pulses, tsa_plan
@@ -349,14 +349,13 @@ def _analyse_group(recs: list[_Record], na4s: list, nb4s: list) -> list[RecordAn
                 # the stored average: a wider band, orders above the record's Nyquist zero
                 band, points = common_band(o.teeth, o.average_harmonics)
                 order_avg = band_limit(ang, min(band, ang.shape[-1] // 2 - 1), points)
-                # and the noise and the lines' leak it holds (one record at a time: the
-                # same bits whatever the batch)
+                # and the noise and the lines' leak it holds (the records' searches in
+                # lockstep: the same bits whatever the batch)
                 ap = plan.angular
-                order_noise, order_leak = zip(*(band_noise_and_leak(
-                    np.ascontiguousarray(samples[:, k]).reshape(ap.revolutions,
-                                                                ap.points_per_rev),
-                    o.teeth, o.average_harmonics, points) for k in range(len(recs))),
-                    strict=True)
+                order_noise, order_leak = zip(*band_noise_and_leak_batch(
+                    np.ascontiguousarray(samples.T).reshape(len(recs), ap.revolutions,
+                                                            ap.points_per_rev),
+                    o.teeth, o.average_harmonics, points), strict=True)
     names = list(cols)
     results = []
     for k in range(len(recs)):

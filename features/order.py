@@ -730,15 +730,24 @@ def _fit_position(spec: np.ndarray, peak: int, r: int, n: int) -> float:
 
 
 def _fit_positions(spec: np.ndarray, peaks: list[int], r: int, n: int) -> list[float]:
-    """[:func:`_fit_position` of each peak], the grid stage of the fits whose bins lie inside
-    the spectrum done together, as many at a time as read the same number of bins (the
-    same values: every step is element by element or along one fit's bins)."""
+    """[:func:`_fit_position` of each peak]: :func:`_fit_positions_of` on one spectrum."""
+    return _fit_positions_of(np.asarray(spec)[None], [0] * len(peaks), peaks, r, n)
+
+
+def _fit_positions_of(spectra: np.ndarray, records: list[int], peaks: list[int], r: int,
+                      n: int) -> list[float]:
+    """[:func:`_fit_position` of ``spectra[record]`` about each peak], the grid stage of the
+    fits whose bins lie inside the spectrum done together, as many at a time as read the
+    same number of bins, whatever record they belong to (the same values: every step is
+    element by element or along one fit's bins)."""
     out: dict[int, float] = {}
     half = _FIT_HALF_WIDTH
+    size = spectra.shape[-1]
     pk = np.asarray(peaks, dtype=np.int64)
-    inner = (pk - half >= 0) & (pk + half < spec.size)
+    rec = np.asarray(records, dtype=np.int64)
+    inner = (pk - half >= 0) & (pk + half < size)
     for i in np.flatnonzero(~inner).tolist():
-        out[i] = _fit_position(spec, peaks[i], r, n)
+        out[i] = _fit_position(spectra[records[i]], peaks[i], r, n)
     idx = np.flatnonzero(inner)
     if idx.size:
         window = pk[idx, None] + np.arange(-half, half + 1)
@@ -747,7 +756,7 @@ def _fit_positions(spec: np.ndarray, peaks: list[int], r: int, n: int) -> list[f
         for c in np.unique(count).tolist():
             rows = np.flatnonzero(count == c)
             w = window[rows][keep[rows]].reshape(rows.size, c)
-            y = spec[w]
+            y = spectra[rec[idx[rows], None], w]
             a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * y
             offsets = (pk[idx[rows], None] - w).astype(float)
             captured = _grid_objective(a, offsets, n)
@@ -759,10 +768,6 @@ def _fit_positions(spec: np.ndarray, peaks: list[int], r: int, n: int) -> list[f
     return [out[i] for i in range(len(peaks))]
 
 
-#: Fits whose grid stage :func:`_find_lines` does together at most, on candidates taken in
-#: the order the search would take them (after a fit that leaves the spectrum as it was:
-#: pinned or refused).
-SPECULATIVE_FITS = 16
 
 
 #: Absolute tolerance of the fitted line position m0 [bins] (:func:`_fit_offset`): the
@@ -951,98 +956,172 @@ _PIN_TOLERANCE = 10 * (1.0 / 8000) / 20
 def _find_lines(spectrum, n, r, teeth, harmonics, false_alarm, max_lines):
     """(positions, amplitudes, medians without the lines, pinned orders) of
     :func:`nonsync_lines` (the medians of ``spectrum`` itself when no line is found; None
-    for R < 2).  A fit that ends at its half-bin limit from a synchronous bin qR (a tone
-    within half a bin of order q: :func:`_fit_line`) is no line: it is not subtracted and
-    q is returned among the pinned orders, whose whole content the caller treats as a
-    line's (:func:`band_noise_and_leak`)."""
-    positions, amplitudes, pinned = [], [], set()
+    for R < 2): :func:`_find_lines_batch` of one spectrum."""
+    return _find_lines_batch(np.asarray(spectrum)[None], n, r, teeth, harmonics, false_alarm,
+                             max_lines)[0]
+
+
+def _find_lines_batch(spectra: np.ndarray, n: int, r: int, teeth: int, harmonics: int,
+                      false_alarm: float, max_lines: int) -> list[tuple]:
+    """:func:`_find_lines` of each row of ``spectra`` (B, n // 2 + 1: records of one length,
+    R and tooth count, so one band layout), the records' searches run in lockstep: each
+    step takes every searching record's strongest candidate, and the numpy work of a step
+    (its argmaxes, the fits' grid stage, the band medians and limits of a round) is done
+    for all of them at once, where a record alone paid each call's overhead for itself.
+    Every operation is element by element, along one record's own axis, or one record's
+    own (its subtraction of a line), so a record's lines do not depend on the batch, bit
+    for bit (``tests/test_order.py``).
+
+    A fit that ends at its half-bin limit from a synchronous bin qR (a tone within half a
+    bin of order q: :func:`_fit_line`) is no line: it is not subtracted and q is returned
+    among the pinned orders, whose whole content the caller treats as a line's
+    (:func:`band_noise_and_leak`)."""
+    spectra = np.asarray(spectra)
+    b = spectra.shape[0]
     if r < 2:
-        return np.zeros(0), np.zeros(0, dtype=complex), None, np.zeros(0, dtype=int)
-    power = np.abs(spectrum) ** 2
-    bands = _BandMedians.of(power, r, teeth, harmonics)
-    y = np.array(spectrum, dtype=complex)
-    least = _rounding_power(power, n)
-    fits = 0
+        return [(np.zeros(0), np.zeros(0, dtype=complex), None, np.zeros(0, dtype=int))] * b
+    max_lines = int(max_lines)
+    power = np.abs(spectra) ** 2
+    bands = _band_medians_batch(power, r, teeth, harmonics)
+    y = np.array(spectra, dtype=complex)
+    least = [_rounding_power(power[k], n) for k in range(b)]
+    positions: list[list[float]] = [[] for _ in range(b)]
+    amplitudes: list[list[complex]] = [[] for _ in range(b)]
+    pinned: list[set] = [set() for _ in range(b)]
+    fits = [0] * b
+    inside = bands[0].inside
+
+    def capped(k: int) -> bool:
+        return len(positions[k]) >= max_lines or fits[k] >= 2 * max_lines
+
+    live = list(range(b))
     for _ in range(_ROUNDS):
-        if len(positions) >= int(max_lines) or fits >= 2 * int(max_lines):
-            break            # no fit left: the medians of the lines found stand
-        if not bands.inside.size:
+        live = [k for k in live if not capped(k)]   # no fit left: the medians found stand
+        if not live or not inside.size:
             break
-        o0 = int(bands.lo[bands.inside[0]])
-        tested = y[o0 * r:(o0 + int(bands.counts().sum())) * r].reshape(-1, r)[:, 1:]  # a view
-        tested_power = tested.real ** 2 + tested.imag ** 2
-        if _no_bin_can_pass(tested_power, bands, least, false_alarm):
+        live, search = _round_limits(y, live, bands, least, r, false_alarm)
+        if not live:
             break
-        o0, mean, dof = bands.local_noise()
-        # no record holds less noise than the rounding of its stored samples
-        mean = np.maximum(mean, least)
-        # the least noise mean of each tested order's band (a line's sidelobes are taken
-        # off where they exceed it)
-        floor = _band_floor(mean, bands)
-        # the power each bin must exceed: its mean times the threshold of that mean's
-        # degrees of freedom
-        limit = mean * line_threshold(mean.size, false_alarm, dof)[:, None]
-        found = 0
-        ratio = tested_power / limit
-        # positions fitted ahead (bin → m0) for the candidates the search takes next while the
-        # spectrum stays as it is: after a pinned or refused fit, the next argmax is the next
-        # of them (only the fitted bin's ratio is zeroed); a subtraction drops them
-        ahead: dict[int, float] = {}
-        spare = False            # the last fit left the spectrum as it was
-        while len(positions) < int(max_lines) and fits < 2 * int(max_lines):
-            k = int(np.argmax(ratio))
-            if ratio.flat[k] <= 1.0:
-                break
-            o, j = divmod(k, r - 1)
-            peak = (o0 + o) * r + j + 1
-            if k not in ahead:
-                budget = min(2 * int(max_lines) - fits, SPECULATIVE_FITS) if spare else 1
-                ks = _next_candidates(ratio, budget)
-                peaks = [(o0 + kk // (r - 1)) * r + kk % (r - 1) + 1 for kk in ks]
-                ahead = dict(zip(ks, _fit_positions(y, peaks, r, n), strict=True))
-            m0 = ahead.pop(k)
-            fits += 1
-            spare = True
+        found = _search_round(y, live, search, positions, amplitudes, pinned, fits, capped,
+                              n, r, teeth)
+        live = [k for k in live if found[k]]
+        if live:
+            for k, bm in zip(live, _band_medians_batch(np.abs(y[live]) ** 2, r, teeth,
+                                                       harmonics), strict=True):
+                bands[k] = bm
+    return [(np.asarray(positions[k], dtype=float), np.asarray(amplitudes[k], dtype=complex),
+             bands[k], np.array(sorted(pinned[k]), dtype=int)) for k in range(b)]
+
+
+def _round_limits(y: np.ndarray, live: list[int], bands: list, least: list, r: int,
+                  false_alarm: float) -> tuple[list[int], dict]:
+    """The records of ``live`` that a round searches (those where a bin can pass,
+    :func:`_no_bin_can_pass`) and, for them, what the search reads: {record: (o0, tested,
+    ratio, limit, floor)} (``tested`` a view of the record's row of y, (orders, R − 1))."""
+    first = bands[live[0]]
+    o0 = int(first.lo[first.inside[0]])
+    counts = first.counts()
+    tested = y[:, o0 * r:(o0 + int(counts.sum())) * r].reshape(y.shape[0], -1, r)[:, :, 1:]
+    rows = np.asarray(live)
+    tested_power = tested[rows].real ** 2 + tested[rows].imag ** 2
+    levels, dofs = zip(*(bands[k].band_noise() for k in live), strict=True)
+    level, dof = np.stack(levels), np.stack(dofs)
+    low = np.asarray([least[k] for k in live])
+    starts = np.r_[0, np.cumsum(counts)[:-1]]
+    can = ~_no_bin_can_pass_batch(tested_power, level, dof, low, counts, false_alarm)
+    if not can.any():
+        return [], {}
+    keep = np.flatnonzero(can)
+    # the noise mean of every tested bin (:meth:`_BandMedians.local_noise`), floored at the
+    # rounding of the stored samples (no record holds less noise)
+    mean = np.maximum(np.repeat(level[keep], counts, axis=1), low[keep, None, None])
+    # the least noise mean of each tested order's band (a line's sidelobes are taken off where
+    # they exceed it)
+    floor = np.repeat(np.minimum.reduceat(mean.min(axis=2), starts, axis=1), counts, axis=1)
+    # the power each bin must exceed: its mean times the threshold of that mean's degrees of
+    # freedom
+    limit = mean * line_threshold(mean[0].size, false_alarm,
+                                  np.repeat(dof[keep], counts, axis=1))[:, :, None]
+    ratio = tested_power[keep] / limit
+    search = {}
+    for j, i in enumerate(keep.tolist()):
+        k = live[i]
+        search[k] = (o0, tested[k], ratio[j], limit[j], floor[j])
+    return [live[i] for i in keep.tolist()], search
+
+
+def _search_round(y: np.ndarray, live: list[int], search: dict, positions: list,
+                  amplitudes: list, pinned: list, fits: list, capped, n: int, r: int,
+                  teeth: int) -> dict[int, int]:
+    """One round of the search of :func:`nonsync_lines` for the records ``live``, in lockstep:
+    every step fits the strongest candidate of each record still searching (all fits at once,
+    :func:`_fit_positions_of`), then, record by record, drops a pinned or refused fit or
+    subtracts the line.  Returns the lines found per record."""
+    found = dict.fromkeys(live, 0)
+    active = list(live)
+    while active:
+        active = [k for k in active if not capped(k)]
+        if not active:
+            break
+        flat = np.stack([search[k][2].ravel() for k in active])
+        best = np.argmax(flat, axis=1)
+        top = flat[np.arange(len(active)), best]
+        keep = ~(top <= 1.0)        # as a record alone: a NaN ratio is taken, not skipped
+        active = [k for k, ok in zip(active, keep.tolist(), strict=True) if ok]
+        if not active:
+            break
+        cand = best[keep].tolist()
+        peaks = [(search[k][0] + kk // (r - 1)) * r + kk % (r - 1) + 1
+                 for k, kk in zip(active, cand, strict=True)]
+        m0s = _fit_positions_of(y, active, peaks, r, n)
+        for k, kk, peak, m0 in zip(active, cand, peaks, m0s, strict=True):
+            o0, tested, ratio, limit, floor = search[k]
+            fits[k] += 1
             q = int(round(m0 / r))
             if abs(abs(m0 - q * r) - 0.5) < _PIN_TOLERANCE:
                 # pinned at the half-bin limit: the tone lies closer to order q than the
                 # record resolves, so no fit can tell it from the order's own content
-                ratio.flat[k] = 0.0
-                pinned.add(q)
+                ratio.flat[kk] = 0.0
+                pinned[k].add(q)
                 continue
-            c = _fit_amplitude(y, peak, r, n, m0)
-            near = _sidelobe_bins(m0, c, n, floor[o], teeth * r, y.size)
-            after = y[near] - c * dirichlet_kernel(m0 - near, n)
-            if np.vdot(after, after).real >= np.vdot(y[near], y[near]).real:
-                ratio.flat[k] = 0.0        # no tone explains this bin: not a line
+            row = y[k]
+            c = _fit_amplitude(row, peak, r, n, m0)
+            o = kk // (r - 1)
+            near = _sidelobe_bins(m0, c, n, floor[o], teeth * r, row.size)
+            after = row[near] - c * dirichlet_kernel(m0 - near, n)
+            if np.vdot(after, after).real >= np.vdot(row[near], row[near]).real:
+                ratio.flat[kk] = 0.0        # no tone explains this bin: not a line
                 continue
-            y[near] = after
-            ahead, spare = {}, False
+            row[near] = after
             # the tested orders the subtraction touched
             rows = slice(max(near[0] // r - o0, 0), max(near[-1] // r - o0 + 1, 0))
             part = tested[rows]
             ratio[rows] = (part.real ** 2 + part.imag ** 2) / limit[rows]
-            positions.append(m0)
-            amplitudes.append(c)
-            found += 1
-        if not found:
-            break
-        bands = _BandMedians.of(np.abs(y) ** 2, r, teeth, harmonics)
-    return (np.asarray(positions, dtype=float), np.asarray(amplitudes, dtype=complex), bands,
-            np.array(sorted(pinned), dtype=int))
+            positions[k].append(m0)
+            amplitudes[k].append(c)
+            found[k] += 1
+    return found
 
 
-def _next_candidates(ratio: np.ndarray, count: int) -> list[int]:
-    """The flat indices of the ``count`` largest ratios above 1, in the order successive
-    argmaxes take them when each is zeroed in turn (largest first, ties by index)."""
-    flat = ratio.ravel()
-    if count <= 1:
-        return [int(np.argmax(flat))]
-    above = np.flatnonzero(flat > 1.0)
-    if above.size > count:
-        above = above[np.argpartition(-flat[above], count - 1)[:count]]
-    order = np.lexsort((above, -flat[above]))
-    return above[order].tolist()
+def _band_medians_batch(power: np.ndarray, r: int, teeth: int, harmonics: int) -> list:
+    """:meth:`_BandMedians.of` of each row of ``power`` (B, size), the medians of all rows
+    at once (each median sorts one record's values: the same bits)."""
+    b = power.shape[0]
+    orders, lo, hi, inside = _band_layout(power.shape[1], r, teeth, harmonics)
+    m = np.zeros((b, 0, r - 1))
+    if inside.size:
+        grid = power[:, :orders * r].reshape(b, orders, r)[:, :, 1:]   # (record, order, j)
+        l, h = lo[inside], hi[inside]
+        full = int(np.sum(h - l == teeth))
+        m = np.empty((b, l.size, r - 1))
+        if full:
+            block = grid[:, l[0]:l[0] + full * teeth].reshape(b * full, teeth, r - 1)
+            m[:, :full] = _median_of_middle_axis(block).reshape(b, full, r - 1)
+        for k in range(full, l.size):
+            m[:, k] = _median_of_middle_axis(grid[:, l[k]:h[k]])
+        # the mean of each median of c exponential variables, not its limit ln 2
+        m /= _exponential_medians(tuple((h - l).tolist()))[:, None]
+    return [_BandMedians(r, lo, hi, inside, m[k]) for k in range(b)]
 
 
 #: Relative margin of :func:`_no_bin_can_pass`'s bound below the detection limit: far above
@@ -1061,11 +1140,20 @@ def _no_bin_can_pass(tested_power: np.ndarray, bands: _BandMedians, least: float
     :data:`_PRETEST_MARGIN` (taken on the safe side: when in doubt, the full test runs).
     ``tested_power``: |X_m|² of the tested bins, (orders, R − 1), as the search reads them."""
     level, dof = bands.band_noise()
-    counts = bands.counts()
-    t = line_threshold(tested_power.size, false_alarm, dof)
-    bound = np.maximum(level, least) * (np.atleast_1d(t)[:, None] * (1.0 - _PRETEST_MARGIN))
-    peak = np.maximum.reduceat(tested_power, np.r_[0, np.cumsum(counts)[:-1]], axis=0)
-    return bool(np.all(peak <= bound))
+    return bool(_no_bin_can_pass_batch(tested_power[None], level[None], dof[None],
+                                       np.array([least]), bands.counts(), false_alarm)[0])
+
+
+def _no_bin_can_pass_batch(tested_power: np.ndarray, level: np.ndarray, dof: np.ndarray,
+                           least: np.ndarray, counts: np.ndarray, false_alarm: float
+                           ) -> np.ndarray:
+    """:func:`_no_bin_can_pass` of B records of one band layout at once: ``tested_power``
+    (B, orders, R − 1), the bands' ``level`` (B, bands, R − 1) and ``dof`` (B, bands) of
+    :meth:`_BandMedians.band_noise`, ``least`` (B,), the bands' order ``counts`` → (B,)."""
+    t = line_threshold(tested_power[0].size, false_alarm, dof)
+    bound = np.maximum(level, least[:, None, None]) * (t[:, :, None] * (1.0 - _PRETEST_MARGIN))
+    peak = np.maximum.reduceat(tested_power, np.r_[0, np.cumsum(counts)[:-1]], axis=1)
+    return np.all(peak <= bound, axis=(1, 2))
 
 
 def _band_floor(mean: np.ndarray, bands: _BandMedians) -> np.ndarray:
@@ -1127,19 +1215,36 @@ def band_noise_and_leak(samples: np.ndarray, teeth: int, harmonics: int, points:
     :func:`extrapolated_band_noise` of the record without them (its value where there is
     none), from one DFT of the angle-domain record ``samples`` (R, P) (both zero for
     R < 2)."""
+    r, p = np.shape(samples)
+    return band_noise_and_leak_batch(np.asarray(samples, dtype=float).reshape(1, r, p), teeth,
+                                     harmonics, points, false_alarm=false_alarm)[0]
+
+
+def band_noise_and_leak_batch(samples: np.ndarray, teeth: int, harmonics: int, points: int, *,
+                              false_alarm: float = LINE_FALSE_ALARM
+                              ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`band_noise_and_leak` of each of B angle-domain records ``samples`` (B, R, P):
+    one transform of all of them and their line searches in lockstep
+    (:func:`_find_lines_batch`); each record's values are those it has alone, bit for bit."""
     from scipy.fft import rfft
 
-    r, p = np.shape(samples)
+    b, r, p = np.shape(samples)
     if r < 2:
-        return np.zeros(int(harmonics)), np.zeros(int(points) // 2 + 1, dtype=complex)
-    x = np.ascontiguousarray(np.asarray(samples, dtype=float)).ravel()
-    spectrum = rfft(x)
-    pos, amp, bands, pinned = _find_lines(spectrum, x.size, r, teeth, harmonics, false_alarm,
-                                          MAX_LINES)
-    leak = line_leak(pos, amp, r, p, points)
-    # a tone the record cannot tell from order q: all of what the average keeps there, X[qR]/R
-    # in the stored average's units, may be the tone's, so it counts as a line's leak
-    q = pinned[pinned < min(leak.size, (x.size // 2) // r + 1)]
-    leak[q] = spectrum[q * r] * (points / (p * r))
-    # the noise from the medians without the lines (those of the record when there is none)
-    return bands.noise(p, harmonics, points), leak
+        return [(np.zeros(int(harmonics)), np.zeros(int(points) // 2 + 1, dtype=complex))] * b
+    x = np.ascontiguousarray(np.asarray(samples, dtype=float)).reshape(b, r * p)
+    n = r * p
+    # scipy.fft, not numpy.fft: the same pocketfft transform, bit for bit (and row by row
+    # the bits of each row alone), but it keeps its plans (R·P follows the speed)
+    spectra = rfft(x, axis=-1)
+    out = []
+    for k, (pos, amp, bands, pinned) in enumerate(_find_lines_batch(
+            spectra, n, r, teeth, harmonics, false_alarm, MAX_LINES)):
+        leak = line_leak(pos, amp, r, p, points)
+        # a tone the record cannot tell from order q: all of what the average keeps there,
+        # X[qR]/R in the stored average's units, may be the tone's, so it counts as a line's
+        q = pinned[pinned < min(leak.size, (n // 2) // r + 1)]
+        leak[q] = spectra[k, q * r] * (points / (p * r))
+        # the noise from the medians without the lines (those of the record when there is
+        # none)
+        out.append((bands.noise(p, harmonics, points), leak))
+    return out

@@ -423,33 +423,31 @@ def test_the_line_fit_is_never_below_the_nested_grids_and_stops_at_the_half_bin_
 
 
 def test_fits_done_together_are_each_fit_alone_bit_for_bit():
-    """_fit_positions (the grid stage of several fits at once, as the search does for the
-    candidates it takes next) gives each peak's _fit_position exactly: peaks next to a
-    synchronous bin and not (6 or 7 bins read), and at the spectrum's ends (fitted alone).
-    And _next_candidates lists the bins in the order successive argmaxes take them."""
-    from features.order import _fit_position, _fit_positions, _next_candidates
+    """_fit_positions (the grid stage of several fits at once) gives each peak's
+    _fit_position exactly: peaks next to a synchronous bin and not (6 or 7 bins read), and at
+    the spectrum's ends (fitted alone); and _fit_positions_of, fits of several records'
+    spectra at once (the search's lockstep), each record's own."""
+    from features.order import _fit_position, _fit_positions, _fit_positions_of
 
     rng = np.random.default_rng(11)
     r, p = 12, 1875
     n = r * p
-    x = sum(2.0 * np.exp(2j * np.pi * m * np.arange(n) / n)
-            for m in rng.uniform(10 * r, 400 * r, 20)) + rng.standard_normal(n)
-    spec = np.fft.fft(x)[: n // 2 + 1]
+    specs = []
+    for _ in range(2):
+        x = sum(2.0 * np.exp(2j * np.pi * m * np.arange(n) / n)
+                for m in rng.uniform(10 * r, 400 * r, 20)) + rng.standard_normal(n)
+        specs.append(np.fft.fft(x)[: n // 2 + 1])
+    spec = specs[0]
     peaks = [1, 2, spec.size - 2] + [int(v) for v in rng.integers(5, spec.size - 5, 60)
                                       if v % r]
     assert any((v - 1) % r == 0 or (v + 1) % r == 0 for v in peaks[3:])
     assert any(all((v + d) % r for d in range(-3, 4)) for v in peaks[3:])
     together = _fit_positions(spec, peaks, r, n)
     assert together == [_fit_position(spec, v, r, n) for v in peaks]
-    ratio = rng.exponential(size=(40, r - 1)) * 3.0
-    ratio[3, 4] = ratio[7, 1] = ratio.max()          # a tie: the lower index first
-    order = _next_candidates(ratio, 12)
-    want, left = [], ratio.copy()
-    for _ in range(12):
-        k = int(np.argmax(left))
-        want.append(k)
-        left.flat[k] = 0.0
-    assert order == want
+    records = [k % 2 for k in range(len(peaks))]
+    mixed = _fit_positions_of(np.stack(specs), records, peaks, r, n)
+    assert mixed == [_fit_position(specs[k], v, r, n) for k, v in zip(records, peaks, strict=True)]
+    assert mixed != together        # the other record's spectrum: other positions
 
 
 def test_bounded_minimum_is_brent_s_method():
@@ -576,7 +574,8 @@ def test_the_pre_test_skips_only_searches_that_would_find_nothing(monkeypatch):
             spec = rfft(x)
             got = search(spec, n, r)
             with monkeypatch.context() as mp:
-                mp.setattr(fo, "_no_bin_can_pass", lambda *a: False)
+                mp.setattr(fo, "_no_bin_can_pass_batch",
+                           lambda power, *a: np.zeros(len(power), dtype=bool))
                 want = search(spec, n, r)
             for a, b in zip(got, want, strict=True):
                 np.testing.assert_array_equal(a, b)
@@ -613,6 +612,43 @@ def test_the_search_takes_the_strongest_lines_first_and_at_most_max_lines():
     pos, amp = nonsync_lines(rfft(x), n, r, z, h)
     assert MAX_LINES == 8 and pos.size == MAX_LINES
     np.testing.assert_allclose(np.sort(pos), np.sort(bins[:MAX_LINES]), atol=0.02)
+
+
+def test_records_searched_in_lockstep_are_each_searched_alone_bit_for_bit():
+    """band_noise_and_leak_batch (the records of a group searched in lockstep, as
+    features.batch runs them) gives each record exactly its band_noise_and_leak alone: a
+    group holding records without a line, with a few lines, with more lines than MAX_LINES,
+    with tones pinned within half a bin of an order (a gear signal whose period is off by
+    a little, no noise) and a record of noise only."""
+    from scipy.fft import rfft
+
+    import features.order as fo
+
+    r, p, z, h, points = 16, 512, 36, 5, 512
+    n = r * p
+    rng = np.random.default_rng(5)
+    m = np.arange(n)
+    gear = sum(np.cos(2 * np.pi * k * z * m / p * (1 + 3e-5) + k) / k for k in range(1, 6))
+    records = [gear * 0.0 + rng.standard_normal(n),
+               gear + 0.01 * rng.standard_normal(n),
+               gear]                                                  # no noise: pinned
+    for count in (1, 3, 12):
+        x = gear + rng.standard_normal(n)
+        for k in range(count):
+            b = (36 * (1 + k % 4) + 5 + k) * r + 4.3 + k
+            x = x + 3.0 * 0.85 ** k * np.cos(2 * np.pi * b * m / n + k)
+        records.append(x)
+    samples = np.stack(records).reshape(len(records), r, p)
+    together = fo.band_noise_and_leak_batch(samples, z, h, points)
+    alone = [fo.band_noise_and_leak(s, z, h, points) for s in samples]
+    for (n0, l0), (n1, l1) in zip(together, alone, strict=True):
+        np.testing.assert_array_equal(n0, n1)
+        np.testing.assert_array_equal(l0, l1)
+    found = [fo._find_lines(rfft(x), n, r, z, h, fo.LINE_FALSE_ALARM, fo.MAX_LINES)
+             for x in records]
+    lines = [f[0].size for f in found]
+    assert lines[0] == 0 and max(lines) == fo.MAX_LINES and 0 < min(lines[3:5]), lines
+    assert any(f[3].size for f in found)                                # pinned orders
 
 
 def test_a_sampled_tachometer_off_the_sample_grid_and_the_default_fit():
