@@ -760,11 +760,16 @@ def _fit_positions_of(spectra: np.ndarray, records: list[int], peaks: list[int],
             a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * y
             offsets = (pk[idx[rows], None] - w).astype(float)
             captured = _grid_objective(a, offsets, n)
-            for k, i in enumerate(idx[rows].tolist()):
-                peak = peaks[i]
-                lo = -0.5 if (peak - 1) % r == 0 else -1.0
-                hi = 0.5 if (peak + 1) % r == 0 else 1.0
-                out[i] = peak + _refine_offset(a[k], offsets[k], n, lo, hi, captured[k])
+            fit_peaks = pk[idx[rows]]
+            lo = np.where((fit_peaks - 1) % r == 0, -0.5, -1.0)
+            hi = np.where((fit_peaks + 1) % r == 0, 0.5, 1.0)
+            captured[(_UNIT_GRID < lo[:, None]) | (_UNIT_GRID > hi[:, None])] = -np.inf
+            best = np.argmax(captured, axis=1).tolist()
+            values = zip(offsets.tolist(), a.real.tolist(), a.imag.tolist(), captured.tolist(),
+                         lo.tolist(), hi.tolist(), best, strict=True)
+            for i, (o, re, im, f, lo_k, hi_k, b) in zip(idx[rows].tolist(), values, strict=True):
+                terms = list(zip(o, re, im, strict=True))
+                out[i] = peaks[i] + _refine_terms(terms, n, lo_k, hi_k, f, b)
     return [out[i] for i in range(len(peaks))]
 
 
@@ -812,11 +817,16 @@ def _grid_objective(a: np.ndarray, offsets: np.ndarray, n: int) -> np.ndarray:
 def _refine_offset(a: np.ndarray, offsets: np.ndarray, n: int, lo: float, hi: float,
                    captured: np.ndarray) -> float:
     """:func:`_fit_offset` from its grid's f (``captured``, 41 values: overwritten)."""
-    grid = _UNIT_GRID
     captured[_OUTSIDE[lo, hi]] = -np.inf
-    i = int(np.argmax(captured))
-    g = float(grid[i])
     terms = list(zip(offsets.tolist(), a.real.tolist(), a.imag.tolist(), strict=True))
+    return _refine_terms(terms, n, lo, hi, captured.tolist(), int(np.argmax(captured)))
+
+
+def _refine_terms(terms: list, n: int, lo: float, hi: float, captured: list, i: int) -> float:
+    """:func:`_refine_offset` from the fit's (o_w, Re a_w, Im a_w) and its grid's f with the
+    points outside [lo, hi] at −inf (``captured``), the best at index ``i``: as plain floats
+    (one conversion for all the fits of a grid stage instead of three numpy calls each)."""
+    g = _GRID_LIST[i]
     scale = float(np.pi / n)
     sin = math.sin
 
@@ -839,10 +849,10 @@ def _refine_offset(a: np.ndarray, offsets: np.ndarray, n: int, lo: float, hi: fl
             return end
     # Brent about the grid's best, its neighbours the first parabola's other points
     left, right = max(g - _GRID_STEP, lo), min(g + _GRID_STEP, hi)
-    seeds = [(g, -float(captured[i]))]
+    seeds = [(g, -captured[i])]
     for j in (i - 1, i + 1):
-        if 0 <= j < grid.size and np.isfinite(captured[j]):
-            seeds.append((float(grid[j]), -float(captured[j])))
+        if 0 <= j < len(captured) and math.isfinite(captured[j]):
+            seeds.append((_GRID_LIST[j], -captured[j]))
     return _bounded_minimum(minus_f, left, right, _FIT_XTOL, seeds=seeds)
 
 
@@ -850,6 +860,7 @@ _GRID_STEP = float(_UNIT_GRID[1] - _UNIT_GRID[0])
 #: The grid points outside each range [lo, hi] of :func:`_fit_offset` (lo −1 or −½, hi ½ or 1).
 _OUTSIDE = {(lo, hi): (_UNIT_GRID < lo) | (_UNIT_GRID > hi)
             for lo in (-1.0, -0.5) for hi in (0.5, 1.0)}
+_GRID_LIST = _UNIT_GRID.tolist()
 _GOLDEN = 0.5 * (3.0 - math.sqrt(5.0))
 
 
@@ -1017,7 +1028,8 @@ def _round_limits(y: np.ndarray, live: list[int], bands: list, least: list, r: i
                   false_alarm: float) -> tuple[list[int], dict]:
     """The records of ``live`` that a round searches (those where a bin can pass,
     :func:`_no_bin_can_pass`) and, for them, what the search reads: {record: (o0, tested,
-    ratio, limit, floor)} (``tested`` a view of the record's row of y, (orders, R − 1))."""
+    ratio, limit, floor, row)}, ``tested`` a view of the record's row of y, (orders, R − 1),
+    ``ratio`` one of the rows of the searched records' ratios, ``search["ratio"]``."""
     first = bands[live[0]]
     o0 = int(first.lo[first.inside[0]])
     counts = first.counts()
@@ -1043,10 +1055,10 @@ def _round_limits(y: np.ndarray, live: list[int], bands: list, least: list, r: i
     limit = mean * line_threshold(mean[0].size, false_alarm,
                                   np.repeat(dof[keep], counts, axis=1))[:, :, None]
     ratio = tested_power[keep] / limit
-    search = {}
+    search = {"ratio": ratio.reshape(keep.size, -1)}     # every searched record's, one array
     for j, i in enumerate(keep.tolist()):
         k = live[i]
-        search[k] = (o0, tested[k], ratio[j], limit[j], floor[j])
+        search[k] = (o0, tested[k], ratio[j], limit[j], floor[j], j)
     return [live[i] for i in keep.tolist()], search
 
 
@@ -1063,9 +1075,10 @@ def _search_round(y: np.ndarray, live: list[int], search: dict, positions: list,
         active = [k for k in active if not capped(k)]
         if not active:
             break
-        flat = np.stack([search[k][2].ravel() for k in active])
-        best = np.argmax(flat, axis=1)
-        top = flat[np.arange(len(active)), best]
+        flat = search["ratio"]
+        rows = np.array([search[k][5] for k in active])
+        best = np.argmax(flat, axis=1)[rows]      # (the rows of records done are not read)
+        top = flat[rows, best]
         keep = ~(top <= 1.0)        # as a record alone: a NaN ratio is taken, not skipped
         active = [k for k, ok in zip(active, keep.tolist(), strict=True) if ok]
         if not active:
@@ -1075,7 +1088,7 @@ def _search_round(y: np.ndarray, live: list[int], search: dict, positions: list,
                  for k, kk in zip(active, cand, strict=True)]
         m0s = _fit_positions_of(y, active, peaks, r, n)
         for k, kk, peak, m0 in zip(active, cand, peaks, m0s, strict=True):
-            o0, tested, ratio, limit, floor = search[k]
+            o0, tested, ratio, limit, floor, _ = search[k]
             fits[k] += 1
             q = int(round(m0 / r))
             if abs(abs(m0 - q * r) - 0.5) < _PIN_TOLERANCE:
