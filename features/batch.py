@@ -120,8 +120,11 @@ class _Plan:
                  ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """(B, N) records -> the TSA (B, P), the order-domain average (B, P_ord) or None,
         and the angle-domain samples (R·P_ord, B) or None."""
-        # samples first: the prefilter runs down the columns, the sparse product over rows
-        vals = self.sampler(spline_coefficients(np.ascontiguousarray(x.T), SPLINE_ORDER, axis=0))
+        # the prefilter along each record's contiguous row (the same bits as down the columns
+        # of x.T: it filters a copy of each line either way), then samples first for the
+        # sparse product over rows
+        coef = spline_coefficients(np.ascontiguousarray(x), SPLINE_ORDER, axis=-1)
+        vals = self.sampler(np.ascontiguousarray(coef.T))
         m = self.tsa.positions.size
         tsa = self.tsa.average(vals[:m])
         if self.angular is None:
