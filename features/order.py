@@ -1014,7 +1014,7 @@ def _find_lines_batch(spectra: np.ndarray, n: int, r: int, teeth: int, harmonics
         if not live:
             break
         found = _search_round(y, live, search, positions, amplitudes, pinned, fits, capped,
-                              n, r, teeth)
+                              n, r, teeth, max_lines)
         live = [k for k in live if found[k]]
         if live:
             for k, bm in zip(live, _band_medians_batch(np.abs(y[live]) ** 2, r, teeth,
@@ -1064,32 +1064,34 @@ def _round_limits(y: np.ndarray, live: list[int], bands: list, least: list, r: i
 
 def _search_round(y: np.ndarray, live: list[int], search: dict, positions: list,
                   amplitudes: list, pinned: list, fits: list, capped, n: int, r: int,
-                  teeth: int) -> dict[int, int]:
+                  teeth: int, max_lines: int) -> dict[int, int]:
     """One round of the search of :func:`nonsync_lines` for the records ``live``, in lockstep:
-    every step fits the strongest candidate of each record still searching (all fits at once,
-    :func:`_fit_positions_of`), then, record by record, drops a pinned or refused fit or
-    subtracts the line.  Returns the lines found per record."""
+    every step takes the strongest candidate of each record still searching, fits those
+    not fitted ahead (all of them at once, :func:`_fit_positions_of`), then, record by
+    record, drops a pinned or refused fit or subtracts the line.  After a fit that leaves a
+    record's spectrum as it was (pinned or refused), the next candidates it would take are
+    fitted ahead with it (up to :data:`SPECULATIVE_FITS`, in the order successive argmaxes
+    take them, :func:`_next_candidates`; a subtraction drops them): a record searched alone
+    does its fits in a few grid stages too.  Returns the lines found per record."""
     found = dict.fromkeys(live, 0)
+    ahead: dict[int, dict[int, float]] = {k: {} for k in live}
+    spare = dict.fromkeys(live, False)      # the record's last fit left its spectrum as it was
     active = list(live)
     while active:
         active = [k for k in active if not capped(k)]
         if not active:
             break
-        flat = search["ratio"]
-        rows = np.array([search[k][5] for k in active])
-        best = np.argmax(flat, axis=1)[rows]      # (the rows of records done are not read)
-        top = flat[rows, best]
-        keep = ~(top <= 1.0)        # as a record alone: a NaN ratio is taken, not skipped
-        active = [k for k, ok in zip(active, keep.tolist(), strict=True) if ok]
+        active, cand = _strongest(search, active)
         if not active:
             break
-        cand = best[keep].tolist()
-        peaks = [(search[k][0] + kk // (r - 1)) * r + kk % (r - 1) + 1
-                 for k, kk in zip(active, cand, strict=True)]
-        m0s = _fit_positions_of(y, active, peaks, r, n)
-        for k, kk, peak, m0 in zip(active, cand, peaks, m0s, strict=True):
+        _fit_ahead(y, [(k, kk) for k, kk in zip(active, cand, strict=True)
+                       if kk not in ahead[k]], search, ahead, spare, fits, r, n, max_lines)
+        for k, kk in zip(active, cand, strict=True):
             o0, tested, ratio, limit, floor, _ = search[k]
+            peak = (o0 + kk // (r - 1)) * r + kk % (r - 1) + 1
+            m0 = ahead[k].pop(kk)
             fits[k] += 1
+            spare[k] = True
             q = int(round(m0 / r))
             if abs(abs(m0 - q * r) - 0.5) < _PIN_TOLERANCE:
                 # pinned at the half-bin limit: the tone lies closer to order q than the
@@ -1106,6 +1108,7 @@ def _search_round(y: np.ndarray, live: list[int], search: dict, positions: list,
                 ratio.flat[kk] = 0.0        # no tone explains this bin: not a line
                 continue
             row[near] = after
+            ahead[k], spare[k] = {}, False
             # the tested orders the subtraction touched
             rows = slice(max(near[0] // r - o0, 0), max(near[-1] // r - o0 + 1, 0))
             part = tested[rows]
@@ -1114,6 +1117,61 @@ def _search_round(y: np.ndarray, live: list[int], search: dict, positions: list,
             amplitudes[k].append(c)
             found[k] += 1
     return found
+
+
+def _strongest(search: dict, active: list[int]) -> tuple[list[int], list[int]]:
+    """The records of ``active`` whose strongest tested bin holds a candidate (ratio above 1;
+    a NaN ratio is taken too, as numpy's argmax takes it), and that bin's flat index in each:
+    one argmax over the searched records' ratios (a record alone: its own)."""
+    if len(active) == 1:
+        ratio = search[active[0]][2]
+        kk = int(np.argmax(ratio))
+        return ([], []) if ratio.flat[kk] <= 1.0 else (active, [kk])
+    flat = search["ratio"]
+    rows = np.array([search[k][5] for k in active])
+    best = np.argmax(flat, axis=1)[rows]      # (the rows of records done are not read)
+    keep = ~(flat[rows, best] <= 1.0)
+    return ([k for k, ok in zip(active, keep.tolist(), strict=True) if ok],
+            best[keep].tolist())
+
+
+def _fit_ahead(y: np.ndarray, wanted: list[tuple[int, int]], search: dict, ahead: dict,
+               spare: dict, fits: list, r: int, n: int, max_lines: int) -> None:
+    """Fit the candidates ``wanted`` ((record, flat index of its tested bins)) and, for a
+    record whose last fit left its spectrum as it was, the candidates it takes next, all in
+    one :func:`_fit_positions_of`; into each record's ``ahead`` (index → m0)."""
+    if not wanted:
+        return
+    records, peaks, keys = [], [], []
+    for k, _kk in wanted:
+        budget = min(2 * max_lines - fits[k], SPECULATIVE_FITS) if spare[k] else 1
+        o0, ratio = search[k][0], search[k][2]
+        ks = _next_candidates(ratio, budget)
+        keys.append((k, ks))
+        records += [k] * len(ks)
+        peaks += [(o0 + kk // (r - 1)) * r + kk % (r - 1) + 1 for kk in ks]
+    m0s = iter(_fit_positions_of(y, records, peaks, r, n))
+    for k, ks in keys:
+        ahead[k] = {kk: next(m0s) for kk in ks}
+
+
+#: Fits whose grid stage a record's search does together at most, on candidates taken in the
+#: order the search would take them (after a fit that leaves the spectrum as it was: pinned
+#: or refused).
+SPECULATIVE_FITS = 16
+
+
+def _next_candidates(ratio: np.ndarray, count: int) -> list[int]:
+    """The flat indices of the ``count`` largest ratios above 1, in the order successive
+    argmaxes take them when each is zeroed in turn (largest first, ties by index)."""
+    flat = ratio.ravel()
+    if count <= 1:
+        return [int(np.argmax(flat))]
+    above = np.flatnonzero(flat > 1.0)
+    if above.size > count:
+        above = above[np.argpartition(-flat[above], count - 1)[:count]]
+    order = np.lexsort((above, -flat[above]))
+    return above[order].tolist()
 
 
 def _band_medians_batch(power: np.ndarray, r: int, teeth: int, harmonics: int) -> list:

@@ -426,8 +426,9 @@ def test_fits_done_together_are_each_fit_alone_bit_for_bit():
     """_fit_positions (the grid stage of several fits at once) gives each peak's
     _fit_position exactly: peaks next to a synchronous bin and not (6 or 7 bins read), and at
     the spectrum's ends (fitted alone); and _fit_positions_of, fits of several records'
-    spectra at once (the search's lockstep), each record's own."""
-    from features.order import _fit_position, _fit_positions, _fit_positions_of
+    spectra at once (the search's lockstep), each record's own.  And _next_candidates lists
+    the bins in the order successive argmaxes take them."""
+    from features.order import _fit_position, _fit_positions, _fit_positions_of, _next_candidates
 
     rng = np.random.default_rng(11)
     r, p = 12, 1875
@@ -448,6 +449,15 @@ def test_fits_done_together_are_each_fit_alone_bit_for_bit():
     mixed = _fit_positions_of(np.stack(specs), records, peaks, r, n)
     assert mixed == [_fit_position(specs[k], v, r, n) for k, v in zip(records, peaks, strict=True)]
     assert mixed != together        # the other record's spectrum: other positions
+    ratio = rng.exponential(size=(40, r - 1)) * 3.0
+    ratio[3, 4] = ratio[7, 1] = ratio.max()          # a tie: the lower index first
+    order = _next_candidates(ratio, 12)
+    want, left = [], ratio.copy()
+    for _ in range(12):
+        k = int(np.argmax(left))
+        want.append(k)
+        left.flat[k] = 0.0
+    assert order == want
 
 
 def test_bounded_minimum_is_brent_s_method():
