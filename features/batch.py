@@ -38,7 +38,7 @@ from . import gear_metrics as gm
 from .indicators import INDICATOR_NAMES, as_signal, indicators
 from .indicators import percent_difference as _pdiff
 from .options import TACH_KINDS, FeatureOptions, default_teeth
-from .order import AngularPlan, angular_plan, band_limit, band_noise_and_leak, common_band
+from .order import AngularPlan, angular_plan, band_limit, band_noise_and_leak_batch, common_band
 from .resample import SplineSampler, spline_coefficients
 from .spectral import max_mesh_harmonic, peak_amplitudes
 from .tsa import TsaPlan, constant_speed_pulses, pulse_times, steady_pulses, tsa_plan
@@ -120,8 +120,11 @@ class _Plan:
                  ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """(B, N) records -> the TSA (B, P), the order-domain average (B, P_ord) or None,
         and the angle-domain samples (R·P_ord, B) or None."""
-        # samples first: the prefilter runs down the columns, the sparse product over rows
-        vals = self.sampler(spline_coefficients(np.ascontiguousarray(x.T), SPLINE_ORDER, axis=0))
+        # the prefilter along each record's contiguous row (the same bits as down the columns
+        # of x.T: it filters a copy of each line either way), then samples first for the
+        # sparse product over rows
+        coef = spline_coefficients(np.ascontiguousarray(x), SPLINE_ORDER, axis=-1)
+        vals = self.sampler(np.ascontiguousarray(coef.T))
         m = self.tsa.positions.size
         tsa = self.tsa.average(vals[:m])
         if self.angular is None:
@@ -349,14 +352,13 @@ def _analyse_group(recs: list[_Record], na4s: list, nb4s: list) -> list[RecordAn
                 # the stored average: a wider band, orders above the record's Nyquist zero
                 band, points = common_band(o.teeth, o.average_harmonics)
                 order_avg = band_limit(ang, min(band, ang.shape[-1] // 2 - 1), points)
-                # and the noise and the lines' leak it holds (one record at a time: the
-                # same bits whatever the batch)
+                # and the noise and the lines' leak it holds (the records' searches in
+                # lockstep: the same bits whatever the batch)
                 ap = plan.angular
-                order_noise, order_leak = zip(*(band_noise_and_leak(
-                    np.ascontiguousarray(samples[:, k]).reshape(ap.revolutions,
-                                                                ap.points_per_rev),
-                    o.teeth, o.average_harmonics, points) for k in range(len(recs))),
-                    strict=True)
+                order_noise, order_leak = zip(*band_noise_and_leak_batch(
+                    np.ascontiguousarray(samples.T).reshape(len(recs), ap.revolutions,
+                                                            ap.points_per_rev),
+                    o.teeth, o.average_harmonics, points), strict=True)
     names = list(cols)
     results = []
     for k in range(len(recs)):
