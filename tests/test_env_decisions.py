@@ -126,13 +126,15 @@ def test_learned_policy_file_round_trip_and_checks(tmp_path, env):
          "mlp_extractor.policy_net.2.bias": np.zeros(8),
          "action_net.weight": rng.normal(size=(3, 8)), "action_net.bias": np.zeros(3)}
     scaling = observation_scaling(env)
-    path = tmp_path / "p.npz"
+    path = tmp_path / "P" / "policy.npz"   # a gearcm env train --out folder
+    path.parent.mkdir()
     np.savez(path, meta=np.array(f'{{"format": "{FORMAT}", "preset": "x"}}'),
              **{f"w:{k}": v for k, v in w.items()}, **{f"s:{k}": v for k, v in scaling.items()})
     pol = load_learned(path, env)
     ref = LearnedPolicy(w, scaling, len(e.feature_names))
     obs, info = env.reset(seed=0)
     assert pol(obs) == ref(obs) and pol.name == "ppo-x"
+    assert load_learned(path.parent, env)(obs) == pol(obs)   # the folder names its policy.npz
     assert run_episode(env, pol, 0)["steps"] >= 1
     np.savez(tmp_path / "bad.npz", meta=np.array('{"format": "other"}'))
     with pytest.raises(ValueError, match="format"):
