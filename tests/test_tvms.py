@@ -125,9 +125,9 @@ def test_cli_stiffness_curve_and_errors(tmp_path):
     assert len(out["curves"]["mll"]) == 360 and len(out["pinion_angle_rad"]) == 360
     assert out["theta_deg"] == 30
     for bad, field in ((["--teeth", "12", "40"], "undercut"), (["--crack-level", "70"],
-                                                               "level_percent"),
-                       (["--theta", "120", "--limiting-line", "mll"], "theta_deg"),
-                       (["--module-mm", "-1"], "module")):
+                                                               "--crack-level"),
+                       (["--theta", "120", "--limiting-line", "mll"], "--theta"),
+                       (["--module-mm", "-1"], "--module-mm")):
         r = _gearcm("stiffness", "--no-figure", "--out", str(tmp_path), *bad, cwd=tmp_path)
         assert r.returncode == 2
         assert field in r.stderr and "Traceback" not in r.stderr

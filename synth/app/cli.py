@@ -217,6 +217,20 @@ def ranged_float(name: str, option: str):
     return parse
 
 
+def bounded_float(option: str, low: float, high: float):
+    """An argparse ``type`` for a finite number in [low, high] whose error names ``option``."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and low <= value <= high):
+            raise argparse.ArgumentTypeError(f"{option} = {text!r} must be a number in "
+                                             f"[{low:g}, {high:g}]")
+        return value
+    return parse
+
+
 def positive_number(option: str, *, whole: bool = False):
     """An argparse ``type`` for a finite number > 0 (``whole``: a whole number >= 1) whose
     error names ``option``."""

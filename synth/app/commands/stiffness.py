@@ -19,6 +19,7 @@ from synth.app.cli import (
     add_crack_mouth_option,
     add_force_option,
     add_operating_options,
+    bounded_float,
     crack_mouth_term,
     ranged_float,
 )
@@ -78,7 +79,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     c.add_argument("--limiting-line", choices=CRACK_MODELS, nargs="+", default=None,
                    help="crack model(s) to draw (default: every model with a calibration "
                         "table for the pair and body, else straight and parabolic)")
-    c.add_argument("--theta", type=float, default=None,
+    c.add_argument("--theta", type=bounded_float("--theta", 0.0, 90.0), default=None,
                    help="MLL orientation θ [deg] (default: the calibration table)")
     c.add_argument("--crack-start", choices=CRACK_STARTS, default="form",
                    help="crack start point on the fillet")
@@ -108,7 +109,41 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 MAX_POSITIONS_PER_PERIOD = 5000
 
 
+#: dataclass field -> (pair option, its value in the option's unit), for errors that name the
+#: option the user typed rather than the field it became.
+_PAIR_OPTIONS = {
+    "Gear.teeth": ("--teeth", lambda a: a.teeth),
+    "Gear.module": ("--module-mm", lambda a: a.module_mm),
+    "Gear.face_width": ("--face-width-mm", lambda a: a.face_width_mm),
+    "Gear.pressure_angle": ("--pressure-angle-deg", lambda a: a.pressure_angle_deg),
+    "Gear.tip_radius_coef": ("--tip-radius-coef", lambda a: a.tip_radius_coef),
+    "Gear.profile_shift": ("--profile-shift", lambda a: a.profile_shift),
+    "Gear.bore_radius": ("--bore-mm", lambda a: a.bore_mm),
+    "Material.youngs_modulus": ("--youngs-modulus-gpa", lambda a: a.youngs_modulus_gpa),
+    "Material.poisson_ratio": ("--poisson-ratio", lambda a: a.poisson_ratio),
+}
+
+#: Fields whose message quotes SI units (m, rad, Pa), not the option's mm, deg, GPa.
+_SI_FIELDS = ("module", "face_width", "pressure_angle", "bore_radius", "youngs_modulus")
+
+
 def build_pair(args: argparse.Namespace) -> GearPair:
+    """The pair of the pair options; a bad value is refused naming its option."""
+    from synth.exceptions import InputError
+
+    try:
+        return _build_pair(args)
+    except InputError as exc:
+        text = str(exc)
+        for field, (option, value) in _PAIR_OPTIONS.items():
+            if text.startswith(f"{field} ="):
+                si = field.split(".")[1] in _SI_FIELDS
+                raise UserError(f"{option} {value(args)}: {text}"
+                                + (" (in SI units)" if si else "")) from None
+        raise
+
+
+def _build_pair(args: argparse.Namespace) -> GearPair:
     from synth.params import Gear, GearPair, Material
 
     mat = Material(youngs_modulus=args.youngs_modulus_gpa * 1e9,
