@@ -525,6 +525,9 @@ case("paper-cantilever-depths-long", ["paper", "cantilever", "--depth-ratio",
 case("fe-factors-long", ["fe", "--study", "convergence", "--factors",
                          *[f"{v / 100:g}" for v in range(100, 301)], "--out", OUT],
      "fe.MAX_FACTORS")
+case("fe-patch-sizes-long", ["fe", "--study", "patch", "--patch-sizes-mm",
+                             *[f"{v / 10000:g}" for v in range(10, 1001)], "--out", OUT],
+     "fe.MAX_PATCH_SIZES")
 
 # -- model files (gearcm evaluate, gearcm env --model)
 for name in ("custom_type", "unknown_loader", "function", "not_zip", "truncated", "no_schema",

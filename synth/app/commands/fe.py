@@ -89,6 +89,9 @@ MAX_POSITIONS = 100
 #: Most mesh factors of --study convergence without --force: each is a full FE study (the
 #: default is 3); a long list ran for days.
 MAX_FACTORS = 10
+#: Most load-patch half-widths of --study patch without --force: each is a healthy and a
+#: cracked FE solve (the default is 5).
+MAX_PATCH_SIZES = 10
 
 
 def check_refine(value: float, name: str, *, force: bool = False) -> None:
@@ -117,6 +120,8 @@ def _check_sizes(args) -> None:
     from synth.checks import check_count
 
     check_count("--factors", len(args.factors), MAX_FACTORS, "fe.MAX_FACTORS", args.force)
+    check_count("--patch-sizes-mm", len(args.patch_sizes_mm), MAX_PATCH_SIZES,
+                "fe.MAX_PATCH_SIZES", args.force)
     if args.positions > MAX_POSITIONS and not args.force:
         raise UserError(f"--positions {args.positions} is above the cap of {MAX_POSITIONS} "
                         "(fe.MAX_POSITIONS); use --force to run it anyway")
