@@ -82,6 +82,20 @@ FINE_STEPS = 8
 #: the node tables' gathers in single precision: w's rounding ~1e-7 of w (the records are
 #: float32, their ADC 24 bit); the tables are made, and w summed, in double
 GATHER_DTYPE = np.dtype(np.complex64)
+#: the gathers by the compiled kernels of :mod:`synth.kernels` (numba: the same bits as
+#: numpy's, one pass over the samples instead of one per table read); False: numpy's
+#: ``np.take`` path, the kernels' oracle (tests/test_kernels.py)
+COMPILED_GATHERS = True
+
+
+def _compiled_gathers():
+    """:mod:`synth.kernels` if the gathers are compiled (imported on first use: numba's
+    import, ~0.3 s, only in processes that synthesise non-stationary records), else None."""
+    if not COMPILED_GATHERS:
+        return None
+    from synth import kernels
+    return kernels
+
 #: Largest relative change of speed or load per mesh period (:func:`sweep_per_mesh_period`)
 #: the synthesis accepts away from a structural resonance of the mesh fundamental.
 #: Measured against the time integrator on smooth speed-and-load fluctuations of the
@@ -1081,10 +1095,16 @@ def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
     flat = tables.astype(GATHER_DTYPE).ravel()
     ta = ta.astype(np.finfo(GATHER_DTYPE).dtype)
     acc = np.zeros(tf.size, dtype=GATHER_DTYPE)
-    part = np.empty(tf.size, dtype=GATHER_DTYPE)
-    tmp = np.empty(tf.size, dtype=GATHER_DTYPE)
     base = (n0 - 1) * (L + 3) + i
-    _add_lagrange_gather(acc, flat, base, L + 3, ta, wts.astype(ta.dtype), part, tmp)
+    kernels = _compiled_gathers()
+    if kernels is not None:
+        # one pass over the samples, the numpy path's operations in its order: its bits
+        kernels.linear_gather(kernels.as_pairs(acc), kernels.as_pairs(flat), base, L + 3,
+                              ta, wts.astype(ta.dtype))
+    else:
+        part = np.empty(tf.size, dtype=GATHER_DTYPE)
+        tmp = np.empty(tf.size, dtype=GATHER_DTYPE)
+        _add_lagrange_gather(acc, flat, base, L + 3, ta, wts.astype(ta.dtype), part, tmp)
     return tau * acc.real + acc.imag, (L, i, ta)
 
 
@@ -1135,6 +1155,10 @@ def _contact_part(corr, L: int, i: np.ndarray, ta: np.ndarray, speed: np.ndarray
     stride = L + 3
     base = (m0 * nodes + n0) * stride + i
     acc = np.zeros(tau.size, dtype=real)
+    kernels = _compiled_gathers()
+    if kernels is not None:
+        kernels.contact_gather(acc, flat, base, stride, nodes, ta, wts, lw)
+        return acc.astype(float)
     part = np.empty(tau.size, dtype=real)
     tmp = np.empty(tau.size, dtype=real)
     weight = np.empty(tau.size, dtype=real)
