@@ -99,6 +99,53 @@ def contact_gather(acc, flat, base, stride, nodes, ta, wts, lw):  # pragma: no c
                     acc[s] = acc[s] + p * (wts[k, s] * lw[l, s])
 
 
+@_compiled
+def angle_weights(pos, i, out):  # pragma: no cover - compiled
+    """out[:, n] = the 4-point Lagrange weights (quasi_steady.lagrange_weights) at
+    u = pos[n] − i[n], in double precision, rounded to ``out``'s dtype on the store (as
+    ``lagrange_weights(pos - i).astype(out.dtype)``)."""
+    for s in range(pos.size):
+        u = pos[s] - i[s]
+        out[0, s] = -u * (u - 1.0) * (u - 2.0) / 6.0
+        out[1, s] = (u + 1.0) * (u - 1.0) * (u - 2.0) / 2.0
+        out[2, s] = -(u + 1.0) * u * (u - 2.0) / 2.0
+        out[3, s] = (u + 1.0) * u * (u - 1.0) / 6.0
+
+
+@_compiled
+def floor_weights(x, first, out):  # pragma: no cover - compiled
+    """first[n] = ⌊x[n]⌋ and out[:, n] the 4-point weights at x[n] − ⌊x[n]⌋ in double
+    precision, rounded to ``out``'s dtype (as ``n0 = np.floor(x).astype(np.int64);
+    lagrange_weights(x - n0).astype(out.dtype)``)."""
+    for s in range(x.size):
+        n0 = np.int64(np.floor(x[s]))
+        first[s] = n0
+        u = x[s] - n0
+        out[0, s] = -u * (u - 1.0) * (u - 2.0) / 6.0
+        out[1, s] = (u + 1.0) * (u - 1.0) * (u - 2.0) / 2.0
+        out[2, s] = -(u + 1.0) * u * (u - 2.0) / 2.0
+        out[3, s] = (u + 1.0) * u * (u - 1.0) / 6.0
+
+
+@_compiled
+def clipped_weights32(x, lo, hi, first, out):  # pragma: no cover - compiled
+    """first[n] = clip(⌊x[n]⌋, lo, hi) − 1 and out[:, n] (float32) the 4-point weights at
+    u = float32(x[n] − clip(…)) in single precision (quasi_steady._stencil_weights, 4
+    points: its float32 arithmetic, operation by operation)."""
+    one = np.float32(1.0)
+    two = np.float32(2.0)
+    six = np.float32(6.0)
+    for s in range(x.size):
+        n0 = np.int64(np.floor(x[s]))
+        n0 = min(max(n0, lo), hi)
+        first[s] = n0 - 1
+        u = np.float32(x[s] - n0)
+        out[0, s] = -u * (u - one) * (u - two) / six
+        out[1, s] = (u + one) * (u - one) * (u - two) / two
+        out[2, s] = -(u + one) * u * (u - two) / two
+        out[3, s] = (u + one) * u * (u - one) / six
+
+
 def as_pairs(z: np.ndarray) -> np.ndarray:
     """A contiguous complex64 array viewed as (…, 2) float32 (re, im) without a copy."""
     if z.dtype != np.complex64 or not z.flags.c_contiguous:
@@ -210,3 +257,21 @@ def matvec_kernels():
         _ROUNDING.append(_numpy_complex_multiply_rounding())
     r = _ROUNDING[0]
     return None if r is None else (spread_damped_of(r), add_received_of(r))
+
+
+def warm() -> None:
+    """Load (or compile) every kernel once on tiny arrays: a process's fixed cost of the
+    kernels, which benchmarks count apart from the records (bench_realism.py)."""
+    n = 4
+    acc = np.zeros(n, dtype=np.complex64)
+    w = np.full((4, n), 0.25, dtype=np.float32)
+    base = np.zeros(n, dtype=np.int64)
+    linear_gather(as_pairs(acc), as_pairs(np.zeros(8, dtype=np.complex64)), base, 4, w, w)
+    contact_gather(np.zeros(n, dtype=np.float32), np.zeros(8, dtype=np.float32), base, 4, 1,
+                   w, w, w)
+    pair = matvec_kernels()
+    if pair is not None:
+        y = np.ones(3)
+        z = np.ones(2, dtype=complex)
+        pair[0](y, z, np.empty(2, dtype=complex))
+        pair[1](y, z, z, np.empty(3))

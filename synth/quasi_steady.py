@@ -1091,23 +1091,30 @@ def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
     P = r.curve.revolutions
     pos = np.mod(theta, 2 * math.pi * P) * (L / (2 * math.pi * P))
     i = np.minimum(pos.astype(np.int64), L - 1)
-    ta = lagrange_weights(pos - i)                              # (4, N) along the angle
     speed = r.speed_fs if win.factor == 1 else np.interp(tf, r.t_fs, r.speed_fs)
     x = node_position(speed * 60 / (2 * math.pi)) - r.nodes[0]
-    n0 = np.floor(x).astype(np.int64)
-    wts = lagrange_weights(x - n0)                              # (4, N) across the nodes
     # the gathers in single precision (GATHER_DTYPE): w's rounding then ~1e-7 of itself,
     # 140 dB below it, where the records are float32 and their ADC 24 bit
     flat = tables.astype(GATHER_DTYPE).ravel()
-    ta = ta.astype(np.finfo(GATHER_DTYPE).dtype)
+    real = np.finfo(GATHER_DTYPE).dtype
     acc = np.zeros(tf.size, dtype=GATHER_DTYPE)
-    base = (n0 - 1) * (L + 3) + i
     kernels = _compiled_gathers()
     if kernels is not None:
-        # one pass over the samples, the numpy path's operations in its order: its bits
+        # one pass over the samples per step, the numpy path's operations in its order:
+        # its bits (the weights made in double and rounded, as below)
+        ta = np.empty((4, tf.size), dtype=real)
+        wts = np.empty((4, tf.size), dtype=real)
+        n0 = np.empty(tf.size, dtype=np.int64)
+        kernels.angle_weights(pos, i, ta)
+        kernels.floor_weights(x, n0, wts)
+        base = (n0 - 1) * (L + 3) + i
         kernels.linear_gather(kernels.as_pairs(acc), kernels.as_pairs(flat), base, L + 3,
-                              ta, wts.astype(ta.dtype))
+                              ta, wts)
     else:
+        ta = lagrange_weights(pos - i).astype(real)             # (4, N) along the angle
+        n0 = np.floor(x).astype(np.int64)
+        wts = lagrange_weights(x - n0)                          # (4, N) across the nodes
+        base = (n0 - 1) * (L + 3) + i
         part = np.empty(tf.size, dtype=GATHER_DTYPE)
         tmp = np.empty(tf.size, dtype=GATHER_DTYPE)
         _add_lagrange_gather(acc, flat, base, L + 3, ta, wts.astype(ta.dtype), part, tmp)
@@ -1189,6 +1196,13 @@ def _stencil_weights(x: np.ndarray, nodes: int, points: int, dtype) -> tuple[np.
     centred cubic stencil (:func:`lagrange_weights`), 3 the nearest node and its two
     neighbours, 2 the bracketing interval; clipped inwards at the ends (docs/realism.md
     §5.2)."""
+    kernels = _compiled_gathers() if dtype == np.float32 else None
+    if points == 4 and kernels is not None:
+        first = np.empty(x.size, dtype=np.int64)
+        weights = np.empty((4, x.size), dtype=np.float32)
+        kernels.clipped_weights32(np.ascontiguousarray(x, dtype=float), 1, nodes - 3, first,
+                                  weights)
+        return first, weights
     if points == 4:
         n0 = np.clip(np.floor(x).astype(np.int64), 1, nodes - 3)
         return n0 - 1, lagrange_weights((x - n0).astype(dtype))

@@ -138,3 +138,28 @@ def test_a_separated_node_solve_has_numpys_bytes():
     assert (got.sets, got.matvecs) == (ref.sets, ref.matvecs)
     assert got.excitation.tobytes() == ref.excitation.tobytes()
     assert got.contact.tobytes() == ref.contact.tobytes()
+
+
+def test_the_compiled_weights_are_numpys_bit_for_bit(monkeypatch):
+    """The angle and node weights of the gathers (quasi_steady.lagrange_weights in double,
+    rounded to float32; the contact part's clipped float32 stencil) from the kernels and
+    from numpy, over several periods and node ranges, integers and ends included."""
+    rng = np.random.default_rng(11)
+    n = 20001
+    pos = np.concatenate([rng.uniform(0, 5000, n), np.arange(0.0, 50.0), [4999.999999]])
+    i = np.minimum(pos.astype(np.int64), 4999)
+    ta = np.empty((4, pos.size), dtype=np.float32)
+    kernels.angle_weights(pos, i, ta)
+    assert ta.tobytes() == qs.lagrange_weights(pos - i).astype(np.float32).tobytes()
+    x = np.concatenate([rng.uniform(-1.5, 9.5, n), np.arange(-1.0, 10.0, 0.5)])
+    n0 = np.empty(x.size, dtype=np.int64)
+    wts = np.empty((4, x.size), dtype=np.float32)
+    kernels.floor_weights(x, n0, wts)
+    ref0 = np.floor(x).astype(np.int64)
+    assert n0.tobytes() == ref0.tobytes()
+    assert wts.tobytes() == qs.lagrange_weights(x - ref0).astype(np.float32).tobytes()
+    got = qs._stencil_weights(x, 9, 4, np.float32)
+    monkeypatch.setattr(qs, "COMPILED_GATHERS", False)
+    ref = qs._stencil_weights(x, 9, 4, np.float32)
+    assert got[0].tobytes() == ref[0].tobytes() and got[1].tobytes() == ref[1].tobytes()
+    assert got[1].dtype == np.float32 and ref[0].min() == 0 and ref[0].max() == 5
