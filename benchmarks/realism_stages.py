@@ -11,8 +11,8 @@ checkout), at the load printed.
 
     python benchmarks/realism_stages.py [--first 0] [--records 16] [--skip 10,11] [--numpy]
 
-``--numpy``: the gathers and the separated solves' operator applications by numpy instead
-of the compiled kernels of ``synth.kernels`` (the same bits).  The kernels' one-off import
+``--numpy``: the gathers and their weights by numpy instead of the compiled kernels of
+``synth.kernels`` (the same bits).  The kernels' one-off import
 and load (numba) is made before the timed records and printed apart.
 """
 
@@ -80,7 +80,7 @@ def main() -> None:
     ap.add_argument("--records", type=int, default=16)
     ap.add_argument("--skip", default="", help="record numbers left out (e.g. 10,11)")
     ap.add_argument("--numpy", action="store_true",
-                    help="numpy's gathers and operator applications, not synth.kernels'")
+                    help="numpy's gathers, not synth.kernels'")
     a = ap.parse_args()
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     from bench_realism import _requests
@@ -90,7 +90,7 @@ def main() -> None:
 
     fixed = 0.0
     if a.numpy:
-        qs.COMPILED_GATHERS = qs.COMPILED_MATVEC = False
+        qs.COMPILED_GATHERS = False
     else:
         t0 = time.process_time()
         from synth import kernels
@@ -111,7 +111,7 @@ def main() -> None:
     n = len(reqs)
     print(f"load average {os.getloadavg()[0]:.1f}; {n} records, synth from "
           f"{os.path.dirname(importlib.import_module('synth').__file__)}; "
-          + ("numpy gathers and applications" if a.numpy else
+          + ("numpy gathers" if a.numpy else
              f"compiled kernels (their import and load before: {fixed:.2f} s CPU)"))
     for stage, _ in STAGES:
         print(f"{stage:40s} {1e3 * spent[stage] / n:7.1f} ms")

@@ -267,7 +267,7 @@ def _fixed_point_then_gmres(matvec, b: np.ndarray, x0: np.ndarray, *, atol: floa
     return x, norms[-1], count
 
 
-def _single_matvec(op: BalanceOperator, compiled: bool = False):
+def _single_matvec(op: BalanceOperator):
     """``v ↦ op.matvec(v[None], [0])[0]`` for an operator of one scenario, with the same
     operations in the same order (so the same bits) and the spectrum buffer, the member's
     damping and receptance rows taken once instead of at every product (a quarter of a
@@ -276,11 +276,7 @@ def _single_matvec(op: BalanceOperator, compiled: bool = False):
     The two FFTs call pocketfft's transforms directly, into kept buffers: the same
     functions scipy.fft's ``irfft``/``rfft`` call (same plans, same bits), without their
     argument checks and copies — about a third of a product's time at K ≈ 1000
-    (benchmarks/bench_realism.py, docs/realism.md §5.2).
-
-    ``compiled``: the unpacking, damping, receptance and packing around the two FFTs by the
-    kernels of :mod:`synth.kernels` (numba: two passes where numpy makes nine, with numpy's
-    rounding — the same bits, tests/test_kernels.py), where they have numpy's bits."""
+    (benchmarks/bench_realism.py, docs/realism.md §5.2)."""
     K, N = op.K, op.N
     dk, damp, h = op.dk_t[op.owner[0]], op.damp[op.owner[0]], op.h[op.owner[0]]
     spec = np.zeros(N // 2 + 1, dtype=complex)
@@ -288,24 +284,6 @@ def _single_matvec(op: BalanceOperator, compiled: bool = False):
     d = np.empty(K + 1, dtype=complex)
     grid = np.empty(N)
     c2r, r2c = _fft_pair(N)
-    kernels = None
-    if compiled:
-        from synth.kernels import matvec_kernels
-
-        kernels = matvec_kernels()
-    if kernels is not None:
-        spread, add = kernels
-        size = 2 * K + 1
-
-        def compiled_matvec(y: np.ndarray) -> np.ndarray:
-            spread(y, damp, head)
-            prod = c2r(spec, grid)
-            np.multiply(dk, prod, out=prod)
-            out = np.empty(size)
-            add(y, h, r2c(prod), out)
-            return out
-
-        return compiled_matvec
 
     def matvec(y: np.ndarray) -> np.ndarray:
         # d = y[:K+1] + i (0, y[K+1:]): the unpacked harmonics (as BalanceOperator.unpack)
@@ -522,8 +500,7 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
                       max_matvecs: int = MAX_MATVECS, band_products: bool = False,
                       loose_first: bool = True, fixed_point: bool = False,
                       loose_tol: float = LOOSE_TOL,
-                      max_solve_matvecs: int | None = None,
-                      compiled: bool = False) -> SeparatedBalance:
+                      max_solve_matvecs: int | None = None) -> SeparatedBalance:
     """Steady orbit with tooth separation by the active-set harmonic balance (module docstring).
 
     Parameters
@@ -561,8 +538,6 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
         not converged (a contact set whose linear problem stalls: near a resonance the
         iteration can wander into a set whose solve needs ~1000 applications and still
         does not settle); None: only ``max_matvecs``
-    compiled : the operator applications' element-wise parts by compiled kernels
-        (:func:`_single_matvec`): the same bits, less time per application; imports numba
     """
     rpm = float(rpm)
     torque = float(torque)
@@ -645,7 +620,7 @@ def separated_balance(params: DynamicsParams, stiffness: PeriodicStiffness, rpm:
         if max_solve_matvecs is not None:
             budget = min(budget, int(max_solve_matvecs))
         atol = (float(loose_tol) if loose else tol) * scale
-        y, rnorm, count = solve(_single_matvec(op, compiled), b, pack(delta[None])[0], atol=atol,
+        y, rnorm, count = solve(_single_matvec(op), b, pack(delta[None])[0], atol=atol,
                                 max_matvecs=budget)
         matvecs += count
         sets += 1

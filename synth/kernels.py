@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from numba.core import types
-from numba.extending import intrinsic
 
 
 def _compiled(fn):
@@ -153,112 +151,6 @@ def as_pairs(z: np.ndarray) -> np.ndarray:
     return z.view(np.float32).reshape(z.shape + (2,))
 
 
-# --- the separated solves' operator application (synth.contact_balance._single_matvec) ---
-
-@intrinsic
-def _fma(typingctx, a, b, c):  # pragma: no cover - compiled
-    """a·b + c rounded once (LLVM's fma): what numpy's complex128 multiply computes where
-    it is built with FMA (x86-64 with AVX2/FMA3): re = fma(a_r, b_r, −a_i b_i),
-    im = fma(a_r, b_i, a_i b_r)."""
-    sig = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, signature, args):
-        return builder.fma(*args)
-
-    return sig, codegen
-
-
-@_compiled
-def _spread_damped_fma(y, damp, head):  # pragma: no cover - compiled
-    K1 = head.size
-    for q in range(K1):
-        a = y[q]
-        b = y[K1 + q - 1] if q > 0 else 0.0
-        c = damp[q].real
-        d = damp[q].imag
-        head[q] = complex(_fma(a, c, -(b * d)), _fma(a, d, b * c))
-
-
-@_compiled
-def _spread_damped_plain(y, damp, head):  # pragma: no cover - compiled
-    K1 = head.size
-    for q in range(K1):
-        a = y[q]
-        b = y[K1 + q - 1] if q > 0 else 0.0
-        c = damp[q].real
-        d = damp[q].imag
-        head[q] = complex(a * c - b * d, a * d + b * c)
-
-
-@_compiled
-def _add_received_fma(y, h, c, out):  # pragma: no cover - compiled
-    K1 = h.size
-    for q in range(K1):
-        a = h[q].real
-        b = h[q].imag
-        cr = c[q].real
-        ci = c[q].imag
-        re = _fma(a, cr, -(b * ci)) + y[q]
-        out[q] = re
-        if q > 0:
-            out[K1 + q - 1] = _fma(a, ci, b * cr) + y[K1 + q - 1]
-
-
-@_compiled
-def _add_received_plain(y, h, c, out):  # pragma: no cover - compiled
-    K1 = h.size
-    for q in range(K1):
-        a = h[q].real
-        b = h[q].imag
-        cr = c[q].real
-        ci = c[q].imag
-        out[q] = (a * cr - b * ci) + y[q]
-        if q > 0:
-            out[K1 + q - 1] = (a * ci + b * cr) + y[K1 + q - 1]
-
-
-def _numpy_complex_multiply_rounding() -> str | None:
-    """How numpy's complex128 multiply rounds on this machine: "fma" (its AVX2/FMA3 loops),
-    "plain" (a product, a product, a sum), or None (neither: the operator kernels are not
-    used, :func:`matvec_kernels`)."""
-    rng = np.random.default_rng(12345)
-    x = rng.standard_normal(257) + 1j * rng.standard_normal(257)
-    z = rng.standard_normal(257) * 1e3 + 1j * rng.standard_normal(257)
-    x[0] = x[0].real                           # the spread's harmonic 0 is real
-    ref = x * z
-    y = np.concatenate([x.real, x.imag[1:]])
-    for name, kernel in (("fma", _spread_damped_fma), ("plain", _spread_damped_plain)):
-        out = np.empty_like(ref)
-        kernel(y, z, out)
-        if np.array_equal(out, ref):
-            return name
-    return None                                                 # pragma: no cover
-
-
-def spread_damped_of(rounding: str):
-    """head[q] = d_q (1 + iβω_q) with d = y[:K+1] + i(0, y[K+1:]) (the packed harmonics,
-    :meth:`synth.harmonic_balance.BalanceOperator.unpack`), in place."""
-    return _spread_damped_fma if rounding == "fma" else _spread_damped_plain
-
-
-def add_received_of(rounding: str):
-    """out = pack(d + h c), d unpacked from y: ``c = h·c; c += d`` and the pack's
-    concatenate in one pass."""
-    return _add_received_fma if rounding == "fma" else _add_received_plain
-
-
-_ROUNDING: list = []
-
-
-def matvec_kernels():
-    """(spread_damped, add_received) with numpy's complex multiply's bits on this machine,
-    or None where they cannot have them."""
-    if not _ROUNDING:
-        _ROUNDING.append(_numpy_complex_multiply_rounding())
-    r = _ROUNDING[0]
-    return None if r is None else (spread_damped_of(r), add_received_of(r))
-
-
 def warm() -> None:
     """Load (or compile) every kernel once on tiny arrays: a process's fixed cost of the
     kernels, which benchmarks count apart from the records (bench_realism.py)."""
@@ -269,9 +161,7 @@ def warm() -> None:
     linear_gather(as_pairs(acc), as_pairs(np.zeros(8, dtype=np.complex64)), base, 4, w, w)
     contact_gather(np.zeros(n, dtype=np.float32), np.zeros(8, dtype=np.float32), base, 4, 1,
                    w, w, w)
-    pair = matvec_kernels()
-    if pair is not None:
-        y = np.ones(3)
-        z = np.ones(2, dtype=complex)
-        pair[0](y, z, np.empty(2, dtype=complex))
-        pair[1](y, z, z, np.empty(3))
+    first = np.empty(n, dtype=np.int64)
+    angle_weights(np.zeros(n), base, w)
+    floor_weights(np.zeros(n), first, w)
+    clipped_weights32(np.zeros(n), 1, 1, first, w)

@@ -88,11 +88,6 @@ GATHER_DTYPE = np.dtype(np.complex64)
 COMPILED_GATHERS = True
 
 
-#: the separated node solves' operator applications with the compiled element-wise parts
-#: of :mod:`synth.kernels` (the same bits); False: numpy's (the oracle)
-COMPILED_MATVEC = True
-
-
 def _compiled_gathers():
     """:mod:`synth.kernels` if the gathers are compiled (imported on first use: numba's
     import, ~0.3 s, only in processes that synthesise non-stationary records), else None."""
@@ -547,8 +542,7 @@ class _NodeSolver:
             grid = self.grid(m)
             T = float(torque_nodes(self.torque_nm, j))
             kw = dict(order=grid.K, grid=grid, tol=self.tol * SEPARATED_TOL_FACTOR,
-                      band_products=True, fixed_point=FIXED_POINT,
-                      compiled=COMPILED_MATVEC)
+                      band_products=True, fixed_point=FIXED_POINT)
             # from the linear solution a slow (not a wandering) solve gets the retry's
             # budget; from a neighbour's orbit the contact set is nearly right: straight to
             # the tolerance

@@ -95,51 +95,6 @@ def test_as_pairs_refuses_what_it_cannot_view():
         kernels.as_pairs(np.zeros(8, dtype=np.complex64)[::2])
 
 
-def test_the_compiled_operator_application_is_numpys_bit_for_bit():
-    """_single_matvec with the kernels (unpack, damping, receptance, pack) against numpy's:
-    the same bits on random operators of several orders, repeated applications included
-    (the kernels write the kept spectrum buffer)."""
-    from synth.contact_balance import _single_matvec, product_grid
-    from synth.harmonic_balance import BalanceOperator
-
-    assert kernels.matvec_kernels() is not None       # numpy's rounding is one of the two
-    rng = np.random.default_rng(7)
-    for K in (1, 5, 64, 1100):
-        N = product_grid(K)
-        op = BalanceOperator(rng.standard_normal((1, N)),
-                             (1 + 1j * rng.standard_normal(K + 1))[None],
-                             (rng.standard_normal(K + 1) + 1j * rng.standard_normal(K + 1))
-                             [None], K, N)
-        ref, got = _single_matvec(op), _single_matvec(op, compiled=True)
-        for _ in range(3):
-            y = rng.standard_normal(2 * K + 1) * 10.0 ** rng.uniform(-3, 3)
-            a, b = ref(y), got(y)
-            assert a.tobytes() == b.tobytes()
-            # and both are the operator's own application (the batch path)
-            np.testing.assert_allclose(b, op.matvec(y[None], [0])[0], rtol=1e-12,
-                                       atol=1e-12 * np.abs(b).max())
-
-
-def test_a_separated_node_solve_has_numpys_bytes():
-    """A separated node orbit (fixed-point iteration and GMRES, the active-set iterations)
-    with the compiled applications: the same excitation, contact set and counts."""
-    from test_contact_moving import FS, _field
-
-    from synth.contact_balance import separated_balance
-    from synth.harmonic_balance import default_order
-
-    req, real, curve = _field(3, 1000.0, 0.08)
-    dyn = req.dynamics
-    K = default_order(1000.0 / curve.revolutions, dyn.pinion_teeth * curve.revolutions, FS / 2)
-    kw = dict(order=K, tol=3e-5, band_products=True, fixed_point=True)
-    ref = separated_balance(dyn, curve, 1000.0, req.torque_nm, **kw)
-    got = separated_balance(dyn, curve, 1000.0, req.torque_nm, compiled=True, **kw)
-    assert ref.converged and not ref.contact.all()
-    assert (got.sets, got.matvecs) == (ref.sets, ref.matvecs)
-    assert got.excitation.tobytes() == ref.excitation.tobytes()
-    assert got.contact.tobytes() == ref.contact.tobytes()
-
-
 def test_the_compiled_weights_are_numpys_bit_for_bit(monkeypatch):
     """The angle and node weights of the gathers (quasi_steady.lagrange_weights in double,
     rounded to float32; the contact part's clipped float32 stencil) from the kernels and
