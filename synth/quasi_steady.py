@@ -1066,16 +1066,12 @@ def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
     # at least TABLE_OVERSAMPLE× the Nyquist grid, 5-smooth (a fast FFT length)
     L = next_fast_len(2 * TABLE_OVERSAMPLE * (K_max + 1), real=True)
     nodes = len(r.nodes)
-    tables = np.zeros((nodes, L + 3), dtype=complex)            # torque part + i · error part
     spec = np.zeros((2 * nodes, L // 2 + 1), dtype=complex)
     for j, (wT, we) in enumerate(coefs):
         spec[2 * j, : wT.size] = wT * L
         spec[2 * j + 1, : we.size] = we * L
     parts = irfft(spec, n=L, axis=-1)                           # all nodes in one call
-    tables[:, 1:L + 1] = parts[0::2] + 1j * parts[1::2]
-    # one wrapped sample before and two after each period for the 4-point stencil
-    tables[:, 0] = tables[:, L]
-    tables[:, L + 1:] = tables[:, 1:3]
+    flat = _gather_tables(parts, L)
     tf = win.times(fine=True)
     theta = r.theta_fs
     if win.factor > 1:
@@ -1087,9 +1083,6 @@ def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
     i = np.minimum(pos.astype(np.int64), L - 1)
     speed = r.speed_fs if win.factor == 1 else np.interp(tf, r.t_fs, r.speed_fs)
     x = node_position(speed * 60 / (2 * math.pi)) - r.nodes[0]
-    # the gathers in single precision (GATHER_DTYPE): w's rounding then ~1e-7 of itself,
-    # 140 dB below it, where the records are float32 and their ADC 24 bit
-    flat = tables.astype(GATHER_DTYPE).ravel()
     real = np.finfo(GATHER_DTYPE).dtype
     acc = np.zeros(tf.size, dtype=GATHER_DTYPE)
     kernels = _compiled_gathers()
@@ -1113,6 +1106,26 @@ def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
         tmp = np.empty(tf.size, dtype=GATHER_DTYPE)
         _add_lagrange_gather(acc, flat, base, L + 3, ta, wts.astype(ta.dtype), part, tmp)
     return tau * acc.real + acc.imag, (L, i, ta)
+
+
+def _gather_tables(parts: np.ndarray, L: int) -> np.ndarray:
+    """The linear node tables as the gathers read them, flat: row j = the torque part
+    (``parts[2j]``) + i · the error part (``parts[2j + 1]``) over one period of L angle
+    points, one wrapped point before and two after (the 4-point stencil), in single
+    precision (GATHER_DTYPE: w's rounding then ~1e-7 of itself, 140 dB below it, where the
+    records are float32 and their ADC 24 bit).
+
+    Each part is rounded straight into its half of the complex64 table: the values of
+    ``(parts[0::2] + 1j * parts[1::2]).astype(complex64)``, without that complex128 table
+    and its temporaries (~5x the inverse FFT's time at L = 36000; the same bits but for the
+    sign of an exactly zero part, tests/test_kernels.py)."""
+    nodes = parts.shape[0] // 2
+    tables = np.empty((nodes, L + 3), dtype=GATHER_DTYPE)
+    tables.real[:, 1:L + 1] = parts[0::2]
+    tables.imag[:, 1:L + 1] = parts[1::2]
+    tables[:, 0] = tables[:, L]
+    tables[:, L + 1:] = tables[:, 1:3]
+    return tables.ravel()
 
 
 def _add_lagrange_gather(acc: np.ndarray, flat: np.ndarray, base: np.ndarray, stride: int,

@@ -118,3 +118,22 @@ def test_the_compiled_weights_are_numpys_bit_for_bit(monkeypatch):
     ref = qs._stencil_weights(x, 9, 4, np.float32)
     assert got[0].tobytes() == ref[0].tobytes() and got[1].tobytes() == ref[1].tobytes()
     assert got[1].dtype == np.float32 and ref[0].min() == 0 and ref[0].max() == 5
+
+
+def test_the_gather_tables_are_the_complex_tables_rounded():
+    """_gather_tables against the complex128 table rounded to complex64 (what the synthesis
+    made before), on node parts like the synthesis' (an inverse FFT of a few harmonics) and
+    on random parts: the same bytes."""
+    from scipy.fft import irfft
+
+    rng = np.random.default_rng(5)
+    L = 360
+    spec = np.zeros((6, L // 2 + 1), dtype=complex)
+    spec[:, :20] = rng.standard_normal((6, 20)) + 1j * rng.standard_normal((6, 20))
+    for parts in (irfft(spec, n=L, axis=-1), rng.standard_normal((4, L)) * 1e3):
+        tables = np.zeros((parts.shape[0] // 2, L + 3), dtype=complex)
+        tables[:, 1:L + 1] = parts[0::2] + 1j * parts[1::2]
+        tables[:, 0] = tables[:, L]
+        tables[:, L + 1:] = tables[:, 1:3]
+        ref = tables.astype(np.complex64).ravel()
+        assert qs._gather_tables(parts, L).tobytes() == ref.tobytes()
