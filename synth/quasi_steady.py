@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import sys
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -88,10 +89,22 @@ GATHER_DTYPE = np.dtype(np.complex64)
 COMPILED_GATHERS = True
 
 
+#: a process's first COMPILE_AFTER non-stationary records gather in numpy, the later ones
+#: by the kernels (the same bits either way): numba's import and the kernels' load cost
+#: ~0.5 s of CPU once per process, ~70 records' worth of the ~7 ms they save a record
+#: (docs/realism.md §5.3), so short runs do not pay it; a process that has imported
+#: synth.kernels already (a benchmark's warm-up) uses them from its first record
+COMPILE_AFTER = 64
+_records_synthesised = [0]
+
+
 def _compiled_gathers():
-    """:mod:`synth.kernels` if the gathers are compiled (imported on first use: numba's
-    import, ~0.3 s, only in processes that synthesise non-stationary records), else None."""
+    """:mod:`synth.kernels` if the gathers are compiled (:data:`COMPILED_GATHERS`, and
+    numba already loaded or :data:`COMPILE_AFTER` records made in this process), else
+    None."""
     if not COMPILED_GATHERS:
+        return None
+    if "synth.kernels" not in sys.modules and _records_synthesised[0] < COMPILE_AFTER:
         return None
     from synth import kernels
     return kernels
@@ -1062,6 +1075,7 @@ def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
     (table length L, indices i, 4-point weights) that :func:`_contact_part` reads its
     tables with)."""
     win = r.window
+    _records_synthesised[0] += 1               # (a count, not a state: the bits do not use it)
     K_max = int(r.orders.max())
     # at least TABLE_OVERSAMPLE× the Nyquist grid, 5-smooth (a fast FFT length)
     L = next_fast_len(2 * TABLE_OVERSAMPLE * (K_max + 1), real=True)

@@ -137,3 +137,22 @@ def test_the_gather_tables_are_the_complex_tables_rounded():
         tables[:, L + 1:] = tables[:, 1:3]
         ref = tables.astype(np.complex64).ravel()
         assert qs._gather_tables(parts, L).tobytes() == ref.tobytes()
+
+
+def test_a_short_run_gathers_in_numpy_and_a_long_one_compiled(monkeypatch):
+    """Without synth.kernels loaded, the first COMPILE_AFTER records of a process keep the
+    numpy gathers (no numba import for a short run), the later ones get the kernels;
+    loaded already, the kernels at once; COMPILED_GATHERS = False, never."""
+    import sys
+
+    monkeypatch.delitem(sys.modules, "synth.kernels")
+    monkeypatch.setattr(qs, "COMPILE_AFTER", 5)
+    monkeypatch.setattr(qs, "_records_synthesised", [4])
+    assert qs._compiled_gathers() is None
+    qs._records_synthesised[0] = 5
+    assert qs._compiled_gathers() is kernels
+    qs._records_synthesised[0] = 0
+    monkeypatch.setitem(sys.modules, "synth.kernels", kernels)
+    assert qs._compiled_gathers() is kernels                   # loaded: at once
+    monkeypatch.setattr(qs, "COMPILED_GATHERS", False)
+    assert qs._compiled_gathers() is None
