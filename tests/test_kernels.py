@@ -156,3 +156,40 @@ def test_a_short_run_gathers_in_numpy_and_a_long_one_compiled(monkeypatch):
     assert qs._compiled_gathers() is kernels                   # loaded: at once
     monkeypatch.setattr(qs, "COMPILED_GATHERS", False)
     assert qs._compiled_gathers() is None
+
+
+def test_compiled_in_one_worker_and_numpy_in_two_give_the_same_dataset(tmp_path, monkeypatch):
+    """A field dataset whose records lose contact, generated in this process with the
+    kernels (loaded here) and by two spawned workers (whose few records stay below
+    COMPILE_AFTER: numpy's gathers): the same bytes."""
+    import sys
+    import warnings
+
+    from synth.dataset import generate, loads_spec
+
+    spec = loads_spec("""
+[dataset]
+seed = 5
+records_per_shard = 1
+[parameters]
+crack_level_pct = [0, 50]
+rpm = [1000]
+duration_s = [0.08]
+fs_hz = [25600]
+[output]
+channels = ["accel_y", "accel_2", "tach"]
+[realism]
+preset = "field"
+machines = 1
+""")
+    monkeypatch.setitem(sys.modules, "synth.kernels", kernels)
+    assert qs._compiled_gathers() is kernels
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        generate(spec, tmp_path / "one", workers=1)
+        generate(spec, tmp_path / "two", workers=2)
+    files = {p.relative_to(tmp_path / "one"): p.read_bytes()
+             for p in sorted((tmp_path / "one").rglob("*.parquet"))}
+    assert len(files) == 2
+    for rel, data in files.items():
+        assert (tmp_path / "two" / rel).read_bytes() == data
