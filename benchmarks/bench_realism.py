@@ -162,7 +162,7 @@ def main() -> None:
               f"signal-s per CPU-s, {cpu / 2:.1f} s on 2 free cores); "
               f"peak worker RSS {max(mems):.0f} MB (goal <= {MEMORY_GOAL_MB} MB)")
         print("  " + goal_line(label, n, cpu))
-        if fixed > 0:
+        if label.startswith("non-stationary"):
             print(f"  the compiled kernels' import and load (numba): {fixed / 2:.2f} s CPU per "
                   f"worker, once; with it {n / (cpu + fixed):.1f} signal-s per CPU-s")
 
