@@ -151,12 +151,18 @@ def _check_whole(path: Path) -> None:
         raise InputError(f"{path}: truncated MCAP file (no closing magic); regenerate it")
 
 
-def record_log_times(path: str | Path, topic: str = "/scenario") -> dict[str, int]:
+def record_log_times(path: str | Path, topic: str = "/scenario", *, checked: bool = False
+                     ) -> dict[str, int]:
     """log_time [ns] of each record's ``/scenario`` message in a dataset MCAP shard.
 
     Returns ``scenario_id -> log_time``. Checks the file's magic at both ends
     and the CRC of every chunk read; a truncated or corrupt file raises a
-    ValueError naming it.
+    ValueError naming it.  ``checked``: the caller has checked the whole file's
+    SHA-256 (the dataset manifest's, a stronger check than the chunks' CRCs), so the
+    times may come from the summary alone (:func:`_summary_log_times`: no chunk is
+    read; the chunks hold the waveforms too, and decompressing them was 0.3-0.4 ms a
+    record of ``gearcm features``); the same times (tested), read from the chunks
+    where the summary does not give them.
     """
     path = Path(path)
     _check_whole(path)
@@ -164,6 +170,10 @@ def record_log_times(path: str | Path, topic: str = "/scenario") -> dict[str, in
     try:
         with open(path, "rb") as f:
             reader = make_reader(f, validate_crcs=True)
+            if checked:
+                times = _summary_log_times(f, reader, topic)
+                if times is not None:
+                    return times
             messages = _indexed_messages(f, reader, topic)
             if messages is None:        # no message index: read every message
                 f.seek(0)
@@ -177,6 +187,40 @@ def record_log_times(path: str | Path, topic: str = "/scenario") -> dict[str, in
     except Exception as exc:  # the mcap reader raises many types on a damaged file
         raise InputError(f"{path}: corrupt MCAP file ({type(exc).__name__}: {exc})") from None
     return out
+
+
+def _summary_log_times(f, reader, topic: str) -> dict[str, int] | None:
+    """``scenario_id -> log_time`` of a dataset shard from its summary: the message indexes
+    of ``topic`` give the log times, and the ``gearcm.scenarios`` metadata (one entry per
+    record, its ``/scenario`` fields) the ids and scenario indexes.  A record with scenario
+    index i starts at EPOCH_NS + i·slot (synth.dataset.mcap_io: the layout), so the times
+    in increasing order are the records' in increasing index.  None where the summary
+    lacks any of it or the counts disagree (then the chunks are read)."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import MessageIndex, Metadata
+
+    summary = reader.get_summary()
+    if summary is None or not summary.chunk_indexes:
+        return None
+    meta = [m for m in summary.metadata_indexes if m.name == "gearcm.scenarios"]
+    channels = [cid for cid, ch in summary.channels.items() if ch.topic == topic]
+    if len(meta) != 1 or len(channels) != 1 or \
+            not all(ci.message_index_offsets for ci in summary.chunk_indexes):
+        return None
+    f.seek(meta[0].offset + 9)                                 # opcode and record length
+    entries = Metadata.read(ReadDataStream(f)).metadata
+    order = sorted((int(json.loads(v)["index"]), sid) for sid, v in entries.items())
+    times = []
+    for ci in summary.chunk_indexes:
+        offset = ci.message_index_offsets.get(channels[0])
+        if offset is not None:
+            f.seek(offset + 9)
+            times += [t for t, _pos in MessageIndex.read(ReadDataStream(f)).records]
+    times.sort()
+    if len(times) != len(order) or len(set(times)) != len(times) or \
+            len({i for i, _ in order}) != len(order):
+        return None
+    return {sid: int(t) for (_i, sid), t in zip(order, times, strict=True)}
 
 
 def _indexed_messages(f, reader, topic: str) -> list | None:

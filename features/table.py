@@ -242,6 +242,9 @@ class ShardTask:
     partners: tuple[tuple[str, str, int] | None, ...]
     options: FeatureOptions
     info: dict = field(default_factory=dict)
+    #: the shard's files were checked against the dataset manifest's SHA-256: the MCAP's
+    #: record times are then read from its summary, without decompressing its chunks
+    verified: bool = False
 
 
 def out_paths(out_dir: str | Path, name: str) -> tuple[Path, Path]:
@@ -475,7 +478,7 @@ def extract_shard(task: ShardTask) -> dict:
         raise InputError(f"{task.parquet}: {pos} records, the label scan found "
                          f"{len(task.scenario_ids)}")
 
-    log_time = record_log_times(task.mcap)
+    log_time = record_log_times(task.mcap, checked=task.verified)
     missing = [sid for sid in task.scenario_ids if sid not in log_time]
     if missing:
         raise InputError(f"{task.mcap}: no /scenario message for records {missing[:3]}; the "
@@ -512,6 +515,8 @@ class DatasetPlan:
     carry: tuple[str, ...]
     labels: pa.Table
     partners: np.ndarray
+    #: every shard's SHA-256 was checked against the dataset manifest (``verify``)
+    verified: bool = False
 
     @property
     def n_records(self) -> int:
@@ -612,7 +617,7 @@ def plan_dataset(dataset: str | Path, options: FeatureOptions, *, verify: bool =
     if dup:
         raise InputError(f"{folder}: scenario ids repeated across shards: {dup[:3]}")
     return DatasetPlan(folder, manifest, msha, tuple(shards), carry, labels,
-                       healthy_partners(labels))
+                       healthy_partners(labels), verified=verify)
 
 
 def _tasks(plan: DatasetPlan, out: Path, options: FeatureOptions, info: dict
@@ -630,7 +635,8 @@ def _tasks(plan: DatasetPlan, out: Path, options: FeatureOptions, info: dict
             partners.append(None if j < 0 else
                             (sids[j], plan.shards[shard_of[j]]["parquet"], int(row_of[j])))
         tasks.append(ShardTask(s["name"], s["parquet"], s["mcap"], str(out), plan.carry,
-                               tuple(sids[i] for i in idx), tuple(partners), options, info))
+                               tuple(sids[i] for i in idx), tuple(partners), options, info,
+                               verified=plan.verified))
     return tasks
 
 

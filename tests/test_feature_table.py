@@ -260,6 +260,36 @@ def test_mcap_times_match_the_dataset_records(dataset, table):
                     **record_log_times(dataset / "mcap" / "part-00002.mcap")}
 
 
+def test_checked_log_times_come_from_the_summary(dataset, monkeypatch):
+    """A shard whose SHA-256 was checked gives its times from the summary (message indexes
+    and the gearcm.scenarios metadata) without reading a chunk: the same times as the
+    chunks' messages; without the metadata it falls back to the chunks."""
+    import features.mcap_features as mf
+
+    paths = [dataset / "mcap" / f"part-0000{k}.mcap" for k in range(3)]
+    want = [record_log_times(p) for p in paths]
+
+    def no_chunks(*_a, **_k):
+        raise AssertionError("a chunk was read")
+
+    monkeypatch.setattr(mf, "_indexed_messages", no_chunks)
+    assert [record_log_times(p, checked=True) for p in paths] == want
+    with pytest.raises(ValueError, match="a chunk was read"):   # unchecked: the chunks
+        record_log_times(paths[0])
+    monkeypatch.undo()
+    # a shard whose metadata lacks a record's entry: the summary does not pair, the chunks do
+    from mcap.records import Metadata
+
+    read = Metadata.read
+
+    def fewer(stream):
+        m = read(stream)
+        return Metadata(name=m.name, metadata=dict(list(m.metadata.items())[1:]))
+
+    monkeypatch.setattr(Metadata, "read", staticmethod(fewer))
+    assert record_log_times(paths[0], checked=True) == want[0]
+
+
 def test_mcap_layout_is_viewer_ready(table):
     from synth.app.replay.validate import validate_mcap
 
