@@ -209,7 +209,10 @@ def _summary_log_times(f, reader, topic: str) -> dict[str, int] | None:
         return None
     f.seek(meta[0].offset + 9)                                 # opcode and record length
     entries = Metadata.read(ReadDataStream(f)).metadata
-    order = sorted((int(json.loads(v)["index"]), sid) for sid, v in entries.items())
+    try:
+        order = sorted((int(json.loads(v)["index"]), sid) for sid, v in entries.items())
+    except (ValueError, KeyError, TypeError):   # not this layout's entries: read the chunks
+        return None
     times = []
     for ci in summary.chunk_indexes:
         offset = ci.message_index_offsets.get(channels[0])

@@ -289,6 +289,13 @@ def test_checked_log_times_come_from_the_summary(dataset, monkeypatch):
     monkeypatch.setattr(Metadata, "read", staticmethod(fewer))
     assert record_log_times(paths[0], checked=True) == want[0]
 
+    def no_index(stream):   # entries without the scenario index (not this layout's)
+        m = read(stream)
+        return Metadata(name=m.name, metadata=dict.fromkeys(m.metadata, "{}"))
+
+    monkeypatch.setattr(Metadata, "read", staticmethod(no_index))
+    assert record_log_times(paths[0], checked=True) == want[0]
+
 
 def test_mcap_layout_is_viewer_ready(table):
     from synth.app.replay.validate import validate_mcap
