@@ -70,22 +70,12 @@ def _requests(first: int, n: int, realism: str | None, duration: float = 1.0,
     return out
 
 
-def work(args: tuple) -> tuple[float, float, float, float]:
+def work(args: tuple) -> tuple[float, float, float]:
     """Simulate requests [first, first + n) (``machines``: see ``--machines``); return
-    (wall time [s], peak RSS [MB], CPU time [s] of the loop, CPU time [s] of the compiled
-    kernels' import and load before it, non-stationary workloads only)."""
+    (wall time [s], peak RSS [MB], CPU time [s] of the loop)."""
     first, n, realism, machines, repeats, kept = args
     from synth.chain import run_chain
     from synth.quasi_steady import clear_node_cache
-
-    cpu0 = time.process_time()
-    if realism not in (None, "default"):
-        # the compiled kernels' fixed cost (numba's import, the cached kernels' load or
-        # their compile): once per process, counted apart from the records' loop
-        from synth import kernels
-
-        kernels.warm()
-    fixed = time.process_time() - cpu0
 
     reqs = _requests(first, n, realism, machines=machines, repeats=repeats)
     run_chain(reqs[:1])                                   # imports and TVMS caches warm
@@ -101,7 +91,7 @@ def work(args: tuple) -> tuple[float, float, float, float]:
         run_chain(reqs[k:k + CHUNK])
     wall = time.perf_counter() - t
     return (wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            time.process_time() - cpu, fixed)
+            time.process_time() - cpu)
 
 
 def timed(n: int, realism: str | None, workers: int, machines: int = 0,
@@ -113,8 +103,7 @@ def timed(n: int, realism: str | None, workers: int, machines: int = 0,
         res = list(pool.map(work, parts))
         wall = time.perf_counter() - t
     # the workers' own loop times exclude process start and warm-up
-    return (max(r[0] for r in res), max(r[1] for r in res), wall, sum(r[2] for r in res),
-            sum(r[3] for r in res))
+    return max(r[0] for r in res), max(r[1] for r in res), wall, sum(r[2] for r in res)
 
 
 def main() -> None:
@@ -145,15 +134,13 @@ def main() -> None:
              a.machines, a.repeats, a.kept)):
         if n <= 0:
             continue
-        loops, mems, cpus, fixeds = [], [], [], []
+        loops, mems, cpus = [], [], []
         for _ in range(a.runs):
-            loop, mem, _, cpu, fixed = timed(n, realism, 2, machines, repeats, kept)
+            loop, mem, _, cpu = timed(n, realism, 2, machines, repeats, kept)
             loops.append(loop)
             mems.append(mem)
             cpus.append(cpu)
-            fixeds.append(fixed)
         wall, cpu = statistics.median(loops), statistics.median(cpus)
-        fixed = statistics.median(fixeds)
         # on a shared machine the workers get less than their cores: their CPU time / 2
         # is the wall time two free cores would take
         print(f"{label}: {n} records x 1 s at 25.6 kHz on 2 workers: {wall:.1f} s wall "
@@ -162,9 +149,6 @@ def main() -> None:
               f"signal-s per CPU-s, {cpu / 2:.1f} s on 2 free cores); "
               f"peak worker RSS {max(mems):.0f} MB (goal <= {MEMORY_GOAL_MB} MB)")
         print("  " + goal_line(label, n, cpu))
-        if label.startswith("non-stationary"):
-            print(f"  the compiled kernels' import and load (numba): {fixed / 2:.2f} s CPU per "
-                  f"worker, once; with it {n / (cpu + fixed):.1f} signal-s per CPU-s")
 
 
 #: issue 17's goals: 1000 steady records x 1 s in <= 60 s on 2 cores; non-stationary

@@ -9,11 +9,7 @@ they call (exclusive time).  Prints ms per record per stage and the total.  Run 
 to compare one after the other, alternately (``PYTHONPATH=<other tree>`` for another
 checkout), at the load printed.
 
-    python benchmarks/realism_stages.py [--first 0] [--records 16] [--skip 10,11] [--numpy]
-
-``--numpy``: the gathers and their weights by numpy instead of the compiled kernels of
-``synth.kernels`` (the same bits).  The kernels' one-off import
-and load (numba) is made before the timed records and printed apart.
+    python benchmarks/realism_stages.py [--first 0] [--records 16] [--skip 10,11]
 """
 
 from __future__ import annotations
@@ -79,8 +75,6 @@ def main() -> None:
     ap.add_argument("--first", type=int, default=0)
     ap.add_argument("--records", type=int, default=16)
     ap.add_argument("--skip", default="", help="record numbers left out (e.g. 10,11)")
-    ap.add_argument("--numpy", action="store_true",
-                    help="numpy's gathers, not synth.kernels'")
     a = ap.parse_args()
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     from bench_realism import _requests
@@ -88,15 +82,6 @@ def main() -> None:
     import synth.quasi_steady as qs
     from synth.chain import run_chain
 
-    fixed = 0.0
-    if a.numpy:
-        qs.COMPILED_GATHERS = False
-    else:
-        t0 = time.process_time()
-        from synth import kernels
-
-        kernels.warm()
-        fixed = time.process_time() - t0
     warnings.simplefilter("ignore")
     skip = {int(v) for v in a.skip.split(",") if v}
     reqs = [r for r in _requests(a.first, a.records, "field") if r.seed not in skip]
@@ -110,9 +95,7 @@ def main() -> None:
     total = time.process_time() - cpu
     n = len(reqs)
     print(f"load average {os.getloadavg()[0]:.1f}; {n} records, synth from "
-          f"{os.path.dirname(importlib.import_module('synth').__file__)}; "
-          + ("numpy gathers" if a.numpy else
-             f"compiled kernels (their import and load before: {fixed:.2f} s CPU)"))
+          f"{os.path.dirname(importlib.import_module('synth').__file__)}")
     for stage, _ in STAGES:
         print(f"{stage:40s} {1e3 * spent[stage] / n:7.1f} ms")
     rest = total - sum(spent.values())

@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import sys
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -83,32 +82,6 @@ FINE_STEPS = 8
 #: the node tables' gathers in single precision: w's rounding ~1e-7 of w (the records are
 #: float32, their ADC 24 bit); the tables are made, and w summed, in double
 GATHER_DTYPE = np.dtype(np.complex64)
-#: the gathers by the compiled kernels of :mod:`synth.kernels` (numba: the same bits as
-#: numpy's, one pass over the samples instead of one per table read); False: numpy's
-#: ``np.take`` path, the kernels' oracle (tests/test_kernels.py)
-COMPILED_GATHERS = True
-
-
-#: a process's first COMPILE_AFTER non-stationary records gather in numpy, the later ones
-#: by the kernels (the same bits either way): numba's import and the kernels' load cost
-#: ~0.5 s of CPU once per process, ~70 records' worth of the ~7 ms they save a record
-#: (docs/realism.md §5.3), so short runs do not pay it; a process that has imported
-#: synth.kernels already (a benchmark's warm-up) uses them from its first record
-COMPILE_AFTER = 64
-_records_synthesised = [0]
-
-
-def _compiled_gathers():
-    """:mod:`synth.kernels` if the gathers are compiled (:data:`COMPILED_GATHERS`, and
-    numba already loaded or :data:`COMPILE_AFTER` records made in this process), else
-    None."""
-    if not COMPILED_GATHERS:
-        return None
-    if "synth.kernels" not in sys.modules and _records_synthesised[0] < COMPILE_AFTER:
-        return None
-    from synth import kernels
-    return kernels
-
 #: Largest relative change of speed or load per mesh period (:func:`sweep_per_mesh_period`)
 #: the synthesis accepts away from a structural resonance of the mesh fundamental.
 #: Measured against the time integrator on smooth speed-and-load fluctuations of the
@@ -1075,7 +1048,6 @@ def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
     (table length L, indices i, 4-point weights) that :func:`_contact_part` reads its
     tables with)."""
     win = r.window
-    _records_synthesised[0] += 1               # (a count, not a state: the bits do not use it)
     K_max = int(r.orders.max())
     # at least TABLE_OVERSAMPLE× the Nyquist grid, 5-smooth (a fast FFT length)
     L = next_fast_len(2 * TABLE_OVERSAMPLE * (K_max + 1), real=True)
@@ -1095,30 +1067,17 @@ def _excitation(params: DynamicsParams, r: _Record, coefs: list, tau: np.ndarray
     P = r.curve.revolutions
     pos = np.mod(theta, 2 * math.pi * P) * (L / (2 * math.pi * P))
     i = np.minimum(pos.astype(np.int64), L - 1)
+    ta = lagrange_weights(pos - i)                              # (4, N) along the angle
     speed = r.speed_fs if win.factor == 1 else np.interp(tf, r.t_fs, r.speed_fs)
     x = node_position(speed * 60 / (2 * math.pi)) - r.nodes[0]
-    real = np.finfo(GATHER_DTYPE).dtype
+    n0 = np.floor(x).astype(np.int64)
+    wts = lagrange_weights(x - n0)                              # (4, N) across the nodes
+    ta = ta.astype(np.finfo(GATHER_DTYPE).dtype)
     acc = np.zeros(tf.size, dtype=GATHER_DTYPE)
-    kernels = _compiled_gathers()
-    if kernels is not None:
-        # one pass over the samples per step, the numpy path's operations in its order:
-        # its bits (the weights made in double and rounded, as below)
-        ta = np.empty((4, tf.size), dtype=real)
-        wts = np.empty((4, tf.size), dtype=real)
-        n0 = np.empty(tf.size, dtype=np.int64)
-        kernels.angle_weights(pos, i, ta)
-        kernels.floor_weights(x, n0, wts)
-        base = (n0 - 1) * (L + 3) + i
-        kernels.linear_gather(kernels.as_pairs(acc), kernels.as_pairs(flat), base, L + 3,
-                              ta, wts)
-    else:
-        ta = lagrange_weights(pos - i).astype(real)             # (4, N) along the angle
-        n0 = np.floor(x).astype(np.int64)
-        wts = lagrange_weights(x - n0)                          # (4, N) across the nodes
-        base = (n0 - 1) * (L + 3) + i
-        part = np.empty(tf.size, dtype=GATHER_DTYPE)
-        tmp = np.empty(tf.size, dtype=GATHER_DTYPE)
-        _add_lagrange_gather(acc, flat, base, L + 3, ta, wts.astype(ta.dtype), part, tmp)
+    part = np.empty(tf.size, dtype=GATHER_DTYPE)
+    tmp = np.empty(tf.size, dtype=GATHER_DTYPE)
+    base = (n0 - 1) * (L + 3) + i
+    _add_lagrange_gather(acc, flat, base, L + 3, ta, wts.astype(ta.dtype), part, tmp)
     return tau * acc.real + acc.imag, (L, i, ta)
 
 
@@ -1131,8 +1090,8 @@ def _gather_tables(parts: np.ndarray, L: int) -> np.ndarray:
 
     Each part is rounded straight into its half of the complex64 table: the values of
     ``(parts[0::2] + 1j * parts[1::2]).astype(complex64)``, without that complex128 table
-    and its temporaries (~5x the inverse FFT's time at L = 36000; the same bits but for the
-    sign of an exactly zero part, tests/test_kernels.py)."""
+    and its temporaries (~5x the inverse FFT's time at L = 36000; the same bytes,
+    tests/test_quasi_steady.py)."""
     nodes = parts.shape[0] // 2
     tables = np.empty((nodes, L + 3), dtype=GATHER_DTYPE)
     tables.real[:, 1:L + 1] = parts[0::2]
@@ -1189,10 +1148,6 @@ def _contact_part(corr, L: int, i: np.ndarray, ta: np.ndarray, speed: np.ndarray
     stride = L + 3
     base = (m0 * nodes + n0) * stride + i
     acc = np.zeros(tau.size, dtype=real)
-    kernels = _compiled_gathers()
-    if kernels is not None:
-        kernels.contact_gather(acc, flat, base, stride, nodes, ta, wts, lw)
-        return acc.astype(float)
     part = np.empty(tau.size, dtype=real)
     tmp = np.empty(tau.size, dtype=real)
     weight = np.empty(tau.size, dtype=real)
@@ -1217,13 +1172,6 @@ def _stencil_weights(x: np.ndarray, nodes: int, points: int, dtype) -> tuple[np.
     centred cubic stencil (:func:`lagrange_weights`), 3 the nearest node and its two
     neighbours, 2 the bracketing interval; clipped inwards at the ends (docs/realism.md
     §5.2)."""
-    kernels = _compiled_gathers() if dtype == np.float32 else None
-    if points == 4 and kernels is not None:
-        first = np.empty(x.size, dtype=np.int64)
-        weights = np.empty((4, x.size), dtype=np.float32)
-        kernels.clipped_weights32(np.ascontiguousarray(x, dtype=float), 1, nodes - 3, first,
-                                  weights)
-        return first, weights
     if points == 4:
         n0 = np.clip(np.floor(x).astype(np.int64), 1, nodes - 3)
         return n0 - 1, lagrange_weights((x - n0).astype(dtype))

@@ -255,3 +255,58 @@ def test_a_fractional_fine_grid_gives_the_integral_grids_record():
             b = np.asarray(out[steps][name], dtype=float)
             assert not np.array_equal(a, b)             # the grids did differ
             assert np.sqrt(np.mean((a - b) ** 2)) <= 1e-5 * np.sqrt(np.mean(a ** 2))
+
+
+def _complex_tables(parts: np.ndarray, L: int) -> np.ndarray:
+    """The linear node tables as the synthesis made them before _gather_tables: a complex128
+    table torque part + i · error part, wrapped for the 4-point stencil, rounded."""
+    tables = np.zeros((parts.shape[0] // 2, L + 3), dtype=complex)
+    tables[:, 1:L + 1] = parts[0::2] + 1j * parts[1::2]
+    tables[:, 0] = tables[:, L]
+    tables[:, L + 1:] = tables[:, 1:3]
+    return tables.astype(np.complex64).ravel()
+
+
+def test_the_gather_tables_are_the_complex_tables_rounded():
+    """_gather_tables against the complex128 table rounded to complex64, on node parts like
+    the synthesis' (an inverse FFT of a few harmonics) and on random parts: the same bytes."""
+    from scipy.fft import irfft
+
+    import synth.quasi_steady as qs
+
+    rng = np.random.default_rng(5)
+    L = 360
+    spec = np.zeros((6, L // 2 + 1), dtype=complex)
+    spec[:, :20] = rng.standard_normal((6, 20)) + 1j * rng.standard_normal((6, 20))
+    for parts in (irfft(spec, n=L, axis=-1), rng.standard_normal((4, L)) * 1e3):
+        assert qs._gather_tables(parts, L).tobytes() == _complex_tables(parts, L).tobytes()
+
+
+def test_the_gather_tables_differ_only_in_zero_signs_and_the_gathers_not_at_all():
+    """Parts with exact zeros of both signs: the complex sum turns −0 into +0, the direct
+    rounding keeps it; equal values, and the gathers' sums (which start from +0, and +0 +
+    −0 = +0) the same bytes."""
+    import synth.quasi_steady as qs
+
+    rng = np.random.default_rng(8)
+    L, n = 64, 2000
+    parts = rng.standard_normal((4, L))
+    parts[rng.random(parts.shape) < 0.3] = 0.0
+    parts[rng.random(parts.shape) < 0.3] = -0.0
+    new, old = qs._gather_tables(parts, L), _complex_tables(parts, L)
+    assert np.array_equal(new, old) and new.tobytes() != old.tobytes()   # signed zeros met
+    stride = L + 3
+    i = rng.integers(0, L, n)
+    base = i                          # 2 node rows and 2 rows of zeros: stencil rows 0 … 3
+    ta = qs.lagrange_weights(rng.uniform(0, 1, n)).astype(np.float32)
+    wts = np.zeros((4, n), dtype=np.float32)
+    wts[:2] = qs.lagrange_weights(rng.uniform(0, 1, n))[:2].astype(np.float32)
+    got = []
+    for flat in (new, old):
+        flat = np.concatenate([flat, np.zeros(2 * stride, dtype=flat.dtype)])
+        acc = np.zeros(n, dtype=np.complex64)
+        qs._add_lagrange_gather(acc, flat, base, stride, ta, wts, np.empty_like(acc),
+                                np.empty_like(acc))
+        got.append(acc)
+    assert got[0].tobytes() == got[1].tobytes()
+    assert np.count_nonzero(got[0]) > n // 2
