@@ -371,8 +371,10 @@ def startup(rounds: int) -> None:
     """CPU and peak RSS of a fresh interpreter importing synth.quasi_steady, with and
     without numba and the kernels loaded from its cache."""
     here = str(Path(__file__).parent)
-    tail = ("; import resource, time; r = resource.getrusage(resource.RUSAGE_SELF); "
-            "print(r.ru_utime + r.ru_stime, r.ru_maxrss / 1024)")
+    # VmHWM, not ru_maxrss: Linux carries ru_maxrss over fork and exec from this process
+    tail = ("; import resource, re; r = resource.getrusage(resource.RUSAGE_SELF); "
+            "hwm = re.search(r'VmHWM:\\s+(\\d+)', open('/proc/self/status').read()); "
+            "print(r.ru_utime + r.ru_stime, int(hwm.group(1)) / 1024)")
     codes = {"plain": "import synth.quasi_steady" + tail,
              "numba": f"import synth.quasi_steady, sys; sys.path.insert(0, {here!r}); "
                       "import gathers_numba as g; g.warm()" + tail}

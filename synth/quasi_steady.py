@@ -1090,8 +1090,10 @@ def _gather_tables(parts: np.ndarray, L: int) -> np.ndarray:
 
     Each part is rounded straight into its half of the complex64 table: the values of
     ``(parts[0::2] + 1j * parts[1::2]).astype(complex64)``, without that complex128 table
-    and its temporaries (~5x the inverse FFT's time at L = 36000; the same bytes,
-    tests/test_quasi_steady.py)."""
+    and its temporaries (~5x the inverse FFT's time at L = 36000).  The same bytes but for
+    an exactly zero part's sign (the complex sum makes −0 into +0, this keeps it), which
+    the gathers' sums, starting from +0, do not carry: the records' bytes are unchanged
+    (tests/test_quasi_steady.py)."""
     nodes = parts.shape[0] // 2
     tables = np.empty((nodes, L + 3), dtype=GATHER_DTYPE)
     tables.real[:, 1:L + 1] = parts[0::2]
