@@ -152,8 +152,8 @@ def with_twin(model, table: pd.DataFrame, baseline: pd.DataFrame | None, raw: di
     """``table`` with each record's twin profile (:func:`learn.twin.add_twin_columns`, the
     set's gearbox, the loads of ``baseline`` or, for None, of the baseline commissioned from
     the table) when the model reads the twin features (``gearcm run --feature-set
-    resid-snr-twin``); else ``table`` itself.  None where the baseline has one load at some
-    speed (the twin's load slope needs two)."""
+    resid-snr-twin`` or ``resid-path-twin``); else ``table`` itself.  None where the baseline
+    has one load at some speed (the twin's load slope needs two)."""
     if not getattr(model, "reads_twin", False):
         return table
     from learn.baseline import split_baseline

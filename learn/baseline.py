@@ -89,6 +89,10 @@ baseline-relative features:
   as weights: the median and largest ρ_h over the bands where the crack stands out of the
   noise, and a noise-weighted least squares (:func:`path_referenced`; measured:
   docs/measurements-learning.md, "One level on every machine: the path band by band");
+- ``b_resid_path_twin`` (with ``noise`` and ``path_twin``; feature set ``resid-path-twin``):
+  the least-squares scale of the bands' excess X_h on the template β^dyn_h B_h, the
+  machine's baseline energy in each band times the simulated twin's crack spread there
+  (:mod:`learn.twin`, the table's ``twin_profile`` column; :func:`path_twin_referenced`);
 - ``b_distance``: the operating-point distance d to the matched baseline.
 
 **Leak rule.** A record is never referenced to a baseline that holds it:
@@ -138,6 +142,9 @@ TWIN_FEATURES = ("b_resid_twin", "b_resid_twin_band")
 #: Each band's residual over the machine's own baseline in that band, read without the path's
 #: weights (:func:`path_referenced`).
 PATH_FEATURES = ("b_resid_path_median", "b_resid_path_max", "b_resid_path_ls")
+#: The same least squares with the twin's crack spread per band in the template
+#: (:func:`path_twin_referenced`; feature set ``resid-path-twin``).
+PATH_TWIN_FEATURES = ("b_resid_path_twin",)
 #: The residual features that sum the bands with the machine's path as their weights (the
 #: baseline's energy B_h, or B_h / N_h): the feature set ``resid-path`` leaves them out of its
 #: design (``b_resid_band_snr`` stays the detection statistic).
@@ -392,6 +399,29 @@ def path_referenced(rb: np.ndarray, bb: np.ndarray, nn: np.ndarray, cc: np.ndarr
         return (0.0, 0.0, ls)
     rho = x[votes] / bb[votes]
     return (float(np.median(rho)), float(np.max(rho)), ls)
+
+
+def path_twin_referenced(rb: np.ndarray, bb: np.ndarray, nn: np.ndarray, cc: np.ndarray,
+                         beta: np.ndarray) -> float:
+    """``b_resid_path_twin``: the least-squares scale of the bands' excess X_h = R_h − N_h
+    on the template q_h = β^dyn_h B_h, each band weighted by its noise variance N_h² / c_h,
+
+    .. math:: g = \\frac{\\sum_h w_h X_h}{\\sum_h w_h q_h}, \\quad w_h = q_h c_h / N_h^2,
+
+    with R_h, B_h, N_h, c_h of :func:`residual_bands` and β^dyn_h the simulated twin's
+    reference-crack spread in band h over its healthy load slope (:mod:`learn.twin`; 0 where
+    the twin does not resolve the harmonic, :func:`_twin_profile`).  ``b_resid_path_ls`` is
+    the same with q_h = B_h: the twin adds how a crack's energy is shared between the bands
+    at the record's speed (the gear dynamics), the machine's own B_h the path in each band.
+    NaN where no band with noise has a template (measured: docs/measurements-learning.md,
+    "One level on every machine: the path band by band")."""
+    rb, bb, nn, cc, beta = (np.asarray(v, dtype=float) for v in (rb, bb, nn, cc, beta))
+    hb = min(rb.size, beta.size)
+    live = (nn[:hb] > 0) & (cc[:hb] > 0)
+    q = beta[:hb] * bb[:hb]
+    w = np.where(live, q * cc[:hb] / np.where(live, nn[:hb], 1.0) ** 2, 0.0)
+    den = float(np.sum(w * q))
+    return float(np.sum(w * (rb[:hb] - nn[:hb]))) / den if den > 0 else np.nan
 
 
 def _order_bands(size: int, teeth: int) -> np.ndarray:
@@ -743,10 +773,11 @@ class HealthyBaseline:
 
     def feature_names(self, *, residual: bool = True, noise: bool = False,
                       stiffness: bool = False, twin: bool = False,
-                      path: bool = False) -> list[str]:
+                      path: bool = False, path_twin: bool = False) -> list[str]:
         """Names of the baseline-relative features :meth:`reference` returns (``stiffness``:
         :data:`STIFFNESS_FEATURES` with the noise features; ``twin``: :data:`TWIN_FEATURES`
-        with them; ``path``: :data:`PATH_FEATURES` with them)."""
+        with them; ``path``: :data:`PATH_FEATURES` with them; ``path_twin``:
+        :data:`PATH_TWIN_FEATURES` with them)."""
         positive = self._positive()
         out = [f"bz_{f}" for f in self.features]
         out += [f"br_{f}" for f in self.features if positive[f]]
@@ -760,6 +791,8 @@ class HealthyBaseline:
                     out += list(TWIN_FEATURES)
                 if path:
                     out += list(PATH_FEATURES)
+                if path_twin:
+                    out += list(PATH_TWIN_FEATURES)
         else:
             out.append("b_distance")
         return out
@@ -848,7 +881,8 @@ class HealthyBaseline:
 
     def reference(self, table: pd.DataFrame, *, residual: bool = True,
                   noise: bool = False, stiffness: bool = False,
-                  twin: bool = False, path: bool = False) -> pd.DataFrame:
+                  twin: bool = False, path: bool = False,
+                  path_twin: bool = False) -> pd.DataFrame:
         """Baseline-relative features of every record of ``table`` (same row order).
 
         ``noise``: also the residual against the noise measured in the records
@@ -861,7 +895,10 @@ class HealthyBaseline:
         (the same with each record's twin profile, column :data:`TWIN_COLUMN`
         of ``table``: :func:`learn.twin.add_twin_columns`; feature set ``resid-snr-twin``).
         ``path``: with ``noise``, also :data:`PATH_FEATURES` (:func:`path_referenced`, from
-        the same bands as the noise features; feature set ``resid-path``).
+        the same bands as the noise features; feature set ``resid-path``).  ``path_twin``:
+        with ``noise``, also :data:`PATH_TWIN_FEATURES` (:func:`path_twin_referenced`, the
+        same bands and each record's twin profile, column :data:`TWIN_COLUMN`; feature set
+        ``resid-path-twin``).
 
         Raises
         ------
@@ -920,7 +957,9 @@ class HealthyBaseline:
         with_stiff = with_noise and stiffness
         stiff = np.full((n, len(STIFFNESS_FEATURES)), np.nan)
         with_twin = with_noise and twin
-        twins = _twin_values(table) if with_twin else None
+        with_path_twin = with_noise and path_twin
+        twins = _twin_values(table) if with_twin or with_path_twin else None
+        ptw = np.full(n, np.nan)
         tw = np.full((n, len(TWIN_FEATURES)), np.nan)
         with_path = with_noise and path
         pth = np.full((n, len(PATH_FEATURES)), np.nan)
@@ -981,6 +1020,9 @@ class HealthyBaseline:
                     snr[i] = _residual_over_noise(*bands[:3])
                     if with_path:
                         pth[i] = path_referenced(*bands)
+                    if with_path_twin:
+                        ptw[i] = path_twin_referenced(
+                            *bands, _twin_profile(twins[i], bands[0].size)[1])
                     if with_stiff or with_twin:
                         sk = (t_machine[i], pts[0][0], int(teeth[i]))
                         if sk not in slopes:
@@ -1006,10 +1048,12 @@ class HealthyBaseline:
                 out.update({f: tw[:, j] for j, f in enumerate(TWIN_FEATURES)})
             if with_path:
                 out.update({f: pth[:, j] for j, f in enumerate(PATH_FEATURES)})
+            if with_path_twin:
+                out[PATH_TWIN_FEATURES[0]] = ptw
         out["b_distance"] = dist
         return pd.DataFrame(out, index=table.index)[self.feature_names(
             residual=residual, noise=noise, stiffness=with_stiff, twin=with_twin,
-            path=with_path)]
+            path=with_path, path_twin=with_path_twin)]
 
     def _slope(self, rows: np.ndarray, rpm: float, teeth: int, harmonics: int) -> np.ndarray:
         """:func:`load_slope` at the mesh orders of the baseline records ``rows`` at ``rpm``."""

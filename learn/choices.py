@@ -29,8 +29,14 @@ MODES = ("plain", "baseline")
 #: ``resid-path``: ``resid-snr`` with each band's residual over the machine's own baseline in
 #: that band, read without the path's weights (learn.baseline.PATH_FEATURES), in place of the
 #: residual features that sum the bands with the path's weights (learn.baseline.PATH_WEIGHTED).
+#: ``resid-path-twin``: ``resid-path`` and the least squares of the bands' excess on the twin's
+#: crack spread times the machine's band energy (learn.baseline.PATH_TWIN_FEATURES; the model
+#: stores the twin as ``resid-snr-twin`` does; measured, not the default).
 FEATURE_SETS = ("all", "order", "core", "core-snr", "resid-snr", "resid-snr-stiffness",
-                "resid-snr-twin", "resid-path", "raw")
+                "resid-snr-twin", "resid-path", "resid-path-twin", "raw")
+#: Feature sets that read each record's simulated-twin profile (learn.twin; the model stores
+#: the twin's description: gearcm run builds it from the spec, gearcm train --twin-spec).
+TWIN_SETS = ("resid-snr-twin", "resid-path-twin")
 #: Nominal crack level of each default severity class [%] (:class:`learn.data.SeverityBins`).
 DEFAULT_LEVELS_PCT: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0)
 #: CLI names of the splits by operating condition (:data:`learn.splits.SPLITS`).

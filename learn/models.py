@@ -89,9 +89,14 @@ CORE_FEATURES = ("ord_residual_rms", "ord_difference_rms", "ord_energy_ratio",
                  "energy_ratio", "fm4", "rms", "kurtosis", "crest_factor")
 FEATURE_SETS = choices.FEATURE_SETS
 #: Feature sets that read the residual over the noise measured in the records (baseline mode).
-NOISE_SETS = ("core-snr", "resid-snr", "resid-snr-stiffness", "resid-snr-twin", "resid-path")
+NOISE_SETS = ("core-snr", "resid-snr", "resid-snr-stiffness", "resid-snr-twin", "resid-path",
+              "resid-path-twin")
 #: Feature sets of the TSA residual alone (:func:`residual_design`; baseline mode).
-RESIDUAL_SETS = ("resid-snr", "resid-snr-stiffness", "resid-snr-twin", "resid-path")
+RESIDUAL_SETS = ("resid-snr", "resid-snr-stiffness", "resid-snr-twin", "resid-path",
+                 "resid-path-twin")
+#: Feature sets whose design drops the bands' path-weighted sums (:func:`path_design`).
+PATH_SETS = ("resid-path", "resid-path-twin")
+TWIN_SETS = choices.TWIN_SETS
 #: Design columns the ``resid-snr`` set leaves out besides the referenced record statistics
 #: (``bz_*``, ``br_*``): the distance to the matched baseline point says where the baseline
 #: was taken, not what the record holds.
@@ -264,7 +269,8 @@ class TrainedModel:
             try:
                 rel = baseline.reference(table, noise=self.reads_noise,
                                          stiffness=self.reads_stiffness,
-                                         twin=self.reads_twin, path=self.reads_path)
+                                         twin=self.reads_twin_residual, path=self.reads_path,
+                                         path_twin=self.reads_path_twin)
             except ValueError as exc:
                 if not self.reads_twin or "twin_profile" not in str(exc):
                     raise
@@ -305,12 +311,26 @@ class TrainedModel:
 
     @property
     def reads_twin(self) -> bool:
-        """Whether the design holds the twin-referenced residuals (feature set
-        ``resid-snr-twin``: the table's learn.baseline.TWIN_COLUMN, or the stored ``twin``
-        computes it)."""
+        """Whether the design reads the simulated twin's profile (feature sets
+        ``resid-snr-twin``, ``resid-path-twin``: the table's learn.baseline.TWIN_COLUMN, or
+        the stored ``twin`` computes it)."""
+        return self.reads_twin_residual or self.reads_path_twin
+
+    @property
+    def reads_twin_residual(self) -> bool:
+        """Whether the design holds the twin-referenced residuals at the mesh orders
+        (feature set ``resid-snr-twin``: learn.baseline.TWIN_FEATURES)."""
         from learn.baseline import TWIN_FEATURES
 
         return any(n in TWIN_FEATURES for n in (self.design_names or []))
+
+    @property
+    def reads_path_twin(self) -> bool:
+        """Whether the design holds the path-cancelled residual with the twin's band template
+        (feature set ``resid-path-twin``: learn.baseline.PATH_TWIN_FEATURES)."""
+        from learn.baseline import PATH_TWIN_FEATURES
+
+        return any(n in PATH_TWIN_FEATURES for n in (self.design_names or []))
 
     @property
     def reads_path(self) -> bool:
@@ -703,8 +723,8 @@ def train(table: pd.DataFrame, *, kind: str = DEFAULT_KIND, bins: SeverityBins |
                                      drop_nan_features=drop_nan_features)
     if twin is not None:
         if not model.reads_twin:
-            raise InputError(f"a twin description goes with the feature set "
-                             f"'resid-snr-twin', not {feature_set!r}")
+            raise InputError(f"a twin description goes with the feature sets "
+                             f"{' / '.join(TWIN_SETS)}, not {feature_set!r}")
         model.twin = twin.to_dict()
     X = _training_design(model, table, baseline, design)
     level = severity_target(table)
@@ -766,13 +786,14 @@ def unfitted_model(table: pd.DataFrame, *, kind: str = DEFAULT_KIND,
         design = baseline.feature_names(noise=feature_set in NOISE_SETS,
                                         stiffness=feature_set == "resid-snr-stiffness",
                                         twin=feature_set == "resid-snr-twin",
-                                        path=feature_set == "resid-path")
+                                        path=feature_set in PATH_SETS,
+                                        path_twin=feature_set == "resid-path-twin")
         if feature_set in NOISE_SETS and not any(n in design for n in _noise_features()):
             raise InputError(f"feature set {feature_set!r} needs the order-domain TSA and its "
                              "noise (columns ord_tsa, ord_tsa_noise) in the baseline records")
         if feature_set in RESIDUAL_SETS:
             design = residual_design(design)
-        if feature_set == "resid-path":
+        if feature_set in PATH_SETS:
             design = path_design(design)
     else:
         baseline, scale = None, None

@@ -942,3 +942,65 @@ def test_the_path_feature_set_adds_its_columns_and_leaves_the_others_bit_for_bit
     assert set(bl.PATH_WEIGHTED) < set(plain.design_names)
     assert path.reads_path and not plain.reads_path
     assert (path.predict_class(rest, hb) == cracked * 5).all()
+
+
+def test_the_twin_path_feature_is_the_path_least_squares_on_the_twins_template():
+    """``b_resid_path_twin`` (by hand, four bands): with a flat twin (β_h = 1) it is
+    ``b_resid_path_ls`` to the last bits; an excess that is g times the template β_h B_h
+    reads g whatever β_h and B_h are; a band without noise or counts, or with no twin
+    reading (β_h = 0), has no weight; with no band left it is NaN."""
+    from learn.baseline import path_referenced, path_twin_referenced
+
+    B = np.array([10.0, 30.0, 1.0, 4.0])
+    N = np.array([1.0, 2.0, 0.5, 1.0])
+    c = np.array([36.0, 36.0, 36.0, 18.0])
+    R = N + np.array([1.0, 9.0, 0.5, 3.0])
+    assert path_twin_referenced(R, B, N, c, np.ones(4)) == path_referenced(R, B, N, c)[2]
+    beta = np.array([0.3, 2.0, 5.0, 0.7])
+    assert path_twin_referenced(N + 0.37 * beta * B, B, N, c, beta) == pytest.approx(0.37)
+    # bands the weights leave out do not move the reading, whatever they hold
+    wild = N + 0.37 * beta * B
+    wild[2] = 1e6
+    assert path_twin_referenced(wild, B, N, c, np.where(np.arange(4) == 2, 0.0, beta)) == \
+        pytest.approx(0.37)
+    assert path_twin_referenced(wild, B, np.where(np.arange(4) == 2, 0.0, N), c, beta) == \
+        pytest.approx(0.37)
+    assert np.isnan(path_twin_referenced(R, B, N, c, np.zeros(4)))
+    assert np.isnan(path_twin_referenced(R, B, np.zeros(4), c, beta))
+
+
+def test_the_twin_path_column_is_the_function_on_the_records_bands_and_twin():
+    """``reference(..., path_twin=True)`` adds :data:`PATH_TWIN_FEATURES`: each record's value
+    is :func:`path_twin_referenced` on the bands of its residual against the matched baseline
+    and the β of its ``twin_profile`` (here a hand-made profile); every other column is the
+    same bits without it; without the twin column it says what is missing."""
+    from learn import baseline as bl
+    from synth.exceptions import InputError
+
+    points = [(6.0, 0, 0), (10.0, 0, 0), (14.0, 0, 0)] + \
+        [(T, lv, 1) for T in (6.0, 10.0, 14.0) for lv in (0, 50)]
+    t = _stiffness_table(5, points, 1e-3, 1e-6)
+    h = 20
+    rng = np.random.default_rng(2)
+    t[bl.TWIN_COLUMN] = [np.concatenate([np.ones(h), rng.uniform(0.2, 3.0, h)])
+                         for _ in range(len(t))]
+    base, rest = t[t.repeat == 0], t[t.repeat == 1]
+    hb = HealthyBaseline.from_table(base, ["f0"])
+    path = hb.reference(rest, noise=True, path=True)
+    got = hb.reference(rest, noise=True, path=True, path_twin=True)
+    assert list(got.columns) == hb.feature_names(noise=True, path=True, path_twin=True)
+    assert list(got.columns)[-4:] == [*bl.PATH_FEATURES, *bl.PATH_TWIN_FEATURES]
+    pd.testing.assert_frame_equal(got.drop(columns=list(bl.PATH_TWIN_FEATURES)), path)
+    for i in range(len(rest)):
+        r = rest.iloc[i]
+        b = base[base.torque_nm == r.torque_nm].iloc[0]
+        bands = bl.residual_bands(np.asarray(r.ord_tsa), np.asarray(b.ord_tsa), 36,
+                                  np.asarray(r.ord_tsa_noise) + np.asarray(b.ord_tsa_noise))
+        beta = bl._twin_profile(r[bl.TWIN_COLUMN], h)[1]
+        assert got[bl.PATH_TWIN_FEATURES[0]].iloc[i] == pytest.approx(
+            bl.path_twin_referenced(*bands, beta), rel=1e-12)
+    cracked = rest.crack_level_pct.to_numpy() > 0
+    col = got["b_resid_path_twin"].to_numpy()
+    assert col[cracked].min() > 10 * np.abs(col[~cracked]).max()
+    with pytest.raises(InputError, match="twin_profile"):
+        hb.reference(rest.drop(columns=[bl.TWIN_COLUMN]), noise=True, path_twin=True)

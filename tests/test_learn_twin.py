@@ -424,3 +424,62 @@ def test_the_twin_of_a_gearbox_spec_refuses_records_of_another_rig(tmp_path):
     # a twin without a fingerprint (a spec without [gearbox]) cannot tell: tooth counts only
     ensure_twin_columns(rest.assign(gearbox_hash="0123456789abcdef"), base,
                         replace(desc, gearbox_hash=""))
+
+
+@pytest.mark.filterwarnings("ignore:divide by zero:RuntimeWarning")
+def test_the_path_twin_feature_set_is_resid_path_with_its_column_and_keeps_its_twin(tmp_path):
+    """``resid-path-twin``: the ``resid-path`` design plus ``b_resid_path_twin`` (last), none
+    of the mesh-order twin features; the model stores its twin, so a table without the twin
+    column gives the same design after a skops round trip; a model without a stored twin
+    says what the table lacks."""
+    from learn import baseline as bl
+    from learn.baseline import TWIN_COLUMN, split_baseline
+    from learn.commands.run import _with_twin
+    from learn.models import train
+    from learn.persist import load_model, save_model
+    from synth.exceptions import InputError
+
+    desc = _description()
+    t = _twin_model_table()
+    with_cols = _with_twin(t, desc, "resid-path-twin")
+    base, rest = split_baseline(with_cols, "repeat0")
+    model = train(rest, kind="rf-balanced", search=False, mode="baseline", baseline=base,
+                  features=["f0"], feature_set="resid-path-twin", twin=desc)
+    path = train(rest, kind="rf-balanced", search=False, mode="baseline", baseline=base,
+                 features=["f0"], feature_set="resid-path")
+    assert model.design_names == path.design_names + list(bl.PATH_TWIN_FEATURES)
+    assert model.reads_twin and model.reads_path_twin and not model.reads_twin_residual
+    assert not path.reads_twin
+    loaded = load_model(save_model(model, tmp_path / "m.skops"))
+    hb = HealthyBaseline.from_table(base, ["f0"])
+    plain = rest.drop(columns=[TWIN_COLUMN])
+    X = loaded.design_matrix(plain, hb)
+    np.testing.assert_array_equal(X, model.design_matrix(rest, hb))
+    col = X[:, model.design_names.index("b_resid_path_twin")]
+    cracked = rest["crack_level_pct"].to_numpy() > 0
+    assert col[cracked].min() > 1e6 * np.abs(col[~cracked]).max()
+    model.twin = None
+    with pytest.raises(InputError, match="no 'twin_profile' column"):
+        model.design_matrix(plain, hb)
+
+
+def test_the_path_twin_feature_reads_one_for_the_twin_through_any_band_flat_path():
+    """The twin's own records (perfect gears, a load-independent Hertz term, so that the
+    bearing force is proportional to the load and T S^tw_hz = F_hz(T)) through two paths
+    flat within each band: the crack's excess in band h is |g_h|² Σ_o |ΔF_o|² and the
+    template β^dyn_h B_h the same, so ``b_resid_path_twin`` reads the reference crack as 1 and
+    a healthy record as 0 on both, where ``b_resid_path_ls`` (the template B_h alone) reads
+    another value on each path."""
+    desc = _description("constant")
+    o, z = np.arange(1025), 36
+    ls = []
+    for seed in (1, 2):
+        per_band = np.random.default_rng(seed).lognormal(0, 1, 30)[
+            np.floor(o / z + 0.5).astype(int)]
+        t = _twin_table(desc, per_band, np.zeros(1025))
+        base, rest = t[t.repeat == 0], t[t.repeat == 1]
+        got = HealthyBaseline.from_table(base, ["f0"]).reference(
+            add_twin_columns(rest, base, desc), noise=True, path=True, path_twin=True)
+        assert got["b_resid_path_twin"].to_numpy() == pytest.approx([0.0, 1.0], abs=1e-9)
+        ls.append(got["b_resid_path_ls"].iloc[1])
+    assert abs(np.log(ls[0] / ls[1])) > 0.1

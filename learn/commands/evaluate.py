@@ -140,7 +140,8 @@ def evaluate_files(model: str | Path, features: str | Path, out: str | Path | No
 
 
 def _with_twin(model, table, baseline_select: str):
-    """``table`` with the twin column of a model of the feature set ``resid-snr-twin``
+    """``table`` with the twin column of a model of the feature sets ``resid-snr-twin`` /
+    ``resid-path-twin``
     (computed by the model's stored twin where the table lacks it), every record's over
     the loads of the table's commissioning baseline (``baseline_select``), as ``gearcm
     run`` adds it: the refitted recipes of the splits read the column, not the model."""

@@ -12,7 +12,8 @@ read "don't trust this answer", not a confident wrong one).  Written to
 A baseline-mode model needs the machine's healthy baseline: ``--baseline``
 (a feature table or dataset folder of healthy commissioning records), or else
 the records of DATA with crack level 0 and repeat 0 (which are then the
-baseline and not predicted).  A model of the feature set ``resid-snr-twin`` computes the
+baseline and not predicted).  A model of the feature sets ``resid-snr-twin`` and
+``resid-path-twin`` computes the
 records' twin profiles (learn.twin) from the twin it stores when DATA lacks the column, over
 the baseline's loads at each record's speed (two or more, else a clear error).
 """

@@ -30,6 +30,7 @@ import json
 import time
 from pathlib import Path
 
+from learn.choices import TWIN_SETS
 from synth.app.cli import UserError
 from synth.app.progress import progress_bar
 from synth.files import atomic_write_text
@@ -51,8 +52,10 @@ DEFAULT_KIND = "rf-balanced"
 #: transfer-path splits better on average (README, Learning).
 FEATURE_SET = "resid-path"
 #: Feature sets ``--feature-set`` offers (variants of the pipeline's residual design;
-#: ``resid-snr-twin`` adds each record's simulated-twin profile to the table, learn.twin).
-RUN_FEATURE_SETS = ("resid-snr", "resid-snr-stiffness", "resid-snr-twin", "resid-path")
+#: ``resid-snr-twin`` and ``resid-path-twin`` add each record's simulated-twin profile to the
+#: table, learn.twin).
+RUN_FEATURE_SETS = ("resid-snr", "resid-snr-stiffness", "resid-snr-twin", "resid-path",
+                    "resid-path-twin")
 GOAL_F1 = 0.9
 GOAL_OVER_RF = 0.03
 GOAL_AUC_20 = 0.95
@@ -100,7 +103,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the pipeline's feature set (default %(default)s; resid-snr: "
                              "the pipeline before, with the residual sums the machine's path "
                              "weights; resid-snr-twin: with the residual read against a "
-                             "simulated twin of the spec's gearbox per mesh harmonic, README)")
+                             "simulated twin of the spec's gearbox per mesh harmonic; "
+                             "resid-path-twin: resid-path with the twin's crack spread per "
+                             "band in its least squares, README)")
 
 
 def run_spec(spec: Path, *, gearbox: str | None = None, limiting_line: str | None = None,
@@ -183,12 +188,12 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     t = time.perf_counter()
     table = read_feature_table(out / "features")
     twin = None
-    if feature_set == "resid-snr-twin":
+    if feature_set in TWIN_SETS:   # learn.choices: the sets that read the twin's profile
         from learn.twin import TwinDescription
 
         t_twin = time.perf_counter()
         twin = TwinDescription.from_spec(spec_obj)
-        table = _with_twin(table, twin)
+        table = _with_twin(table, twin, feature_set)
         times["twin_s"] = time.perf_counter() - t_twin
     baseline, scored = split_baseline(table, BASELINE_SELECT)
     # the model keeps the twin's description: predict / evaluate compute the twin columns
@@ -220,7 +225,7 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     return summary
 
 
-def _with_twin(table, desc):
+def _with_twin(table, desc, feature_set: str = "resid-snr-twin"):
     """The table with each record's twin profile (learn.twin.add_twin_columns, the twin
     ``desc``: learn.twin.TwinDescription) at its stated speed and load, its load slope
     over the loads of the run's baseline."""
@@ -231,7 +236,7 @@ def _with_twin(table, desc):
     bad = one_load_points(table, base)
     if bad:
         # the load slope the twin feature is read against needs two loads at a speed
-        raise UserError("--feature-set resid-snr-twin needs the baseline at two loads or "
+        raise UserError(f"--feature-set {feature_set} needs the baseline at two loads or "
                         "more at every speed of the spec (torque_nm); its baseline has "
                         + "; ".join(bad[:5]) + (f" (and {len(bad) - 5} more)"
                                                  if len(bad) > 5 else ""))

@@ -82,8 +82,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "gearcm run's pipeline, with --model rf-balanced); "
                              "default %(default)s")
     parser.add_argument("--twin-spec", type=Path, default=None, metavar="SPEC",
-                        help="--feature-set resid-snr-twin: the dataset spec whose gearbox the "
-                             "simulated twin describes (learn.twin); the model stores the "
+                        help="--feature-set resid-snr-twin / resid-path-twin: the dataset "
+                             "spec whose gearbox the simulated twin describes (learn.twin); "
+                             "the model stores the "
                              "twin, computes FEATURES' twin column when it lacks it, and "
                              "gearcm predict / evaluate compute it for tables without it "
                              "(default: none; then every table needs the column)")
@@ -151,8 +152,11 @@ def _twin_of(twin_spec, feature_set: str, mode: str):
     """The twin of ``--twin-spec`` (None without it), refused with another feature set."""
     if twin_spec is None:
         return None
-    if feature_set != "resid-snr-twin" or mode != "baseline":
-        raise InputError("--twin-spec goes with --mode baseline --feature-set resid-snr-twin")
+    from learn.choices import TWIN_SETS
+
+    if feature_set not in TWIN_SETS or mode != "baseline":
+        raise InputError("--twin-spec goes with --mode baseline --feature-set "
+                         + " / ".join(TWIN_SETS))
     from learn.twin import TwinDescription
     from synth.dataset.spec import load_spec
 
