@@ -13,6 +13,9 @@ kept by the ``resid-snr`` design (``b_*``).  ``--candidates none`` scores the ru
 (the same figures as ``gearcm run``'s report: a check of this script).
 
     python benchmarks/path_screen.py OUT [OUT ...] [--candidates none ratio_ls ...] [--json F]
+
+``--seed K`` refits the report's forests (and draws its bootstrap) with seed K instead of
+``gearcm run``'s 0: how far a candidate's difference is the forests' own draw.
 """
 
 from __future__ import annotations
@@ -194,8 +197,8 @@ class Patch:
         self.lb.HealthyBaseline.feature_names = self.orig_names
 
 
-def score(folder: Path, candidate: str, workers: int | None, spec: Path | None = None
-          ) -> dict:
+def score(folder: Path, candidate: str, workers: int | None, spec: Path | None = None,
+          seed: int = 0) -> dict:
     from contextlib import nullcontext
 
     from learn.baseline import split_baseline
@@ -226,7 +229,7 @@ def score(folder: Path, candidate: str, workers: int | None, spec: Path | None =
         with tempfile.TemporaryDirectory() as tmp:
             report = shift_files(model, table, Path(tmp), detectability=False,
                                  baseline_select=BASELINE_SELECT, say=lambda m: None,
-                                 workers=workers)
+                                 workers=workers, seed=seed)
     head = headline(report)
     out = {s: head[s]["macro_f1"] for s in SPLITS if s in head and "macro_f1" in head[s]}
     out["pooled"] = head["pooled"]["macro_f1"]
@@ -245,13 +248,15 @@ def main() -> int:
                     help="processes (1: the candidates' columns are made in this one)")
     ap.add_argument("--spec", type=Path, nargs="+",
                     help="the runs' specs, one per folder (twin candidates)")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="the report's forests' and bootstrap's seed (gearcm run: 0)")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     result: dict = {}
     specs = args.spec or [None] * len(args.folders)
     for folder, spec in zip(args.folders, specs, strict=True):
         for cand in args.candidates:
-            r = score(folder, cand, args.workers, spec)
+            r = score(folder, cand, args.workers, spec, args.seed)
             result.setdefault(str(folder), {})[cand] = r
             print(f"{folder} {cand}: " + "  ".join(
                 f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()),
