@@ -39,7 +39,7 @@ from learn.data import SeverityBins, condition_values, record_keys, severity_tar
 from learn.importance import permutation_importances
 from learn.models import Progress, TrainedModel, limited_threads, refit
 from learn.splits import ConditionSplit, make_split
-from synth.files import atomic_write_bytes
+from synth.files import atomic_write_bytes, command_scope
 
 BREAKDOWN_COLUMNS = ("rpm", "torque_nm", "snr_db", "crack_angle_deg")
 
@@ -528,6 +528,7 @@ def save_figure(fig, path: Path) -> Path:
     return path
 
 
+@command_scope()  # a library entry point too: its guard state is its own
 def write_report(report: dict, out: str | Path) -> dict[str, str]:
     """Write ``report.json``, ``report.md``, ``confusion.png`` and ``importances.png``.
 

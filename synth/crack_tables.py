@@ -146,6 +146,30 @@ def _read(path: str, mtime_ns: int) -> dict:
     return table
 
 
+#: Largest file :func:`check_replaceable` reads to recognise a table (tables are ~200 kB).
+_MAX_TABLE_BYTES = 64 * 2**20
+
+
+def check_replaceable(path) -> None:
+    """Refuse to replace ``path`` unless it is absent or a gearcm crack calibration table (of
+    any schema version: recalibrating replaces an outdated table): ``gearcm calibrate
+    --out`` writes fixed names into a folder that may be the user's own."""
+    p = Path(path)
+    if not p.exists() and not p.is_symlink():
+        return
+    ours = False
+    if p.is_file() and not p.is_symlink() and p.stat().st_size <= _MAX_TABLE_BYTES:
+        try:
+            table = json.loads(p.read_bytes())
+        except (OSError, ValueError):
+            table = None
+        ours = isinstance(table, dict) and str(table.get("schema", "")).startswith(
+            SCHEMA.split("/")[0] + "/")
+    if not ours:
+        raise InputError(f"{p} exists and is not a gearcm crack calibration table: refusing to "
+                         "replace it; move it away or give another --out")
+
+
 def read_table(path) -> dict:
     """A table file (cached while the file is unchanged)."""
     p = Path(path)

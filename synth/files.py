@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import os
 import secrets
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +36,34 @@ def _new_temporary(path: Path) -> Path:
 #: process wrote may be replaced.
 _FOLDERS: dict[Path, bool] = {}
 _WRITTEN: set[Path] = set()
+#: How many :func:`command_scope` blocks are open (only the outermost starts and ends clean).
+_SCOPE_DEPTH = 0
+
+
+@contextmanager
+def command_scope() -> Iterator[None]:
+    """One command's view of the guard: it starts with no folder marked and nothing
+    written, and its marks are forgotten when it ends.
+
+    Without it, two commands in one process (the tests, a notebook calling
+    :func:`synth.app.cli.main` twice) shared the guard: a file the first wrote in a user's
+    folder was "written by this process" for the second, which then replaced it where a
+    second ``gearcm`` process refuses, and the first's marks kept refusing the library's
+    later writes into that folder.  Nested scopes (``gearcm run`` calling the writers of
+    ``gearcm evaluate``) share the outermost one's state.
+    """
+    global _SCOPE_DEPTH
+    if _SCOPE_DEPTH == 0:
+        _FOLDERS.clear()
+        _WRITTEN.clear()
+    _SCOPE_DEPTH += 1
+    try:
+        yield
+    finally:
+        _SCOPE_DEPTH -= 1
+        if _SCOPE_DEPTH == 0:
+            _FOLDERS.clear()
+            _WRITTEN.clear()
 
 
 class ForeignFileError(InputError):

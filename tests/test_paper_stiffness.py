@@ -94,3 +94,16 @@ def test_full_grid_on_the_strict_metric(tmp_path):
     for body in ("rigid", "elastic"):
         assert out["summary"][body]["fe-map"]["e_delta_c"] <= 0.05
         assert out["summary"][body]["fe-map"]["e_delta_k"] <= 0.05
+
+
+def test_the_study_writes_the_names_it_declares(small_study):
+    """The pre-flight's list (output_names) is what the study writes: a name missing from it
+    would be refused only after the FE work, one too many would refuse a user's file the
+    study never touches."""
+    from synth.choices import BODY_MODELS
+    from synth.folders import MARKER
+    from synth.paper.stiffness import output_names
+
+    out, _ = small_study
+    written = {p.name for p in out.iterdir()} - {MARKER}
+    assert written == set(output_names([20, 50], [30], BODY_MODELS))

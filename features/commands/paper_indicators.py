@@ -45,7 +45,8 @@ def run(args: argparse.Namespace) -> dict:
     # before the work: its tables never land in another command's folder
     from synth.folders import check_folder, prepare_folder
 
-    check_folder(args.out, "paper", allow_unmarked=True)
+    check_folder(args.out, "paper", allow_unmarked=True,
+                 writes=("indicators.csv",) + (() if args.no_figure else ("fig22.png",)))
     from features.paper_indicators import (
         INDICATORS,
         LEVELS_PCT,

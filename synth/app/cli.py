@@ -469,6 +469,12 @@ def _classify(exc: BaseException, command: str, argv: list[str],
                            f"{type(exc).__name__}: {_one_line(exc)[:300]}; {where}")
 
 
+def _nested_item(args: argparse.Namespace) -> list[str]:
+    """The item of a command with items (``gearcm paper fourier``): its errors name it."""
+    item = getattr(args, "paper_item", None)
+    return [item] if isinstance(item, str) else []
+
+
 def main(argv: list[str] | None = None) -> int:
     global _json_requested
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -487,9 +493,12 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     finally:
         _json_requested = False
-    command = f"gearcm {args.command}"
+    command = " ".join(["gearcm", args.command, *_nested_item(args)])
     try:
-        result = args._run(args)
+        from synth.files import command_scope  # the guard of one command (synth.files)
+
+        with command_scope():
+            result = args._run(args)
         if args.json:
             json.dump(_to_jsonable(result or {}), sys.stdout)
             sys.stdout.write("\n")

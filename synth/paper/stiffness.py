@@ -169,6 +169,24 @@ def _study_body(pair, body, levels, angles, positions, refine, workers) -> dict:
             "table": table}
 
 
+def output_names(levels, angles, bodies, figures: bool = True) -> list[str]:
+    """The files :func:`write_tables` and (``figures``) ``stiffness_figures.write_figures``
+    write for a study of ``levels`` x ``angles`` on ``bodies``: known before the study, so
+    that a command refuses a user's file of one of these names before the FE work."""
+    levels, angles = [float(v) for v in levels], [float(v) for v in angles]
+    names = ["errors.csv", "errors_positions.csv", "healthy.csv"]
+    if "rigid" in bodies:  # the crack-mouth comparison is made on the rigid body
+        names.append("crack_mouth.csv")
+    if figures:
+        for body in dict.fromkeys(bodies):
+            names += [f"tvms_fe_{body}_{a:g}deg.png" for a in sorted(set(angles))]
+            names += [f"angles_{body}_{lv:g}pct.png" for lv in sorted(set(levels))
+                      if levels.count(lv) * len(angles) > 1]
+            names += [f"{m}_{body}.png" for m in ("e_delta_c", "e_delta_k")]
+            names += [f"errors_{body}.png", f"theta_{body}.png", f"theta_surface_{body}.png"]
+    return names
+
+
 def write_tables(res: dict, out: Path) -> dict:
     """The study's CSV tables into ``out``; returns {name: path}."""
     import pandas as pd

@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from synth.app.cli import UserError
+from synth.app.cli import UserError, ranged_float
 from synth.app.commands.stiffness import add_pair_arguments, build_pair
 from synth.calibration_settings import CalibrationSettings
 from synth.choices import BODY_MODELS
@@ -48,7 +48,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--refine", type=float, default=d.refine, help="FE mesh size factor")
     parser.add_argument("--crack-faces", choices=("contact", "free"), default=d.crack_faces,
                         help="FE crack faces: frictionless contact (default) or free")
-    parser.add_argument("--torque", type=float, default=d.torque, help="pinion torque [N m]")
+    parser.add_argument("--torque", type=ranged_float("torque_nm", "--torque"), default=d.torque,
+                        help="pinion torque [N m]")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--out", type=Path, default=None,
@@ -80,9 +81,23 @@ def _progress(label: str):
     return update
 
 
+#: CalibrationSettings field -> the option that sets it (its errors name the option).
+_OPTIONS = {"levels": "--levels", "angles": "--angles", "n_positions": "--n-positions",
+            "refine": "--refine", "torque": "--torque", "crack_faces": "--crack-faces",
+            "body": "--body"}
+
+
+def _option_names(message: str) -> str:
+    """A CalibrationSettings error in the command's terms: ``CalibrationSettings.levels = 70``
+    becomes ``--levels = 70``."""
+    for field, option in _OPTIONS.items():
+        message = message.replace(f"CalibrationSettings.{field}", option)
+    return message.replace("CalibrationSettings: ", "")
+
+
 def run(args: argparse.Namespace) -> dict:
     from synth.calibration import MODELS, build_table, provenance, write_table
-    from synth.crack_tables import shipped_table_dir, table_name, user_table_dir
+    from synth.crack_tables import check_replaceable, shipped_table_dir, table_name, user_table_dir
 
     t0 = time.perf_counter()
     if args.workers is not None and args.workers < 1:
@@ -94,7 +109,7 @@ def run(args: argparse.Namespace) -> dict:
             body=body, refine=args.refine, torque=args.torque, crack_faces=args.crack_faces)
             for body in bodies}
     except ValueError as exc:
-        raise UserError(f"calibration settings: {exc}") from None
+        raise UserError(_option_names(str(exc))) from None
     from synth.app.commands.fe import MAX_POSITIONS, MIN_REFINE
     from synth.checks import check_count
 
@@ -125,6 +140,9 @@ def run(args: argparse.Namespace) -> dict:
         from synth.folders import check_folder
 
         check_folder(args.out, "calibration", allow_unmarked=True)
+    paths = {body: Path(folder) / table_name(pair, body) for body in bodies}
+    for path in paths.values():  # a user's file of a table's name: refused before the FE work
+        check_replaceable(path)
     command = "gearcm calibrate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     tables = {}
     for body, settings in settings_of.items():
@@ -137,10 +155,13 @@ def run(args: argparse.Namespace) -> dict:
             table["provenance"]["gearbox"] = {"id": gearbox.id,
                                               "fingerprint": gearbox.fingerprint}
         tables[body] = table
-    # every table computed before any is written
+    # every table computed before any is written; the names checked again (the work took
+    # minutes or hours) before any is
+    for path in paths.values():
+        check_replaceable(path)
     out = {}
     for body, table in tables.items():
-        path = Path(folder) / table_name(pair, body)
+        path = paths[body]
         digest = write_table(table, path)
         out[body] = {"file": str(path), "sha256": digest,
                      "n_configurations": len(table["entries"]),

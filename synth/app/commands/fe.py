@@ -275,6 +275,12 @@ def _patch_study(args: argparse.Namespace, t: _ToothStudy) -> tuple[dict, dict]:
                   2 * math.log(2) / (math.pi * e * t.gear.face_width)}
 
 
+def output_name(args: argparse.Namespace) -> str:
+    """The one table ``run`` writes into ``--out``."""
+    return ("cantilever_convergence.csv" if args.problem == "cantilever"
+            else f"tooth_{args.study}.csv")
+
+
 def run(args: argparse.Namespace) -> dict:
     import numpy as np
 
@@ -284,14 +290,15 @@ def run(args: argparse.Namespace) -> dict:
 
     _check_sizes(args)
     out: Path = args.out
-    check_folder(out, "fe", allow_unmarked=True)  # before the FE work, not after
+    # before the FE work, not after: a wrong folder or a user's file of the table's name
+    check_folder(out, "fe", allow_unmarked=True, writes=(output_name(args),))
     if args.problem == "cantilever":
         if args.study != "convergence":
             raise UserError("--problem cantilever supports --study convergence only "
                             "(the comparison is `gearcm paper cantilever`)")
         prepare_folder(out, "fe", allow_unmarked=True)
         rows = _cantilever_convergence(args)
-        rows["table"] = str(_write_csv(rows, out / "cantilever_convergence.csv"))
+        rows["table"] = str(_write_csv(rows, out / output_name(args)))
         if not args.json:
             print(f"wrote {rows['table']}")
         return rows
@@ -316,7 +323,7 @@ def run(args: argparse.Namespace) -> dict:
     study_rows, extra = study(args, _ToothStudy(gear, roll, crack, body, b))
     rows: dict = {"roll_mm": roll * 1e3, **study_rows}
     prepare_folder(out, "fe", allow_unmarked=True)
-    table = _write_csv(rows, out / f"tooth_{args.study}.csv")
+    table = _write_csv(rows, out / output_name(args))
     result = {**rows, **extra, "table": str(table), "body": args.body,
               "body_modulus_factor": body.modulus_factor, "patch_half_width": b}
     if not args.json:

@@ -44,7 +44,8 @@ def run(args: argparse.Namespace) -> dict:
     # before the work: its tables never land in another command's folder
     from synth.folders import check_folder, prepare_folder
 
-    check_folder(args.out, "paper", allow_unmarked=True)
+    check_folder(args.out, "paper", allow_unmarked=True,
+                 writes=("cantilever.csv",) + (() if args.no_figure else ("fig2.png",)))
     from synth.paper.cantilever import (
         DEPTH_RATIOS,
         LOAD,

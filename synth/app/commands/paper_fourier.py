@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from synth.app.cli import UserError, add_crack_options, crack_mouth_term
+from synth.app.cli import UserError, add_crack_options, crack_mouth_term, ranged_float
 from synth.choices import PAPER_CRACK_MODEL
 
 NAME = "fourier"
@@ -23,7 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="MLL orientation θ [deg] (default: the calibration table)")
     parser.add_argument("--terms", type=int, default=2401,
                         help="Fourier terms 2H+1 (paper: about 2401)")
-    parser.add_argument("--torque", type=float, default=10.0, help="pinion torque [N m]")
+    parser.add_argument("--torque", type=ranged_float("torque_nm", "--torque"), default=10.0,
+                        help="pinion torque [N m]")
     parser.add_argument("--positions-per-period", type=int, default=100,
                         help="TVMS positions per mesh period (n = 36 × this samples)")
     parser.add_argument("--out", type=Path, default=Path("gearcm-out/paper/fourier"),
@@ -36,7 +37,9 @@ def run(args: argparse.Namespace) -> dict:
     # before the work: its tables never land in another command's folder
     from synth.folders import check_folder, prepare_folder
 
-    check_folder(args.out, "paper", allow_unmarked=True)
+    check_folder(args.out, "paper", allow_unmarked=True,
+                 writes=("fourier.csv", "fourier_terms.csv")
+                 + (() if args.no_figure else ("fig18_fourier.png",)))
     from synth.crack import Crack
     from synth.paper.fourier import fourier_study, plot_fig18, write_tables
     from synth.params import paper_pair

@@ -47,8 +47,11 @@ def run(args: argparse.Namespace) -> dict:
     check_count("--body x --levels x --angles",
                 len(set(args.body)) * len(args.levels) * len(args.angles), MAX_CONFIGS,
                 "paper_stiffness.MAX_CONFIGS", args.force)
-    check_folder(args.out, "paper", allow_unmarked=True)
-    from synth.paper.stiffness import study, summary, write_tables
+    from synth.paper.stiffness import output_names, study, summary, write_tables
+
+    check_folder(args.out, "paper", allow_unmarked=True,
+                 writes=tuple(output_names(args.levels, args.angles, args.body,
+                                           not args.no_figure)))
 
     res = study(args.levels, args.angles, args.positions, args.refine, args.workers,
                 tuple(dict.fromkeys(args.body)))

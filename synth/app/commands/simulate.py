@@ -370,12 +370,25 @@ def _realism_figures(res, args, out: Path) -> dict:
             "runup_waterfall_figure": str(out / "runup_waterfall.png")}
 
 
+def output_names(args: argparse.Namespace) -> tuple[str, ...]:
+    """The files ``run`` writes into ``--out`` (module doc): checked before the work, so that
+    a user's file of one of these names is refused before the simulation, not after."""
+    names = ["signals.parquet"]
+    if not args.no_figure:
+        names.append("response.png")
+        if len(parse_rpm(args.rpm)) > 1:
+            names.append("waterfall.png")
+        if getattr(args, "realism", None):
+            names += ["realism.png", "runup_waterfall.png"]
+    return tuple(names)
+
+
 def run(args: argparse.Namespace) -> dict:
     import numpy as np
 
     from synth.folders import check_folder, prepare_folder
 
-    check_folder(args.out, "simulate", allow_unmarked=True)
+    check_folder(args.out, "simulate", allow_unmarked=True, writes=output_names(args))
     res = compute(args)
     out: Path = args.out
     prepare_folder(out, "simulate", allow_unmarked=True)
