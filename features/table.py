@@ -760,7 +760,8 @@ def extract_features(dataset: str | Path, out_dir: str | Path, *,
         raise InputError(f"options must be a FeatureOptions, got {type(options).__name__}")
     out = Path(out_dir).absolute()  # workers resolve paths in their own directory
     if out.exists() and not out.is_dir():
-        raise InputError(f"{out} exists and is not a folder")
+        raise InputError(f"--out {out} exists and is not a folder; give a folder for the "
+                         "feature table")
     # the workers start (and import what a shard needs) while this process checks the dataset
     shards = _dataset_manifest(Path(dataset))[0].get("shards", [])
     prestart(_worker_count(workers, max(len(shards), 1)), WORKER_MODULES)

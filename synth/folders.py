@@ -82,9 +82,11 @@ def describe(kind: str | None) -> str:
 
 def _check_writable_target(out: Path) -> None:
     if out.exists() and not out.is_dir():
-        raise FolderKindError(f"{out} exists and is not a folder; give a folder for the output")
+        # every command names its output folder --out (generate and features also OUT)
+        raise FolderKindError(f"--out {out} exists and is not a folder; give a folder for the "
+                              "output")
     if out.is_symlink():
-        raise FolderKindError(f"{out} is a symbolic link; give the real folder")
+        raise FolderKindError(f"--out {out} is a symbolic link; give the real folder")
 
 
 def replace_folder(out: Path, kind: str) -> None:

@@ -58,3 +58,75 @@ def test_a_bug_is_not_reported_as_bad_input(command, target, tmp_path, monkeypat
             "predict": ["predict", str(tmp_path / "m"), str(path), "--out", str(tmp_path / "o")]}
     assert main(argv[command]) == 1
     assert "internal error" in capsys.readouterr().err
+
+
+# --- every command's operating and crack options, bad values: exit 2, one line, the option
+
+#: command -> the words before the options (no work starts: every value below is refused)
+BASES = {
+    "simulate": ["simulate", "--no-figure"],
+    "stiffness": ["stiffness", "--no-figure"],
+    "fe": ["fe"],
+    "paper fourier": ["paper", "fourier", "--no-figure"],
+    "paper indicators": ["paper", "indicators", "--no-figure"],
+    "env": ["env", "evaluate", "--episodes", "2"],
+    "ingest": ["ingest", "@CSV", "--out", "@OUT/i"],
+    "calibrate": ["calibrate", "--body", "rigid", "--levels", "20", "--angles", "20"],
+    "run": ["run", "--quick"],
+}
+#: option -> bad values, and the commands that have the option
+BAD = {
+    "--torque": (["0", "-1", "nan", "inf", "x"],
+                 ["simulate", "stiffness", "paper fourier", "paper indicators", "env", "ingest",
+                  "calibrate"]),
+    "--fs": (["0", "nan", "inf"], ["simulate", "paper indicators", "env", "ingest"]),
+    "--snr-db": (["nan", "inf", "x"], ["simulate", "paper indicators", "env"]),
+    "--duration": (["0", "-1", "nan", "inf"], ["simulate", "paper indicators", "env"]),
+    "--rpm": (["0", "nan", "x"], ["simulate", "paper indicators", "env", "ingest"]),
+    "--crack-level": (["101", "-1", "nan"],
+                      ["simulate", "stiffness", "fe", "paper fourier", "paper indicators",
+                       "ingest"]),
+    "--crack-angle": (["95", "nan"],
+                      ["simulate", "stiffness", "fe", "paper fourier", "paper indicators"]),
+    "--limiting-line": (["bogus"], ["simulate", "stiffness", "fe", "paper fourier",
+                                    "paper indicators", "run"]),
+    "--out": (["@FILE"], ["simulate", "stiffness", "fe", "paper fourier", "paper indicators",
+                          "calibrate", "run"]),
+}
+OPTION_CASES = [(c, o, v) for o, (values, commands) in BAD.items() for c in commands
+                for v in values]
+#: what a message must not name: the dataclass fields and spec keys the options become
+FIELDS = ("torque_nm", "fs_hz", "snr_db", "duration_s", "crack_level_pct", "crack_angle_deg",
+          "parameters.", "CalibrationSettings", "GearPair", "Crack.", "IngestOptions")
+
+
+@pytest.mark.parametrize("command, option, value", OPTION_CASES,
+                         ids=[f"{c}{o}={v}" for c, o, v in OPTION_CASES])
+def test_every_bad_operating_option_names_itself(command, option, value, tmp_path, monkeypatch,
+                                                 capsys):
+    """Before: paper fourier's --torque was "GearPair.contact_force.torque = -1", paper
+    indicators' --fs "spec: parameters.fs_hz[0] = 0" (--snr-db inf ran), calibrate's
+    --torque "CalibrationSettings.torque", a file given as --out did not say --out, and
+    paper's errors said "gearcm paper" without the item."""
+    import json
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "a_file").write_text("not a folder\n")
+    csv = write("csv", tmp_path / "a.csv", *recording(0.0, seconds=2.0))
+
+    def fill(words):
+        return [str(csv) if w == "@CSV" else str(tmp_path / "a_file") if w == "@FILE"
+                else w.replace("@OUT", str(tmp_path)) for w in words]
+
+    argv = fill([*BASES[command], option, value])
+    if option != "--out" and "--out" not in argv and command != "env":
+        argv += ["--out", str(tmp_path / "o")]
+    assert gearcm([*argv, "--json"]) == 2
+    out, err = capsys.readouterr()
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"gearcm {command}: error: ") and option in lines[0], lines[0]
+    assert not any(f in lines[0] for f in FIELDS), lines[0]
+    error = json.loads(out)["error"]
+    assert error["exit_status"] == 2 and option in error["message"]
+    assert error["command"] == f"gearcm {command}"

@@ -147,13 +147,17 @@ def add_operating_options(parser: argparse.ArgumentParser, *, rpm: bool = True,
         parser.add_argument("--rpm", type=str, default="1000",
                             help="pinion speed in rpm, a value or a range START:STOP:STEP")
     if torque:
-        parser.add_argument("--torque", type=float, default=10.0,
-                            help="pinion torque in N m")
+        parser.add_argument("--torque", type=ranged_float("torque_nm", "--torque"),
+                            default=10.0, help="pinion torque in N m")
     if signal:
-        parser.add_argument("--fs", type=float, default=DEFAULT_FS_HZ, help="sampling rate in Hz")
-        parser.add_argument("--snr-db", type=float, default=None,
+        # range-checked as they are read: a bad value is the option's error, never the
+        # error of the spec field or dataclass it becomes (parameters.fs_hz[0], ...)
+        parser.add_argument("--fs", type=ranged_float("fs_hz", "--fs"), default=DEFAULT_FS_HZ,
+                            help="sampling rate in Hz")
+        parser.add_argument("--snr-db", type=ranged_float("snr_db", "--snr-db"), default=None,
                             help="signal-to-noise ratio in dB (default: no noise)")
-        parser.add_argument("--duration", type=float, default=1.0, help="record length in s")
+        parser.add_argument("--duration", type=ranged_float("duration_s", "--duration"),
+                            default=1.0, help="record length in s")
 
 
 #: Most speeds a --rpm range may give.
