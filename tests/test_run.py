@@ -116,3 +116,24 @@ def test_main_job_on_another_gearbox(tmp_path):
     with pytest.raises(ValueError, match="scenario .* no crack calibration table for the 19:48 "
                                          "pair .*gearcm calibrate --gearbox"):
         main_job(spec, tmp_path / "mll", workers=1, progress=False, gearbox=str(other))
+
+
+def test_run_takes_the_fe_map_as_the_other_commands_do(tmp_path, capsys):
+    """`--limiting-line fe-map` was a usage error for run alone; it now means what it means
+    in simulate, stiffness and fe (the calibrated FE map).  On the rigid body the FE map
+    refuses cracks whose tip is below the root circle (the quick spec's 50 % at 40 deg): the
+    refusal comes before any record is made and names --body elastic, which run now has."""
+    from learn.commands.run import run_spec
+    from synth.app.cli import build_parser, main
+    from synth.resources import QUICK_RUN_SPEC, data_path
+
+    argv = ["run", "--quick", "--limiting-line", "fe-map", "--body", "elastic"]
+    args = build_parser(argv).parse_args(argv)
+    assert (args.limiting_line, args.body) == ("fe-map", "elastic")
+    spec = run_spec(data_path(QUICK_RUN_SPEC), limiting_line="fe-map", body="elastic")
+    assert {(s.limiting_line, s.body) for s in spec.scenarios()} == {("fe-map", "elastic")}
+    out = tmp_path / "rigid"
+    assert main(["run", "--quick", "--limiting-line", "fe-map", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "rigid body" in err and "--body elastic" in err
+    assert not (out / "dataset").exists()

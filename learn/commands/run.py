@@ -32,7 +32,8 @@ from pathlib import Path
 
 from synth.app.cli import UserError
 from synth.app.progress import progress_bar
-from synth.files import atomic_write_text
+from synth.choices import BODY_MODELS, CRACK_MODELS
+from synth.files import atomic_write_text, command_scope
 from synth.resources import QUICK_RUN_SPEC, RUN_SPEC, data_path
 
 NAME = "run"
@@ -86,10 +87,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run on this gearbox instead of the spec's (a preset of `gearcm "
                              "gearbox list` or a .toml file; default: the spec's)")
     parser.add_argument("--limiting-line", default=None,
-                        choices=("straight", "parabolic", "mll"),
-                        help="crack model of every record instead of the spec's (the MLL needs "
-                             "the pair's calibration table: `gearcm calibrate --gearbox`; default: "
-                             "the spec's)")
+                        choices=CRACK_MODELS,
+                        help="crack model of every record instead of the spec's, as in the "
+                             "other commands (the MLL and the FE map need the pair's "
+                             "calibration table: `gearcm calibrate --gearbox`; on the rigid "
+                             "body the FE map refuses cracks whose tip is below the root "
+                             "circle, the shipped spec's 40 deg ones among them: add --body "
+                             "elastic; default: the spec's)")
+    parser.add_argument("--body", default=None, choices=BODY_MODELS,
+                        help="gear body of every record instead of the spec's [model] body "
+                             "(rigid: the paper's, the shipped specs'; elastic; default: the "
+                             "spec's)")
     parser.add_argument("--realism", default=None, metavar="PRESET|FILE",
                         help="realism preset or file instead of the spec's [realism] (data/realism"
                              "/: test-bench, field, run-up, ideal; the spec's machines are kept; "
@@ -104,7 +112,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run_spec(spec: Path, *, gearbox: str | None = None, limiting_line: str | None = None,
-             realism: str | None = None):
+             realism: str | None = None, body: str | None = None):
     """The spec of a run: ``spec`` with its gearbox, limiting line and realism replaced when
     given (``realism``: a preset name or file, :func:`synth.realism.read_realism`; the spec's
     ``machines`` kept unless the preset sets its own)."""
@@ -112,7 +120,7 @@ def run_spec(spec: Path, *, gearbox: str | None = None, limiting_line: str | Non
 
     from synth.dataset.spec import SpecError, load_spec, parse_spec
 
-    if gearbox is None and limiting_line is None and realism is None:
+    if gearbox is None and limiting_line is None and realism is None and body is None:
         return load_spec(spec)
     try:
         raw = tomllib.loads(Path(spec).read_text(encoding="utf-8"))
@@ -127,6 +135,8 @@ def run_spec(spec: Path, *, gearbox: str | None = None, limiting_line: str | Non
             raw["gearbox"] = gearbox
     if limiting_line is not None:
         raw.setdefault("parameters", {})["limiting_line"] = [limiting_line]
+    if body is not None:
+        raw.setdefault("model", {})["body"] = body
     if realism is not None:
         from synth.realism import RealismError, read_realism
 
@@ -142,11 +152,12 @@ def run_spec(spec: Path, *, gearbox: str | None = None, limiting_line: str | Non
     return parse_spec(raw, base)
 
 
+@command_scope()  # called as a library function too: its guard state is its own
 def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
              kind: str = DEFAULT_KIND,
              overwrite: bool = False, progress: bool = True, gearbox: str | None = None,
              limiting_line: str | None = None, realism: str | None = None,
-             quick: bool = False, detectability: bool = True,
+             body: str | None = None, quick: bool = False, detectability: bool = True,
              feature_set: str = FEATURE_SET) -> dict:
     """Run the whole chain; returns the summary (also written to ``report.json``)."""
     from features.table import FeatureOptions, extract_features
@@ -164,7 +175,8 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     elif quick:
         raise UserError("--quick runs the shipped quick spec; give either --quick or --spec")
     t = time.perf_counter()
-    spec_obj = run_spec(spec, gearbox=gearbox, limiting_line=limiting_line, realism=realism)
+    spec_obj = run_spec(spec, gearbox=gearbox, limiting_line=limiting_line, realism=realism,
+                        body=body)
     prepare_folder(out, "run", allow_unmarked=True)  # after the spec is known to be good
     times = {}
     data = generate(spec_obj, out / "dataset", workers=workers, overwrite=overwrite,
@@ -393,7 +405,7 @@ def run(args: argparse.Namespace) -> dict:
     summary = main_job(args.spec, out, workers=args.workers, kind=args.kind,
                        overwrite=args.overwrite, progress=not (args.json or args.no_progress),
                        gearbox=args.gearbox, limiting_line=args.limiting_line,
-                       realism=args.realism, quick=args.quick,
+                       body=args.body, realism=args.realism, quick=args.quick,
                        detectability=not args.no_detectability,
                        feature_set=args.feature_set)
     if not args.json:
