@@ -700,10 +700,10 @@ case("fe-out-is-dataset", ["fe", "--out", DS, "--positions", "1"], "dataset")
 
 # -- calibrate (refused before any finite-element work)
 for name, extra, culprit in [
-        ("levels-high", ["--levels", "70"], "levels"),
-        ("angles-high", ["--angles", "80"], "angles"),
-        ("refine-tiny", ["--refine", "1e-6"], "refine"),
-        ("positions-zero", ["--n-positions", "0"], "n_positions"),
+        ("levels-high", ["--levels", "70"], "--levels"),
+        ("angles-high", ["--angles", "80"], "--angles"),
+        ("refine-tiny", ["--refine", "1e-6"], "--refine"),
+        ("positions-zero", ["--n-positions", "0"], "--n-positions"),
         ("workers-zero", ["--workers", "0"], "--workers"),
         ("out-is-file", ["--out", f"{W}/a_file"], "a_file"),
         ("out-is-features", ["--out", FT, "--levels", "50", "--angles", "20"], "feature table"),

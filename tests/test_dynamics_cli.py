@@ -74,7 +74,11 @@ def test_simulate_figures_for_a_speed_range(tmp_path, capsys):
 def test_simulate_bad_input_is_a_clear_error(tmp_path, capsys, extra, message):
     argv = ["simulate", "--limiting-line", "straight", "--no-figure", "--out", str(tmp_path),
             "--duration", "0.1"] + extra
-    assert main(argv) == 2
+    try:
+        rc = main(argv)
+    except SystemExit as exc:  # refused as it is read (argparse's usage error, exit 2)
+        rc = exc.code
+    assert rc == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
 
