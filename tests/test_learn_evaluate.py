@@ -193,3 +193,22 @@ def test_batched_permutation_importances_are_sklearns(kind):
     assert got.shape == ref.shape == (X.shape[1], 3)
     np.testing.assert_array_equal(got, ref)
     assert np.any(got != 0)
+
+
+def test_evaluate_reruns_into_its_own_report_folder(tmp_path, capsys):
+    """The README's first hour ends with `gearcm evaluate M F` (the domain-shift report in
+    M/model-report-shift).  Before, that folder was left unmarked, so the same command run
+    again was refused ("report.md exists and gearcm did not write it")."""
+    from synth.folders import MARKER, folder_kind
+
+    df = feature_table(rpm=(800, 1000, 1200), torque_nm=(5.0, 10.0), repeats=2)
+    df.to_parquet(tmp_path / "f.parquet")
+    model = tmp_path / "m"
+    assert main(["train", str(tmp_path / "f.parquet"), "--out", str(model), "--model",
+                 "logreg"]) == 0
+    for _ in range(2):
+        assert main(["evaluate", str(model), str(tmp_path / "f.parquet")]) == 0
+    report = model / "model-report-shift"
+    assert folder_kind(report) == "report" and (report / MARKER).is_file()
+    out = capsys.readouterr().out
+    assert f"]({report / 'shift.png'})" in out and f"report: {report / 'report.md'}" in out

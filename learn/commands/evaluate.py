@@ -111,14 +111,16 @@ def evaluate_files(model: str | Path, features: str | Path, out: str | Path | No
     if out is None:
         out = Path(model).parent / f"{Path(model).stem}-report-{split or 'none'}"
     # refuse a wrong folder before the work
-    check_folder(out, "report", allow_unmarked=True, writes=("report.md", "report.json"))
+    check_folder(out, "report", allow_unmarked=True,
+                 writes=("report.md", "report.json") + (("shift.png",) if split == "shift"
+                                                        else ()))
     trained = load_model(model)
     table = _with_twin(trained, read_feature_table(features), baseline_select)
     if split == "shift":
         return shift_files(trained, table, out, held_out=held_out,
                            detectability=detectability, baseline_select=baseline_select,
                            baseline_scope=baseline_scope, seed=seed, say=say,
-                           workers=workers)
+                           workers=workers, kind="report")
     splitter = None
     if split == "snr":
         splitter = SNRShift(snr_train_min_db, held_out)
@@ -165,10 +167,14 @@ def model_recipe(model):
 
 def shift_files(model, table, out, *, held_out=None, detectability: bool = False,
                 baseline_select: str = "auto", baseline_scope: str = "all",
-                seed: int = 0, say=None, workers: int | None = None) -> dict:
+                seed: int = 0, say=None, workers: int | None = None,
+                kind: str | None = None) -> dict:
     """The domain-shift report of a model's recipe on a table, written to ``out``.
 
-    ``say(message)``: told what runs (default: printed on stderr).
+    ``say(message)``: told what runs (default: printed on stderr).  ``kind``: ``out`` is
+    the command's own folder of that kind (synth.folders.prepare_folder: marked when new,
+    so that the next ``gearcm evaluate`` may rewrite it); None: a sub-folder of the
+    caller's (``gearcm run``'s ``evaluation/``), only created.
     """
     import json
 
@@ -196,7 +202,12 @@ def shift_files(model, table, out, *, held_out=None, detectability: bool = False
                                                            file=sys.stderr)))
     report["recipes_skipped"] = skipped
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if kind is None:
+        out.mkdir(parents=True, exist_ok=True)
+    else:
+        from synth.folders import prepare_folder
+
+        prepare_folder(out, kind, allow_unmarked=True)
     md = shift_markdown(report) + "".join(f"\nContrast {k} skipped: {v}\n"
                                           for k, v in skipped.items())
     if detectability:
@@ -301,7 +312,11 @@ def run(args: argparse.Namespace) -> dict:
                             say=(lambda m: None) if args.json else None,
                             workers=args.workers)
     if not args.json and args.split == "shift":
-        print(open(report["files"]["markdown"], encoding="utf-8").read())
+        text = open(report["files"]["markdown"], encoding="utf-8").read()
+        # the report's figure link is relative to its folder: on the console, its path
+        print(text.replace(f"]({Path(report['files']['figure']).name})",
+                           f"]({report['files']['figure']})"))
+        print(f"report: {report['files']['markdown']}")
         return report
     if not args.json:
         ev = report["evaluation"]
