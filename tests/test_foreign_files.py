@@ -273,3 +273,12 @@ def test_scopes_start_clean_and_nest(tmp_path):
         with pytest.raises(InputError, match="did not write"):
             atomic_write_bytes(user / "a.txt", b"3")
     atomic_write_bytes(user / "a.txt", b"4")               # the scope left nothing behind
+
+
+def test_every_paper_item_writes_to_gearcm_out_paper_item_by_default():
+    """fourier's default was gearcm-out/paper/fourier beside the others' gearcm-out/paper-ITEM."""
+    from synth.app.cli import build_parser
+
+    for item in ("cantilever", "fourier", "stiffness", "indicators"):
+        argv = ["paper", item]
+        assert build_parser(argv).parse_args(argv).out == Path(f"gearcm-out/paper-{item}")

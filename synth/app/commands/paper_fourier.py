@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="pinion torque [N m]")
     parser.add_argument("--positions-per-period", type=int, default=100,
                         help="TVMS positions per mesh period (n = 36 × this samples)")
-    parser.add_argument("--out", type=Path, default=Path("gearcm-out/paper/fourier"),
+    parser.add_argument("--out", type=Path, default=Path("gearcm-out/paper-fourier"),
                         help="output folder")
     parser.add_argument("--no-figure", action="store_true",
                         help="write the tables only, no figure")
