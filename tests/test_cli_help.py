@@ -79,3 +79,14 @@ def test_help_imports_nothing_heavy(words):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert json.loads(out) == []
+
+
+def test_version(capsys):
+    """`gearcm --version`, the first thing a new user types, was refused ("the following
+    arguments are required: COMMAND")."""
+    from synth import __version__
+    from synth.app.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"gearcm {__version__}"

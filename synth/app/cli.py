@@ -394,6 +394,8 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
         epilog="`gearcm COMMAND --help` shows a command's options and their defaults.")
     parser.add_argument("--debug", action="store_true",
                         help="on an error, show the full traceback (any position works)")
+    parser.add_argument("--version", action="version", version=f"gearcm {__version__}",
+                        help="print gearcm's version and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_command_parsers(sub, "gearcm.commands", argv)
     return parser
