@@ -70,6 +70,14 @@ def test_main_job_quick(tmp_path):
     for key in ("dataset", "features", "model", "report", "figure", "detectability"):
         assert (tmp_path / summary["files"][key]).exists(), key
     assert json.loads((out / "report.json").read_text())["records"] == 16
+    # the files checked before the work in a user's folder are the ones written
+    from learn.commands.run import RUN_FILES
+    from synth.folders import MARKER
+
+    written = {p.relative_to(out).as_posix() for p in [*out.iterdir(),
+                                                       *(out / "evaluation").iterdir()]
+               if p.is_file() and p.name != MARKER}
+    assert written == set(RUN_FILES)
 
 
 def test_run_cli_quick_refuses_a_spec_too(tmp_path, capsys):
@@ -137,3 +145,22 @@ def test_run_takes_the_fe_map_as_the_other_commands_do(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "rigid body" in err and "--body elastic" in err
     assert not (out / "dataset").exists()
+
+
+def test_run_refuses_a_users_file_before_the_work(tmp_path, monkeypatch, capsys):
+    """Before: a run into a user's folder holding report.md generated, extracted, trained
+    and evaluated (30-90 s), then was refused at the report."""
+    import synth.dataset.execute
+    from synth.app.cli import main
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the work started")
+
+    monkeypatch.setattr(synth.dataset.execute, "generate", no_work)
+    folder = tmp_path / "mine"
+    (folder / "evaluation").mkdir(parents=True)
+    (folder / "evaluation" / "shift.png").write_text("mine\n")
+    assert main(["run", "--quick", "--out", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert "shift.png" in err and "did not write" in err
+    assert (folder / "evaluation" / "shift.png").read_text() == "mine\n"

@@ -61,6 +61,12 @@ DEFAULT_SNR_DB = 20.0
 #: The baseline of a run: one healthy record of each machine at each operating point.
 BASELINE_SELECT = "one"
 OUT = Path("gearcm-out/run")
+#: The files a run writes into OUT and its evaluation/ (the dataset/ and features/ folders are
+#: checked by their own commands' rules): in a user's own folder, checked before the work.
+RUN_FILES = ("model.skops", "report.md", "report.json") + tuple(
+    f"evaluation/{name}" for name in ("report.md", "report.json", "shift.png",
+                                      "detectability.md", "detectability.json",
+                                      "detectability.png", "detectability_statistic.png"))
 QUICK_OUT = Path("gearcm-out/run-quick")
 
 
@@ -167,7 +173,7 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     from learn.models import train
     from learn.persist import save_model
     from synth.dataset.execute import generate
-    from synth.folders import prepare_folder
+    from synth.folders import check_folder, prepare_folder
     from synth.parallel import shutdown_pools
 
     if spec is None:
@@ -177,6 +183,8 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     t = time.perf_counter()
     spec_obj = run_spec(spec, gearbox=gearbox, limiting_line=limiting_line, realism=realism,
                         body=body)
+    # a user's file of one of the run's names is refused before the work, not at its end
+    check_folder(out, "run", allow_unmarked=True, writes=RUN_FILES)
     prepare_folder(out, "run", allow_unmarked=True)  # after the spec is known to be good
     times = {}
     data = generate(spec_obj, out / "dataset", workers=workers, overwrite=overwrite,
