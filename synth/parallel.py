@@ -49,6 +49,9 @@ if TYPE_CHECKING:   # imported where a pool is made: the fork server starts with
 
 _POOLS: dict[int, ProcessPoolExecutor] = {}
 _POOL_LOCK = threading.RLock()
+#: The threads :func:`prestart` started and the futures they submitted: waited for before
+#: the pools are shut down, so that no worker is still starting then.
+_PRESTARTS: list[tuple[threading.Thread, list]] = []
 
 
 def worker_count(workers: int | None, n_jobs: int) -> int:
@@ -199,17 +202,38 @@ def prestart(workers: int, modules: Sequence[str] = ()) -> None:
     if workers <= 1:
         return
     mods = tuple(modules)
+    submitted: list = []
 
     def start() -> None:
         try:
             pool = shared_pool(workers, mods)
             for _ in range(workers):
-                pool.submit(_import_modules, mods)
+                submitted.append(pool.submit(_import_modules, mods))
         except RuntimeError:       # a broken pool: the first real submit starts a new one
             _discard(workers)
 
     _context(mods)     # the preload is set before any process starts
-    threading.Thread(target=start, name="gearcm-prestart", daemon=True).start()
+    thread = threading.Thread(target=start, name="gearcm-prestart", daemon=True)
+    _PRESTARTS.append((thread, submitted))
+    thread.start()
+
+
+#: Longest wait for prestarted workers at shutdown [s] (they start in well under a second).
+PRESTART_WAIT_S = 30.0
+
+
+def wait_for_prestarts() -> None:
+    """Let the workers :func:`prestart` launched finish starting.  A command with nothing
+    to do (``gearcm features`` on a table already complete) ended while a worker was still
+    unpickling its queues from the fork server; the shutdown unlinked their semaphores
+    and the worker printed a FileNotFoundError traceback on the user's terminal."""
+    from concurrent.futures import wait
+
+    while _PRESTARTS:
+        thread, submitted = _PRESTARTS.pop()
+        if thread is not threading.current_thread():
+            thread.join(PRESTART_WAIT_S)
+        wait(list(submitted), timeout=PRESTART_WAIT_S)
 
 
 def start_server(modules: Sequence[str] = ()) -> bool:
@@ -268,6 +292,7 @@ def _stop_fork_server() -> None:
 
 def shutdown_pools() -> None:
     """Stop every shared pool's workers and the fork server (also done at exit)."""
+    wait_for_prestarts()
     for workers in list(_POOLS):
         _discard(workers)
     _stop_fork_server()

@@ -184,3 +184,27 @@ def test_jobs_of_an_iterator_are_handed_out_as_they_are_made(tmp_path):
         list(run_unordered(_touch, failing(), 2))
     assert list(run_ordered(abs, [-1, 2], 2)) == [1, 2]
     shutdown_pools()
+
+
+def test_a_command_with_nothing_to_do_prints_no_worker_traceback(tmp_path):
+    """`gearcm features D F` run again (every shard already there) ended while the workers
+    it had started ahead were still unpickling their queues from the fork server; at exit
+    concurrent.futures shut the pool down first, the queues' semaphores were unlinked and
+    a worker printed "FileNotFoundError ... SemLock._rebuild" on the terminal (4 runs in 4
+    at load 7-10 before).  The CLI now lets the prestarted workers come up first."""
+    import subprocess
+    import sys
+
+    spec = tmp_path / "s.toml"
+    spec.write_text('[dataset]\nname = "t"\nseed = 1\nrecords_per_shard = 2\n[parameters]\n'
+                    'crack_level_pct = [0, 50]\nrpm = [1000, 1200]\nduration_s = [0.2]\n')
+
+    def gearcm(*argv):
+        return subprocess.run([sys.executable, "-m", "synth.app.cli", *argv, "--no-progress"],
+                              capture_output=True, text=True, cwd=tmp_path, timeout=300)
+
+    assert gearcm("generate", str(spec), "D", "--workers", "2").returncode == 0
+    assert gearcm("features", "D", "F", "--workers", "2").returncode == 0
+    again = gearcm("features", "D", "F", "--workers", "2")
+    assert again.returncode == 0 and "0 written" in again.stderr
+    assert "Traceback" not in again.stderr, again.stderr

@@ -475,6 +475,15 @@ def _classify(exc: BaseException, command: str, argv: list[str],
                            f"{type(exc).__name__}: {_one_line(exc)[:300]}; {where}")
 
 
+def _let_workers_start() -> None:
+    """Wait for the workers a command started ahead of its work to be up: at exit,
+    concurrent.futures stops its pools before any atexit hook runs, and a worker still
+    starting then printed a traceback (``gearcm features`` with nothing left to do)."""
+    parallel = sys.modules.get("synth.parallel")  # not imported: no worker was started
+    if parallel is not None:
+        parallel.wait_for_prestarts()
+
+
 def _nested_item(args: argparse.Namespace) -> list[str]:
     """The item of a command with items (``gearcm paper fourier``): its errors name it."""
     item = getattr(args, "paper_item", None)
@@ -504,7 +513,10 @@ def main(argv: list[str] | None = None) -> int:
         from synth.files import command_scope  # the guard of one command (synth.files)
 
         with command_scope():
-            result = args._run(args)
+            try:
+                result = args._run(args)
+            finally:
+                _let_workers_start()
         if args.json:
             json.dump(_to_jsonable(result or {}), sys.stdout)
             sys.stdout.write("\n")
