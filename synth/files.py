@@ -88,7 +88,7 @@ def _refuse_foreign(path: Path) -> None:
     if folder is not None and _FOLDERS[folder]:
         raise ForeignFileError(f"{path} exists and gearcm did not write it: refusing to replace "
                                f"it in {folder}, a folder that is not gearcm's; give a new or "
-                               "empty folder (or --overwrite, where the command has it)")
+                               "empty folder, or move the file away")
 
 
 def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:

@@ -174,7 +174,7 @@ def check_folder(out: str | Path, kind: str, *, allow_unmarked: bool = False,
     if have is None and taken and not overwrite:
         raise FolderKindError(f"{out / taken[0]} exists and gearcm did not write it: refusing "
                               f"to replace it in {out}, a folder that is not gearcm's; give a "
-                              "new or empty folder (or --overwrite, where the command has it)")
+                              "new or empty folder, or move the file away")
     if have is None and any(out.iterdir()) and not allow_unmarked:
         raise FolderKindError(f"{out} is not empty and is not a gearcm {describe(kind)}; give "
                               "a new or empty folder")

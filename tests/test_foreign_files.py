@@ -126,6 +126,9 @@ def test_a_users_file_is_refused_before_the_work(tmp_path, monkeypatch, capsys, 
     assert main([*argv, "--out", str(folder)]) == 2
     err = capsys.readouterr().err
     assert name in err and "did not write" in err and len(err.strip().splitlines()) == 1
+    # no command that writes into a user's folder replaces its files with --overwrite (run's
+    # means "another spec's data"): the message offered it all the same
+    assert "--overwrite" not in err and "move the file away" in err
     assert (folder / name).read_text() == "mine\n" and not (folder / MARKER).exists()
 
 
