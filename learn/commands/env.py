@@ -33,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("action", choices=("evaluate", "train"), help="what to do")
     parser.add_argument("--preset", default="default", choices=(*PRESETS, "all"),
-                        help="scenario preset (default %(default)s; 'all': every preset)")
+                        help="scenario preset (default: the preset named %(default)r; 'all': every "
+                             "preset)")
     parser.add_argument("--episodes", type=int, default=100,
                         help="seeded episodes per policy (default %(default)s)")
     parser.add_argument("--seed", type=non_negative_int("--seed"), default=0,
