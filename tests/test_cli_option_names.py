@@ -130,3 +130,47 @@ def test_every_bad_operating_option_names_itself(command, option, value, tmp_pat
     error = json.loads(out)["error"]
     assert error["exit_status"] == 2 and option in error["message"]
     assert error["command"] == f"gearcm {command}"
+
+
+# --- the other value options whose errors were the dataclass's (found by trying nan and -1
+#     on every value option of every command)
+MORE = [
+    (["simulate", "--no-figure", "--theta", "-1"], "--theta"),
+    (["paper", "fourier", "--no-figure", "--theta", "nan"], "--theta"),
+    (["fe", "--bore-mm", "-1"], "--bore-mm"),
+    (["fe", "--teeth", "-1"], "--teeth"),
+    (["fe", "--face-width-mm", "nan"], "--face-width-mm"),
+    (["fe", "--module-mm", "-1"], "--module-mm"),
+    (["fe", "--body-modulus-factor", "nan"], "--body-modulus-factor"),
+    (["paper", "stiffness", "--no-figure", "--levels", "-1", "--angles", "20"], "--levels"),
+    (["paper", "stiffness", "--no-figure", "--levels", "20", "--angles", "nan"], "--angles"),
+    (["paper", "stiffness", "--no-figure", "--levels", "20", "--angles", "20", "--refine",
+      "nan"], "--refine"),
+    (["paper", "indicators", "--no-figure", "--duration", "0.2", "--teeth", "-1"], "--teeth"),
+    (["train", "@TABLE", "--edges", "nan"], "--edges"),
+    (["train", "@TABLE", "--levels", "-1"], "--levels"),
+    (["env", "evaluate", "--episodes", "2", "--revenue", "-1"], "--revenue"),
+    (["env", "evaluate", "--episodes", "2", "--failure-cost", "nan"], "--failure-cost"),
+    (["env", "evaluate", "--episodes", "2", "--surface-repeats", "-1"], "--surface-repeats"),
+]
+
+
+@pytest.mark.parametrize("argv, option", MORE, ids=[" ".join(a) for a, _ in MORE])
+def test_other_value_options_name_themselves(argv, option, tmp_path, monkeypatch, capsys):
+    """Before: "Gear.bore_radius = -0.001 is outside ..." (in metres, for --bore-mm -1),
+    "Crack.theta_deg = nan", "SeverityBins.edges_pct = (nan,)", "GearCrackEnv.revenue =
+    -1.0", "Crack.level_percent = -1.0", "FeatureOptions.teeth = -1": the field, not the
+    option.  Now the line starts with the option and its value."""
+    from learn.synthetic import feature_table
+
+    monkeypatch.chdir(tmp_path)
+    table = tmp_path / "t.parquet"
+    feature_table(rpm=(800, 1000), torque_nm=(10.0,), repeats=2).to_parquet(table)
+    argv = [str(table) if a == "@TABLE" else a for a in argv]
+    if argv[0] != "env":
+        argv += ["--out", str(tmp_path / "o")]
+    assert gearcm(argv) == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and ": error: " in lines[0], lines
+    assert lines[0].split(": error: ", 1)[1].removeprefix(f"argument {option}: ").startswith(
+        option), lines[0]

@@ -13,6 +13,7 @@ from synth.app.cli import (
     add_body_option,
     add_crack_options,
     add_operating_options,
+    options_in_errors,
     parse_rpm,
 )
 from synth.choices import PAPER_BODY, PAPER_CRACK_MODEL
@@ -41,6 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-figure", action="store_true", help="write the table only")
 
 
+@options_in_errors({"FeatureOptions.teeth": "--teeth",
+                    "FeatureOptions.zone_duration": "--zone-mesh-periods"})
 def run(args: argparse.Namespace) -> dict:
     # before the work: its tables never land in another command's folder
     from synth.folders import check_folder, prepare_folder

@@ -22,7 +22,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from synth.app.cli import UserError, add_force_option, non_negative_int, parse_rpm
+from synth.app.cli import (
+    UserError,
+    add_force_option,
+    non_negative_int,
+    options_in_errors,
+    parse_rpm,
+)
 
 NAME = "env"
 HELP = "maintenance-decision environment: evaluate policies, train a learned one"
@@ -183,6 +189,11 @@ def _say(message: str) -> None:  # progress on stderr, so --json stays one objec
     print(f"gearcm env: {message}", file=sys.stderr)
 
 
+@options_in_errors({"GearCrackEnv.revenue": "--revenue",
+                    "GearCrackEnv.inspect_cost": "--inspect-cost",
+                    "GearCrackEnv.replace_cost": "--replace-cost",
+                    "GearCrackEnv.failure_cost": "--failure-cost",
+                    "SurfaceGrid.repeats": "--surface-repeats"})
 def run(args: argparse.Namespace) -> dict:
     from learn.env.presets import PRESETS
 

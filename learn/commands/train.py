@@ -22,7 +22,7 @@ from learn.choices import (
     MODEL_KINDS,
     MODES,
 )
-from synth.app.cli import non_negative_int
+from synth.app.cli import non_negative_int, options_in_errors
 from synth.app.progress import progress_bar
 from synth.exceptions import InputError
 
@@ -162,6 +162,7 @@ def _twin_of(twin_spec, feature_set: str, mode: str):
         raise InputError(f"--twin-spec {twin_spec}: {exc}") from None
 
 
+@options_in_errors({"SeverityBins.edges_pct": "--edges", "SeverityBins.levels_pct": "--levels"})
 def run(args: argparse.Namespace) -> dict:
     try:
         summary = train_features(args.features, args.out, kind=args.model,

@@ -251,6 +251,36 @@ def positive_number(option: str, *, whole: bool = False):
     return parse
 
 
+def options_in_errors(fields: dict[str, str], si: tuple[str, ...] = ()):
+    """Decorate a command's ``run(args)`` so that an error of a dataclass built from its
+    options names the option: ``Gear.module = -0.001 is outside ...`` becomes
+    ``--module-mm -1.0: Gear.module = -0.001 is outside ... (in SI units)``.
+
+    ``fields``: ``"Class.field"`` -> option (its value read from ``args``); ``si``: the
+    fields whose messages quote SI units (m, rad, Pa) where the option takes mm, deg, GPa.
+    """
+    import functools
+
+    def wrap(run):
+        @functools.wraps(run)
+        def named(args: argparse.Namespace):
+            try:
+                return run(args)
+            except InputError as exc:
+                text = str(exc)
+                field = next((f for f in fields if f"{f} =" in text), None)
+                if field is None:
+                    raise
+                option = fields[field]
+                value = getattr(args, option.lstrip("-").replace("-", "_"), None)
+                if isinstance(value, list | tuple):
+                    value = " ".join(map(str, value))
+                raise UserError(f"{option} {value}: {text}"
+                                + (" (in SI units)" if field in si else "")) from None
+        return named
+    return wrap
+
+
 def add_force_option(parser: argparse.ArgumentParser) -> None:
     """``--force``: run a job above the documented size caps (:mod:`synth.checks`)."""
     parser.add_argument("--force", action="store_true",

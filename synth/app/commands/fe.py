@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from synth.app.cli import UserError, add_crack_options, add_force_option
+from synth.app.cli import UserError, add_crack_options, add_force_option, options_in_errors
 from synth.choices import CRACK_STARTS, RIGID_BODY_MODULUS_FACTOR
 from synth.files import write_csv
 from synth.params import PAPER_BORE_RATIO, paper_pair
@@ -281,6 +281,10 @@ def output_name(args: argparse.Namespace) -> str:
             else f"tooth_{args.study}.csv")
 
 
+@options_in_errors({"Gear.teeth": "--teeth", "Gear.module": "--module-mm",
+                    "Gear.face_width": "--face-width-mm", "Gear.bore_radius": "--bore-mm",
+                    "Body.modulus_factor": "--body-modulus-factor"},
+                   si=("Gear.module", "Gear.face_width", "Gear.bore_radius"))
 def run(args: argparse.Namespace) -> dict:
     import numpy as np
 

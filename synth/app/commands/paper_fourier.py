@@ -8,7 +8,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from synth.app.cli import UserError, add_crack_options, crack_mouth_term, ranged_float
+from synth.app.cli import (
+    UserError,
+    add_crack_options,
+    bounded_float,
+    crack_mouth_term,
+    ranged_float,
+)
 from synth.choices import PAPER_CRACK_MODEL
 
 NAME = "fourier"
@@ -19,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     # the paper's model on the paper's (rigid) body
     add_crack_options(parser, level_default=50.0, angle_default=10.0,
                       model_default=PAPER_CRACK_MODEL)
-    parser.add_argument("--theta", type=float, default=None,
+    parser.add_argument("--theta", type=bounded_float("--theta", 0.0, 90.0), default=None,
                         help="MLL orientation θ [deg] (default: the calibration table)")
     parser.add_argument("--terms", type=int, default=2401,
                         help="Fourier terms 2H+1 (paper: about 2401)")

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from synth.app.cli import add_force_option
+from synth.app.cli import add_force_option, options_in_errors
 from synth.choices import BODY_MODELS, PAPER_STUDY_ANGLES, PAPER_STUDY_LEVELS
 
 NAME = "stiffness"
@@ -39,6 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_force_option(parser)
 
 
+@options_in_errors({"Crack.level_percent": "--levels", "Crack.angle_deg": "--angles",
+                    "CalibrationSettings.refine": "--refine",
+                    "CalibrationSettings.n_positions": "--positions"})
 def run(args: argparse.Namespace) -> dict:
     # before the work: its tables never land in another command's folder
     from synth.checks import check_count

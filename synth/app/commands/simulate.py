@@ -35,6 +35,7 @@ from synth.app.cli import (
     add_crack_options,
     add_force_option,
     add_operating_options,
+    bounded_float,
     crack_mouth_term,
     non_negative_int,
     parse_rpm,
@@ -54,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_crack_options(parser, level_default=50.0, angle_default=10.0, multi_level=True)
     parser.set_defaults(crack_level=[0.0, 20.0, 50.0])     # Fig. 19: healthy, 20 %, 50 %
     add_body_option(parser)
-    parser.add_argument("--theta", type=float, default=None,
+    parser.add_argument("--theta", type=bounded_float("--theta", 0.0, 90.0), default=None,
                         help="MLL orientation θ [deg] (default: the calibration table)")
     add_operating_options(parser, signal=True)
     parser.add_argument("--gearbox", default=None, metavar="PRESET|FILE",
