@@ -147,13 +147,17 @@ def add_operating_options(parser: argparse.ArgumentParser, *, rpm: bool = True,
         parser.add_argument("--rpm", type=str, default="1000",
                             help="pinion speed in rpm, a value or a range START:STOP:STEP")
     if torque:
-        parser.add_argument("--torque", type=float, default=10.0,
-                            help="pinion torque in N m")
+        parser.add_argument("--torque", type=ranged_float("torque_nm", "--torque"),
+                            default=10.0, help="pinion torque in N m")
     if signal:
-        parser.add_argument("--fs", type=float, default=DEFAULT_FS_HZ, help="sampling rate in Hz")
-        parser.add_argument("--snr-db", type=float, default=None,
+        # range-checked as they are read: a bad value is the option's error, never the
+        # error of the spec field or dataclass it becomes (parameters.fs_hz[0], ...)
+        parser.add_argument("--fs", type=ranged_float("fs_hz", "--fs"), default=DEFAULT_FS_HZ,
+                            help="sampling rate in Hz")
+        parser.add_argument("--snr-db", type=ranged_float("snr_db", "--snr-db"), default=None,
                             help="signal-to-noise ratio in dB (default: no noise)")
-        parser.add_argument("--duration", type=float, default=1.0, help="record length in s")
+        parser.add_argument("--duration", type=ranged_float("duration_s", "--duration"),
+                            default=1.0, help="record length in s")
 
 
 #: Most speeds a --rpm range may give.
@@ -245,6 +249,36 @@ def positive_number(option: str, *, whole: bool = False):
             raise argparse.ArgumentTypeError(f"{option} must be a {kind}, got {text!r}")
         return value
     return parse
+
+
+def options_in_errors(fields: dict[str, str], si: tuple[str, ...] = ()):
+    """Decorate a command's ``run(args)`` so that an error of a dataclass built from its
+    options names the option: ``Gear.module = -0.001 is outside ...`` becomes
+    ``--module-mm -1.0: Gear.module = -0.001 is outside ... (in SI units)``.
+
+    ``fields``: ``"Class.field"`` -> option (its value read from ``args``); ``si``: the
+    fields whose messages quote SI units (m, rad, Pa) where the option takes mm, deg, GPa.
+    """
+    import functools
+
+    def wrap(run):
+        @functools.wraps(run)
+        def named(args: argparse.Namespace):
+            try:
+                return run(args)
+            except InputError as exc:
+                text = str(exc)
+                field = next((f for f in fields if f"{f} =" in text), None)
+                if field is None:
+                    raise
+                option = fields[field]
+                value = getattr(args, option.lstrip("-").replace("-", "_"), None)
+                if isinstance(value, list | tuple):
+                    value = " ".join(map(str, value))
+                raise UserError(f"{option} {value}: {text}"
+                                + (" (in SI units)" if field in si else "")) from None
+        return named
+    return wrap
 
 
 def add_force_option(parser: argparse.ArgumentParser) -> None:
@@ -390,6 +424,8 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
         epilog="`gearcm COMMAND --help` shows a command's options and their defaults.")
     parser.add_argument("--debug", action="store_true",
                         help="on an error, show the full traceback (any position works)")
+    parser.add_argument("--version", action="version", version=f"gearcm {__version__}",
+                        help="print gearcm's version and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_command_parsers(sub, "gearcm.commands", argv)
     return parser
@@ -469,6 +505,21 @@ def _classify(exc: BaseException, command: str, argv: list[str],
                            f"{type(exc).__name__}: {_one_line(exc)[:300]}; {where}")
 
 
+def _let_workers_start() -> None:
+    """Wait for the workers a command started ahead of its work to be up: at exit,
+    concurrent.futures stops its pools before any atexit hook runs, and a worker still
+    starting then printed a traceback (``gearcm features`` with nothing left to do)."""
+    parallel = sys.modules.get("synth.parallel")  # not imported: no worker was started
+    if parallel is not None:
+        parallel.wait_for_prestarts()
+
+
+def _nested_item(args: argparse.Namespace) -> list[str]:
+    """The item of a command with items (``gearcm paper fourier``): its errors name it."""
+    item = getattr(args, "paper_item", None)
+    return [item] if isinstance(item, str) else []
+
+
 def main(argv: list[str] | None = None) -> int:
     global _json_requested
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -487,9 +538,15 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     finally:
         _json_requested = False
-    command = f"gearcm {args.command}"
+    command = " ".join(["gearcm", args.command, *_nested_item(args)])
     try:
-        result = args._run(args)
+        from synth.files import command_scope  # the guard of one command (synth.files)
+
+        with command_scope():
+            try:
+                result = args._run(args)
+            finally:
+                _let_workers_start()
         if args.json:
             json.dump(_to_jsonable(result or {}), sys.stdout)
             sys.stdout.write("\n")
