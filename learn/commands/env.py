@@ -22,7 +22,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from synth.app.cli import UserError, add_force_option, non_negative_int, parse_rpm
+from synth.app.cli import (
+    UserError,
+    add_force_option,
+    non_negative_int,
+    options_in_errors,
+    parse_rpm,
+)
 
 NAME = "env"
 HELP = "maintenance-decision environment: evaluate policies, train a learned one"
@@ -33,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("action", choices=("evaluate", "train"), help="what to do")
     parser.add_argument("--preset", default="default", choices=(*PRESETS, "all"),
-                        help="scenario preset (default %(default)s; 'all': every preset)")
+                        help="scenario preset (default: the preset named %(default)r; 'all': every "
+                             "preset)")
     parser.add_argument("--episodes", type=int, default=100,
                         help="seeded episodes per policy (default %(default)s)")
     parser.add_argument("--seed", type=non_negative_int("--seed"), default=0,
@@ -182,6 +189,11 @@ def _say(message: str) -> None:  # progress on stderr, so --json stays one objec
     print(f"gearcm env: {message}", file=sys.stderr)
 
 
+@options_in_errors({"GearCrackEnv.revenue": "--revenue",
+                    "GearCrackEnv.inspect_cost": "--inspect-cost",
+                    "GearCrackEnv.replace_cost": "--replace-cost",
+                    "GearCrackEnv.failure_cost": "--failure-cost",
+                    "SurfaceGrid.repeats": "--surface-repeats"})
 def run(args: argparse.Namespace) -> dict:
     from learn.env.presets import PRESETS
 

@@ -30,9 +30,11 @@ import json
 import time
 from pathlib import Path
 
+from learn.choices import TWIN_SETS
 from synth.app.cli import UserError
 from synth.app.progress import progress_bar
-from synth.files import atomic_write_text
+from synth.choices import BODY_MODELS, CRACK_MODELS
+from synth.files import atomic_write_text, command_scope
 from synth.resources import QUICK_RUN_SPEC, RUN_SPEC, data_path
 
 NAME = "run"
@@ -51,8 +53,10 @@ DEFAULT_KIND = "rf-balanced"
 #: transfer-path splits better on average (README, Learning).
 FEATURE_SET = "resid-path"
 #: Feature sets ``--feature-set`` offers (variants of the pipeline's residual design;
-#: ``resid-snr-twin`` adds each record's simulated-twin profile to the table, learn.twin).
-RUN_FEATURE_SETS = ("resid-snr", "resid-snr-stiffness", "resid-snr-twin", "resid-path")
+#: ``resid-snr-twin`` and ``resid-path-twin`` add each record's simulated-twin profile to the
+#: table, learn.twin).
+RUN_FEATURE_SETS = ("resid-snr", "resid-snr-stiffness", "resid-snr-twin", "resid-path",
+                    "resid-path-twin")
 GOAL_F1 = 0.9
 GOAL_OVER_RF = 0.03
 GOAL_AUC_20 = 0.95
@@ -60,6 +64,12 @@ DEFAULT_SNR_DB = 20.0
 #: The baseline of a run: one healthy record of each machine at each operating point.
 BASELINE_SELECT = "one"
 OUT = Path("gearcm-out/run")
+#: The files a run writes into OUT and its evaluation/ (the dataset/ and features/ folders are
+#: checked by their own commands' rules): in a user's own folder, checked before the work.
+RUN_FILES = ("model.skops", "report.md", "report.json") + tuple(
+    f"evaluation/{name}" for name in ("report.md", "report.json", "shift.png",
+                                      "detectability.md", "detectability.json",
+                                      "detectability.png", "detectability_statistic.png"))
 QUICK_OUT = Path("gearcm-out/run-quick")
 
 
@@ -86,10 +96,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run on this gearbox instead of the spec's (a preset of `gearcm "
                              "gearbox list` or a .toml file; default: the spec's)")
     parser.add_argument("--limiting-line", default=None,
-                        choices=("straight", "parabolic", "mll"),
-                        help="crack model of every record instead of the spec's (the MLL needs "
-                             "the pair's calibration table: `gearcm calibrate --gearbox`; default: "
-                             "the spec's)")
+                        choices=CRACK_MODELS,
+                        help="crack model of every record instead of the spec's, as in the "
+                             "other commands (the MLL and the FE map need the pair's "
+                             "calibration table: `gearcm calibrate --gearbox`; on the rigid "
+                             "body the FE map refuses cracks whose tip is below the root "
+                             "circle, the shipped spec's 40 deg ones among them: add --body "
+                             "elastic; default: the spec's)")
+    parser.add_argument("--body", default=None, choices=BODY_MODELS,
+                        help="gear body of every record instead of the spec's [model] body "
+                             "(rigid: the paper's, the shipped specs'; elastic; default: the "
+                             "spec's)")
     parser.add_argument("--realism", default=None, metavar="PRESET|FILE",
                         help="realism preset or file instead of the spec's [realism] (data/realism"
                              "/: test-bench, field, run-up, ideal; the spec's machines are kept; "
@@ -100,11 +117,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the pipeline's feature set (default %(default)s; resid-snr: "
                              "the pipeline before, with the residual sums the machine's path "
                              "weights; resid-snr-twin: with the residual read against a "
-                             "simulated twin of the spec's gearbox per mesh harmonic, README)")
+                             "simulated twin of the spec's gearbox per mesh harmonic; "
+                             "resid-path-twin: resid-path with the twin's crack spread per "
+                             "band in its least squares, README)")
 
 
 def run_spec(spec: Path, *, gearbox: str | None = None, limiting_line: str | None = None,
-             realism: str | None = None):
+             realism: str | None = None, body: str | None = None):
     """The spec of a run: ``spec`` with its gearbox, limiting line and realism replaced when
     given (``realism``: a preset name or file, :func:`synth.realism.read_realism`; the spec's
     ``machines`` kept unless the preset sets its own)."""
@@ -112,7 +131,7 @@ def run_spec(spec: Path, *, gearbox: str | None = None, limiting_line: str | Non
 
     from synth.dataset.spec import SpecError, load_spec, parse_spec
 
-    if gearbox is None and limiting_line is None and realism is None:
+    if gearbox is None and limiting_line is None and realism is None and body is None:
         return load_spec(spec)
     try:
         raw = tomllib.loads(Path(spec).read_text(encoding="utf-8"))
@@ -127,6 +146,8 @@ def run_spec(spec: Path, *, gearbox: str | None = None, limiting_line: str | Non
             raw["gearbox"] = gearbox
     if limiting_line is not None:
         raw.setdefault("parameters", {})["limiting_line"] = [limiting_line]
+    if body is not None:
+        raw.setdefault("model", {})["body"] = body
     if realism is not None:
         from synth.realism import RealismError, read_realism
 
@@ -142,11 +163,12 @@ def run_spec(spec: Path, *, gearbox: str | None = None, limiting_line: str | Non
     return parse_spec(raw, base)
 
 
+@command_scope()  # called as a library function too: its guard state is its own
 def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
              kind: str = DEFAULT_KIND,
              overwrite: bool = False, progress: bool = True, gearbox: str | None = None,
              limiting_line: str | None = None, realism: str | None = None,
-             quick: bool = False, detectability: bool = True,
+             body: str | None = None, quick: bool = False, detectability: bool = True,
              feature_set: str = FEATURE_SET) -> dict:
     """Run the whole chain; returns the summary (also written to ``report.json``)."""
     from features.table import FeatureOptions, extract_features
@@ -156,7 +178,7 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     from learn.models import train
     from learn.persist import save_model
     from synth.dataset.execute import generate
-    from synth.folders import prepare_folder
+    from synth.folders import check_folder, prepare_folder
     from synth.parallel import shutdown_pools
 
     if spec is None:
@@ -164,7 +186,10 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     elif quick:
         raise UserError("--quick runs the shipped quick spec; give either --quick or --spec")
     t = time.perf_counter()
-    spec_obj = run_spec(spec, gearbox=gearbox, limiting_line=limiting_line, realism=realism)
+    spec_obj = run_spec(spec, gearbox=gearbox, limiting_line=limiting_line, realism=realism,
+                        body=body)
+    # a user's file of one of the run's names is refused before the work, not at its end
+    check_folder(out, "run", allow_unmarked=True, writes=RUN_FILES)
     prepare_folder(out, "run", allow_unmarked=True)  # after the spec is known to be good
     times = {}
     data = generate(spec_obj, out / "dataset", workers=workers, overwrite=overwrite,
@@ -183,12 +208,12 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     t = time.perf_counter()
     table = read_feature_table(out / "features")
     twin = None
-    if feature_set == "resid-snr-twin":
+    if feature_set in TWIN_SETS:   # learn.choices: the sets that read the twin's profile
         from learn.twin import TwinDescription
 
         t_twin = time.perf_counter()
         twin = TwinDescription.from_spec(spec_obj)
-        table = _with_twin(table, twin)
+        table = _with_twin(table, twin, feature_set)
         times["twin_s"] = time.perf_counter() - t_twin
     baseline, scored = split_baseline(table, BASELINE_SELECT)
     # the model keeps the twin's description: predict / evaluate compute the twin columns
@@ -220,7 +245,7 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     return summary
 
 
-def _with_twin(table, desc):
+def _with_twin(table, desc, feature_set: str = "resid-snr-twin"):
     """The table with each record's twin profile (learn.twin.add_twin_columns, the twin
     ``desc``: learn.twin.TwinDescription) at its stated speed and load, its load slope
     over the loads of the run's baseline."""
@@ -231,7 +256,7 @@ def _with_twin(table, desc):
     bad = one_load_points(table, base)
     if bad:
         # the load slope the twin feature is read against needs two loads at a speed
-        raise UserError("--feature-set resid-snr-twin needs the baseline at two loads or "
+        raise UserError(f"--feature-set {feature_set} needs the baseline at two loads or "
                         "more at every speed of the spec (torque_nm); its baseline has "
                         + "; ".join(bad[:5]) + (f" (and {len(bad) - 5} more)"
                                                  if len(bad) > 5 else ""))
@@ -393,7 +418,7 @@ def run(args: argparse.Namespace) -> dict:
     summary = main_job(args.spec, out, workers=args.workers, kind=args.kind,
                        overwrite=args.overwrite, progress=not (args.json or args.no_progress),
                        gearbox=args.gearbox, limiting_line=args.limiting_line,
-                       realism=args.realism, quick=args.quick,
+                       body=args.body, realism=args.realism, quick=args.quick,
                        detectability=not args.no_detectability,
                        feature_set=args.feature_set)
     if not args.json:
