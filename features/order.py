@@ -418,21 +418,6 @@ def _median_of_middle_axis(block: np.ndarray) -> np.ndarray:
     return (rows[..., c // 2 - 1] + rows[..., c // 2]) / 2.0
 
 
-def _column_medians(grid: np.ndarray, lo: np.ndarray, hi: np.ndarray, teeth: int
-                    ) -> np.ndarray:
-    """Median over the rows lo_k … hi_k − 1 of ``grid`` (orders, R − 1), per column, for every
-    band k.  Every band is ``teeth`` rows wide (ceil((h + ½)z) − ceil((h − ½)z) = z for a
-    whole z) except a last one cut at the Nyquist order: the full ones in one call."""
-    full = int(np.sum(hi - lo == teeth))
-    out = np.empty((lo.size, grid.shape[1]))
-    if full:
-        block = grid[lo[0]:lo[0] + full * teeth].reshape(full, teeth, grid.shape[1])
-        out[:full] = _median_of_middle_axis(block)
-    for k in range(full, lo.size):
-        out[k] = _median_of_middle_axis(grid[None, lo[k]:hi[k]])[0]
-    return out
-
-
 def extrapolated_band_noise(samples: np.ndarray, teeth: int, harmonics: int, points: int
                             ) -> np.ndarray:
     """Noise per order bin of a stored order-domain TSA per mesh-harmonic band, read at the
@@ -524,14 +509,10 @@ class _BandMedians:
 
     @classmethod
     def of(cls, power: np.ndarray, r: int, teeth: int, harmonics: int) -> _BandMedians:
-        orders, lo, hi, inside = _band_layout(power.size, r, teeth, harmonics)
-        m = np.zeros((0, r - 1))
-        if inside.size:
-            grid = power[:orders * r].reshape(orders, r)[:, 1:]  # (order, j = 1 … R − 1)
-            # the mean of each median of c exponential variables, not its limit ln 2
-            m = _column_medians(grid, lo[inside], hi[inside], teeth) / _exponential_medians(
-                tuple((hi[inside] - lo[inside]).tolist()))[:, None]
-        return cls(r, lo, hi, inside, m)
+        """The medians of one record's ``power`` |X_m|²: :func:`_band_medians_batch` of a
+        batch of one (one implementation of the medians for a record alone and for a
+        group's lockstep search)."""
+        return _band_medians_batch(np.asarray(power)[None], r, teeth, harmonics)[0]
 
     def noise(self, p: int, harmonics: int, points: int) -> np.ndarray:
         """n_h of :func:`extrapolated_band_noise`."""
@@ -690,7 +671,7 @@ def _fit_line(spec: np.ndarray, peak: int, r: int, n: int) -> tuple[float, compl
     non-synchronous bins within :data:`_FIT_HALF_WIDTH` of ``peak``, m0 in [peak − 1, peak + 1]
     (C in closed form for each m0, which leaves |Σ K̄ y|² / Σ |K|² to maximise: on a grid of
     41 points, then by Brent's bounded minimisation about the best to :data:`_FIT_XTOL`,
-    :func:`_fit_offset`).  m0 stays at least half a bin from every synchronous bin: a tone
+    :func:`_fit_offsets`).  m0 stays at least half a bin from every synchronous bin: a tone
     closer than that puts most of itself in the bin the fit does not read (the gear's), and
     fitted there C would be ill-conditioned."""
     m0 = _fit_position(spec, peak, r, n)
@@ -714,19 +695,8 @@ def _fit_amplitude(spec: np.ndarray, peak: int, r: int, n: int, m0: float) -> co
 
 def _fit_position(spec: np.ndarray, peak: int, r: int, n: int) -> float:
     """m0 of :func:`_fit_line` (its C is :func:`_fit_amplitude`: the search needs none for a
-    fit pinned at the half-bin limit)."""
-    w = _fit_bins(spec, peak, r)
-    y = spec[w]
-    # With whole w, sin π(m0 − w) = (−1)^w sin π m0 and the phase of K_n(m0 − w) is
-    # e^{iπ(m0 − w)(n−1)/n}: the factors of m0 alone cancel in |Σ K̄ y|² / Σ |K|², which is
-    # |Σ a_w s_w|² / Σ s_w² with a_w = (−1)^w e^{iπw(n−1)/n} y_w, s_w = 1 / sin(π(m0 − w)/n)
-    # (one sine per bin instead of the whole kernel).
-    a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * y
-    # the range of m0 − peak: one bin either side, and half a bin from a neighbour that is a
-    # multiple of R (the peak itself is not one)
-    lo = -0.5 if (peak - 1) % r == 0 else -1.0
-    hi = 0.5 if (peak + 1) % r == 0 else 1.0
-    return peak + _fit_offset(a, (peak - w).astype(float), n, lo, hi)
+    fit pinned at the half-bin limit): :func:`_fit_positions_of` of one fit."""
+    return _fit_positions_of(np.asarray(spec)[None], [0], [peak], r, n)[0]
 
 
 def _fit_positions(spec: np.ndarray, peaks: list[int], r: int, n: int) -> list[float]:
@@ -736,10 +706,10 @@ def _fit_positions(spec: np.ndarray, peaks: list[int], r: int, n: int) -> list[f
 
 def _fit_positions_of(spectra: np.ndarray, records: list[int], peaks: list[int], r: int,
                       n: int) -> list[float]:
-    """[:func:`_fit_position` of ``spectra[record]`` about each peak], the grid stage of the
-    fits whose bins lie inside the spectrum done together, as many at a time as read the
+    """[m0 of :func:`_fit_line` on ``spectra[record]`` about each peak], the grid stage of
+    the fits whose bins lie inside the spectrum done together, as many at a time as read the
     same number of bins, whatever record they belong to (the same values: every step is
-    element by element or along one fit's bins)."""
+    element by element or along one fit's bins); a fit the spectrum's end cuts, alone."""
     out: dict[int, float] = {}
     half = _FIT_HALF_WIDTH
     size = spectra.shape[-1]
@@ -747,7 +717,8 @@ def _fit_positions_of(spectra: np.ndarray, records: list[int], peaks: list[int],
     rec = np.asarray(records, dtype=np.int64)
     inner = (pk - half >= 0) & (pk + half < size)
     for i in np.flatnonzero(~inner).tolist():
-        out[i] = _fit_position(spectra[records[i]], peaks[i], r, n)
+        w = _fit_bins(spectra[records[i]], peaks[i], r)[None]
+        out.update(_fit_offsets(spectra, rec[[i]], pk[[i]], w, [i], r, n))
     idx = np.flatnonzero(inner)
     if idx.size:
         window = pk[idx, None] + np.arange(-half, half + 1)
@@ -756,38 +727,17 @@ def _fit_positions_of(spectra: np.ndarray, records: list[int], peaks: list[int],
         for c in np.unique(count).tolist():
             rows = np.flatnonzero(count == c)
             w = window[rows][keep[rows]].reshape(rows.size, c)
-            y = spectra[rec[idx[rows], None], w]
-            a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * y
-            offsets = (pk[idx[rows], None] - w).astype(float)
-            captured = _grid_objective(a, offsets, n)
-            fit_peaks = pk[idx[rows]]
-            lo = np.where((fit_peaks - 1) % r == 0, -0.5, -1.0)
-            hi = np.where((fit_peaks + 1) % r == 0, 0.5, 1.0)
-            captured[(_UNIT_GRID < lo[:, None]) | (_UNIT_GRID > hi[:, None])] = -np.inf
-            best = np.argmax(captured, axis=1).tolist()
-            values = zip(offsets.tolist(), a.real.tolist(), a.imag.tolist(), captured.tolist(),
-                         lo.tolist(), hi.tolist(), best, strict=True)
-            for i, (o, re, im, f, lo_k, hi_k, b) in zip(idx[rows].tolist(), values, strict=True):
-                terms = list(zip(o, re, im, strict=True))
-                out[i] = peaks[i] + _refine_terms(terms, n, lo_k, hi_k, f, b)
+            fits = idx[rows]
+            out.update(_fit_offsets(spectra, rec[fits], pk[fits], w, fits.tolist(), r, n))
     return [out[i] for i in range(len(peaks))]
 
 
-
-
-#: Absolute tolerance of the fitted line position m0 [bins] (:func:`_fit_offset`): the
-#: objective's rounding resolves m0 to about 1e-8 bins; the nested grids it replaced stopped
-#: at 6.25e-6.
-_FIT_XTOL = 1e-9
-#: The step inwards from an end of the range at which :func:`_fit_offset` tests whether the
-#: objective still rises towards the end [bins] (far below :data:`_PIN_TOLERANCE`: a
-#: maximum that close to the end counts as pinned there either way).
-_END_PROBE = 1e-6
-
-
-def _fit_offset(a: np.ndarray, offsets: np.ndarray, n: int, lo: float, hi: float) -> float:
-    """The d in [lo, hi] that maximises f(d) = |Σ a_w s_w|² / Σ s_w², s_w = 1/sin(π(d + o_w)/n)
-    (``offsets`` o_w = peak − w: d = m0 − peak, :func:`_fit_line`).
+def _fit_offsets(spectra: np.ndarray, rec: np.ndarray, pk: np.ndarray, w: np.ndarray,
+                 keys: list[int], r: int, n: int) -> dict[int, float]:
+    """{key: m0} of K fits that read the same number of bins: fit k about peak ``pk[k]`` of
+    ``spectra[rec[k]]`` over its bins ``w[k]`` (K, bins).  m0 = peak + d, d in [lo, hi]
+    maximising f(d) = |Σ a_w s_w|² / Σ s_w², s_w = 1/sin(π(d + o_w)/n), o_w = peak − w
+    (:func:`_fit_line`).
 
     f on the 41 points of a grid of step 0.05 over [−1, 1] (those in [lo, hi]) first, for the
     best of them; then, when that is an end of the range and f still rises towards it there
@@ -797,13 +747,42 @@ def _fit_offset(a: np.ndarray, offsets: np.ndarray, n: int, lo: float, hi: float
     the grid brackets and reads it to :data:`_FIT_XTOL` with about ten evaluations in pure
     Python (each a handful of scalars: cheaper than the three finer grids of 41 points
     each it replaced, which stopped at 6.25e-6 bins; ``tests/test_order.py`` checks that its
-    f is never below theirs).  Each f is scaled by its least |sine| (the ratio does not
-    change; no overflow), and a d on a bin takes the limit |a_w|²."""
-    return _refine_offset(a, offsets, n, lo, hi, _grid_objective(a[None], offsets[None], n)[0])
+    f is never below theirs).  Each f on the grid is scaled by its least |sine| (the ratio
+    does not change; no overflow), and a d on a bin takes the limit |a_w|²."""
+    y = spectra[rec[:, None], w]
+    # With whole w, sin π(m0 − w) = (−1)^w sin π m0 and the phase of K_n(m0 − w) is
+    # e^{iπ(m0 − w)(n−1)/n}: the factors of m0 alone cancel in |Σ K̄ y|² / Σ |K|², which is
+    # |Σ a_w s_w|² / Σ s_w² with a_w = (−1)^w e^{iπw(n−1)/n} y_w, s_w = 1 / sin(π(m0 − w)/n)
+    # (one sine per bin instead of the whole kernel).
+    a = np.where(w % 2 == 0, 1.0, -1.0) * np.exp(1j * np.pi * w * ((n - 1) / n)) * y
+    offsets = (pk[:, None] - w).astype(float)
+    captured = _grid_objective(a, offsets, n)
+    # the range of m0 − peak: one bin either side, and half a bin from a neighbour that is a
+    # multiple of R (the peak itself is not one)
+    lo = np.where((pk - 1) % r == 0, -0.5, -1.0)
+    hi = np.where((pk + 1) % r == 0, 0.5, 1.0)
+    captured[(_UNIT_GRID < lo[:, None]) | (_UNIT_GRID > hi[:, None])] = -np.inf
+    best = np.argmax(captured, axis=1).tolist()
+    values = zip(pk.tolist(), offsets.tolist(), a.real.tolist(), a.imag.tolist(),
+                 captured.tolist(), lo.tolist(), hi.tolist(), best, strict=True)
+    out = {}
+    for key, (peak, o, re, im, f, lo_k, hi_k, b) in zip(keys, values, strict=True):
+        out[key] = peak + _refine_terms(list(zip(o, re, im, strict=True)), n, lo_k, hi_k, f, b)
+    return out
+
+
+#: Absolute tolerance of the fitted line position m0 [bins] (:func:`_fit_offsets`): the
+#: objective's rounding resolves m0 to about 1e-8 bins; the nested grids it replaced stopped
+#: at 6.25e-6.
+_FIT_XTOL = 1e-9
+#: The step inwards from an end of the range at which :func:`_fit_offsets` tests whether the
+#: objective still rises towards the end [bins] (far below :data:`_PIN_TOLERANCE`: a
+#: maximum that close to the end counts as pinned there either way).
+_END_PROBE = 1e-6
 
 
 def _grid_objective(a: np.ndarray, offsets: np.ndarray, n: int) -> np.ndarray:
-    """f of :func:`_fit_offset` on its 41-point grid for K fits at once: ``a``, ``offsets``
+    """f of :func:`_fit_offsets` on its 41-point grid for K fits at once: ``a``, ``offsets``
     (K, bins) → (K, 41).  Element by element and along the bins the operations of one fit
     (the same values whatever K: ``tests/test_order.py``)."""
     den = np.sin(np.pi / n * (_UNIT_GRID + offsets[:, :, None]))    # (fits, bins, grid points)
@@ -814,18 +793,11 @@ def _grid_objective(a: np.ndarray, offsets: np.ndarray, n: int) -> np.ndarray:
     return (t.real ** 2 + t.imag ** 2) / (s * s).sum(axis=1)
 
 
-def _refine_offset(a: np.ndarray, offsets: np.ndarray, n: int, lo: float, hi: float,
-                   captured: np.ndarray) -> float:
-    """:func:`_fit_offset` from its grid's f (``captured``, 41 values: overwritten)."""
-    captured[_OUTSIDE[lo, hi]] = -np.inf
-    terms = list(zip(offsets.tolist(), a.real.tolist(), a.imag.tolist(), strict=True))
-    return _refine_terms(terms, n, lo, hi, captured.tolist(), int(np.argmax(captured)))
-
-
 def _refine_terms(terms: list, n: int, lo: float, hi: float, captured: list, i: int) -> float:
-    """:func:`_refine_offset` from the fit's (o_w, Re a_w, Im a_w) and its grid's f with the
-    points outside [lo, hi] at −inf (``captured``), the best at index ``i``: as plain floats
-    (one conversion for all the fits of a grid stage instead of three numpy calls each)."""
+    """The refinement of :func:`_fit_offsets` from the fit's (o_w, Re a_w, Im a_w) and its
+    grid's f with the points outside [lo, hi] at −inf (``captured``), the best at index
+    ``i``: as plain floats (one conversion for all the fits of a grid stage instead of three
+    numpy calls each)."""
     g = _GRID_LIST[i]
     scale = float(np.pi / n)
     sin = math.sin
@@ -857,9 +829,6 @@ def _refine_terms(terms: list, n: int, lo: float, hi: float, captured: list, i: 
 
 
 _GRID_STEP = float(_UNIT_GRID[1] - _UNIT_GRID[0])
-#: The grid points outside each range [lo, hi] of :func:`_fit_offset` (lo −1 or −½, hi ½ or 1).
-_OUTSIDE = {(lo, hi): (_UNIT_GRID < lo) | (_UNIT_GRID > hi)
-            for lo in (-1.0, -0.5) for hi in (0.5, 1.0)}
 _GRID_LIST = _UNIT_GRID.tolist()
 _GOLDEN = 0.5 * (3.0 - math.sqrt(5.0))
 
@@ -959,7 +928,7 @@ _ROUNDS = 3
 
 #: How close to the half-bin limit of :func:`_fit_line` a fitted position counts as pinned
 #: there [bins]: 6.25e-5, ten steps of the last of the nested grids the fit first searched
-#: (a fit the limit stops ends at it, :func:`_fit_offset`; a free one lands within this of
+#: (a fit the limit stops ends at it, :func:`_fit_offsets`; a free one lands within this of
 #: it with odds of ~1e-4).
 _PIN_TOLERANCE = 10 * (1.0 / 8000) / 20
 
@@ -1175,8 +1144,9 @@ def _next_candidates(ratio: np.ndarray, count: int) -> list[int]:
 
 
 def _band_medians_batch(power: np.ndarray, r: int, teeth: int, harmonics: int) -> list:
-    """:meth:`_BandMedians.of` of each row of ``power`` (B, size), the medians of all rows
-    at once (each median sorts one record's values: the same bits)."""
+    """The :class:`_BandMedians` of each row of ``power`` (B, size), the medians of all rows
+    at once (each median sorts one record's values: the same bits whatever B; a record
+    alone is a batch of one, :meth:`_BandMedians.of`)."""
     b = power.shape[0]
     orders, lo, hi, inside = _band_layout(power.shape[1], r, teeth, harmonics)
     m = np.zeros((b, 0, r - 1))
@@ -1225,14 +1195,6 @@ def _no_bin_can_pass_batch(tested_power: np.ndarray, level: np.ndarray, dof: np.
     bound = np.maximum(level, least[:, None, None]) * (t[:, :, None] * (1.0 - _PRETEST_MARGIN))
     peak = np.maximum.reduceat(tested_power, np.r_[0, np.cumsum(counts)[:-1]], axis=1)
     return np.all(peak <= bound, axis=(1, 2))
-
-
-def _band_floor(mean: np.ndarray, bands: _BandMedians) -> np.ndarray:
-    """The least noise mean of the band of each tested order (``mean``: (orders, R − 1) of
-    :meth:`_BandMedians.local_noise`, contiguous bands from the first one's lowest order)."""
-    counts = bands.hi[bands.inside] - bands.lo[bands.inside]
-    per_band = np.minimum.reduceat(mean.min(axis=1), np.r_[0, np.cumsum(counts)[:-1]])
-    return np.repeat(per_band, counts)
 
 
 def _sidelobe_bins(m0: float, c: complex, n: int, floor: float, band_bins: int,
