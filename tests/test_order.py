@@ -422,12 +422,36 @@ def test_the_line_fit_is_never_below_the_nested_grids_and_stops_at_the_half_bin_
     assert pinned > 0     # tones within half a bin of qR: the fit ends at the limit exactly
 
 
+def test_a_fit_the_spectrum_s_end_cuts_finds_its_tone_to_1e_8():
+    """Fits whose bins the spectrum's first or last bin cuts (fewer bins read, one of
+    them the Nyquist bin; one peak next to bin 0, a synchronous bin): a tone alone
+    (no noise), C·K_n(m0 − m) exactly, gives m0 within 1e-8 bins and C within 1e-7
+    relative, as inside the spectrum (the nested grids stop at 6.25e-6: they fail it)."""
+    from features.order import _fit_line
+
+    r, p = 37, 1200
+    n = r * p
+    size = n // 2 + 1
+    k = np.arange(n)
+    for m0, c in ((1.31234571, 0.7 - 0.2j), (2.43817731, 1.1j), (size - 1.61737213, 2.0 + 1.0j),
+                  (size - 3.22913887, 0.4), (size - 2.35171234, -1.5j)):
+        spec = np.fft.fft(c * np.exp(2j * np.pi * m0 * k / n))[:size]
+        peak = int(round(m0))
+        assert peak - 3 < 0 or peak + 3 >= size
+        got, amp = _fit_line(spec, peak, r, n)
+        assert abs(got - m0) < 1e-8, (m0, got)
+        assert abs(amp - c) < 1e-7 * abs(c)
+        assert abs(_grid_fit_position(spec, peak, r, n) - m0) > 1e-8
+
+
 def test_fits_done_together_are_each_fit_alone_bit_for_bit():
-    """_fit_positions (the grid stage of several fits at once) gives each peak's
-    _fit_position exactly: peaks next to a synchronous bin and not (6 or 7 bins read), and at
-    the spectrum's ends (fitted alone); and _fit_positions_of, fits of several records'
-    spectra at once (the search's lockstep), each record's own.  And _next_candidates lists
-    the bins in the order successive argmaxes take them."""
+    """A fit's m0 does not depend on the fits it is grouped with: _fit_positions (the grid
+    stage of several fits at once) gives each peak's _fit_position (the same code, a group
+    of one) exactly: peaks next to a synchronous bin and not (6 or 7 bins read), and at the
+    spectrum's ends; and _fit_positions_of, fits of several records' spectra at once (the
+    search's lockstep), each record's own (what the fit finds is checked against known
+    tones by the tests above).  And _next_candidates lists the bins in the order successive
+    argmaxes take them."""
     from features.order import _fit_position, _fit_positions, _fit_positions_of, _next_candidates
 
     rng = np.random.default_rng(11)
@@ -654,11 +678,22 @@ def test_records_searched_in_lockstep_are_each_searched_alone_bit_for_bit():
     for (n0, l0), (n1, l1) in zip(together, alone, strict=True):
         np.testing.assert_array_equal(n0, n1)
         np.testing.assert_array_equal(l0, l1)
-    found = [fo._find_lines(rfft(x), n, r, z, h, fo.LINE_FALSE_ALARM, fo.MAX_LINES)
-             for x in records]
+    found = fo._find_lines_batch(rfft(np.stack(records)), n, r, z, h, fo.LINE_FALSE_ALARM,
+                                 fo.MAX_LINES)
     lines = [f[0].size for f in found]
     assert lines[0] == 0 and max(lines) == fo.MAX_LINES and 0 < min(lines[3:5]), lines
     assert any(f[3].size for f in found)                                # pinned orders
+    # the lines of the group's records of one and three tones are those tones: a·cos(2πbm/n
+    # + φ) puts C = (a/2) e^{iφ} at bin b; under unit white noise (E|X_m|² = n) the least
+    # squares' C scatters by 1/√n and m0 by √6 / (2π |C| √n) bins (the Cramér-Rao bound
+    # of a tone's frequency): each within 5 of those
+    for pos, amp, _, _ in found[3:5]:
+        count = len(pos)
+        tones = [((36 * (1 + k % 4) + 5 + k) * r + 4.3 + k, 1.5 * 0.85 ** k * np.exp(1j * k))
+                 for k in range(count)]
+        for (b, c), m0, got in zip(tones, np.sort(pos), amp[np.argsort(pos)], strict=True):
+            assert abs(m0 - b) < 5 * np.sqrt(6) / (2 * np.pi * abs(c) * np.sqrt(n)), (m0, b)
+            assert abs(got - c) < 5 / np.sqrt(n), (got, c)
 
 
 def test_a_sampled_tachometer_off_the_sample_grid_and_the_default_fit():
@@ -690,6 +725,41 @@ def test_a_sampled_tachometer_off_the_sample_grid_and_the_default_fit():
     default = off_orders_and_h10(revolution_pulses(tach, fs, t.size))
     assert measured[0] > 0.01 and measured[1] < 0.92
     assert default[0] < 1e-4 and default[1] > 0.99
+
+
+def test_the_band_medians_of_a_group_are_each_record_s_numpy_medians():
+    """_band_medians_batch (the medians of a group's records at once; a record alone is a
+    group of one, _BandMedians.of) gives each record's m_j: numpy's median of its band's
+    bins oR + j over the band's orders, over the mean of the median of that many
+    exponentials (a direct sum, _median_of_exponentials); bands cut at the Nyquist order
+    and a group whose records differ (a median of mixed rows fails)."""
+    from features.order import _band_medians_batch
+
+    rng = np.random.default_rng(4)
+    cut = 0
+    for r, p, z, harmonics in ((16, 512, 36, 5), (9, 300, 7, 30), (4, 97, 11, 6)):
+        power = np.abs(np.fft.rfft(rng.standard_normal((5, r * p)), axis=-1)) ** 2
+        power[2] *= 3.0
+        orders = (power.shape[1] - 1) // r
+        got = _band_medians_batch(power, r, z, harmonics)
+        for k, bands in enumerate(got):
+            grid = power[k, :orders * r].reshape(orders, r)[:, 1:]
+            want = []
+            for h in range(1, harmonics + 1):
+                lo = int(np.ceil((h - 0.5) * z))
+                hi = min(int(np.ceil((h + 0.5) * z)), orders)
+                if hi > lo:
+                    want.append(np.median(grid[lo:hi], axis=0) / _median_of_exponentials(hi - lo))
+                    cut += hi - lo < z
+            np.testing.assert_allclose(bands.m, np.array(want), rtol=1e-13, atol=0)
+            np.testing.assert_array_equal(bands.m, _BandMedians_of(power[k], r, z, harmonics))
+    assert cut > 0
+
+
+def _BandMedians_of(power, r, z, harmonics):
+    from features.order import _BandMedians
+
+    return _BandMedians.of(power, r, z, harmonics).m
 
 
 def test_the_band_medians_are_numpy_s_medians_bit_for_bit():
