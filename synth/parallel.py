@@ -301,6 +301,39 @@ def shutdown_pools() -> None:
 atexit.register(shutdown_pools)
 
 
+def _relaying(fn: Callable[[Any], Any], job: Any) -> tuple[Any, list[tuple]]:
+    """A worker's ``fn(job)`` and the warnings it raised (category, text, file, line),
+    handed to the command's process (:func:`_relayed`) instead of printed by the worker:
+    every worker printed its own copy of the same warning (``gearcm run --quick``
+    showed the rigid-body crack flag once per worker).  One ``catch_warnings`` per job
+    (a shard, a feature batch), none per record."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        result = fn(job)
+    return result, [(w.category, str(w.message), w.filename, w.lineno) for w in caught]
+
+
+#: The registry of the warnings relayed from workers: one shown per text, category and
+#: line for the whole command (Python's ``default`` action), whichever worker raised it.
+_RELAYED: dict = {}
+
+
+def _relayed(pair: tuple[Any, list[tuple]]) -> Any:
+    """The result of :func:`_relaying`, its warnings raised again in this process (under
+    this process's filters: shown once each, ignored or made errors as the command says)."""
+    import warnings
+
+    result, caught = pair
+    for category, text, filename, lineno in caught:
+        try:
+            message = category(text)
+        except Exception:   # a warning class that takes other arguments: its text
+            message = UserWarning(f"{category.__name__}: {text}")
+        warnings.warn_explicit(message, type(message), filename, lineno, registry=_RELAYED)
+    return result
+
+
 def _submit_all(fn: Callable[[Any], Any], jobs: Iterable[Any], workers: int) -> list:
     """Submit ``fn(job)`` for each job, each as soon as the iterable yields it (a job whose
     inputs are made on the way is handed out before the next is made); a broken pool (a
@@ -313,13 +346,13 @@ def _submit_all(fn: Callable[[Any], Any], jobs: Iterable[Any], workers: int) -> 
         for job in jobs:
             handed.append(job)
             try:
-                futures.append(shared_pool(workers).submit(fn, job))
+                futures.append(shared_pool(workers).submit(_relaying, fn, job))
             except RuntimeError:
                 if retried:
                     raise
                 retried = True
                 _discard(workers)
-                futures = [shared_pool(workers).submit(fn, j) for j in handed]
+                futures = [shared_pool(workers).submit(_relaying, fn, j) for j in handed]
     except BaseException:
         for fut in futures:
             fut.cancel()
@@ -338,7 +371,7 @@ def _results(fn: Callable[[Any], Any], jobs: Iterable[Any], workers: int,
     futures = _submit_all(fn, jobs, workers)
     try:
         for fut in (futures if ordered else as_completed(futures)):
-            yield fut.result()
+            yield _relayed(fut.result())
     except BaseException:
         for fut in futures:
             fut.cancel()
@@ -358,7 +391,7 @@ class Submitted:
         discarded and the error is raised (as :func:`run_ordered`)."""
         try:
             for fut in self._futures:
-                yield fut.result()
+                yield _relayed(fut.result())
         except BaseException:
             self.cancel()
             _discard(self._workers)

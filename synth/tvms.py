@@ -334,7 +334,9 @@ def crack_into_rigid_body_message(crack: Crack) -> str:
     return (f"crack {crack.level_percent:g} % at {crack.angle_deg:g}°: its tip lies below the "
             "root circle, inside the gear body; on the rigid body that part of a crack adds "
             "nothing, so this level's stiffness is the limiting line's extrapolation, not "
-            "physics (use the elastic body)")
+            "physics (the rigid body is the paper's, which the shipped specs keep on "
+            "purpose; the elastic body models the crack: --body elastic, or [model] body = "
+            "\"elastic\" in a spec)")
 
 
 def mesh_stiffness(pair: GearPair, crack: Crack | None = None, *, torque: float = 10.0,

@@ -208,3 +208,43 @@ def test_a_command_with_nothing_to_do_prints_no_worker_traceback(tmp_path):
     again = gearcm("features", "D", "F", "--workers", "2")
     assert again.returncode == 0 and "0 written" in again.stderr
     assert "Traceback" not in again.stderr, again.stderr
+
+
+def _warn_by_parity(job) -> int:
+    import warnings
+
+    from synth.crack import CrackIntoRigidBodyWarning
+
+    warnings.warn(CrackIntoRigidBodyWarning(f"flag {job % 2}"), stacklevel=1)
+    return job
+
+
+def test_workers_warnings_are_shown_once_by_the_command():
+    """Each worker printed its own copy of the same warning (gearcm run --quick showed the
+    rigid-body crack flag twice): the workers hand them to the command's process, which
+    shows each distinct one once, under its own filters."""
+    import warnings
+
+    from synth.crack import CrackIntoRigidBodyWarning
+
+    shutdown_pools()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        assert sorted(run_unordered(_warn_by_parity, range(8), 2)) == list(range(8))
+    texts = sorted(str(w.message) for w in caught)
+    assert texts == ["flag 0", "flag 1"]
+    assert all(w.category is CrackIntoRigidBodyWarning for w in caught)
+    with warnings.catch_warnings(), pytest.raises(CrackIntoRigidBodyWarning, match="flag"):
+        warnings.simplefilter("error")          # the command's filters apply to them
+        list(run_unordered(_warn_by_parity, range(4), 2))
+    shutdown_pools()
+
+
+def test_the_rigid_body_flag_says_how_to_model_the_crack():
+    """The flag's advice is right for the shipped specs (which keep the paper's rigid body
+    on purpose) and names the override (gearcm run --body elastic)."""
+    from synth.crack import Crack
+    from synth.tvms import crack_into_rigid_body_message
+
+    text = crack_into_rigid_body_message(Crack(50.0, 40.0))
+    assert "shipped specs keep" in text and "--body elastic" in text
