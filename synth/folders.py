@@ -210,3 +210,33 @@ def inside(folder: str | Path, *parts: str) -> Path:
         raise InputError(f"{path}: a path taken from a data file leads outside its folder "
                          f"{base}; refused")
     return path
+
+
+def missing_folders(out: str | Path) -> list[Path]:
+    """``out`` and those of its parents that do not exist yet, ``out`` first: what making
+    it will create (for :func:`remove_unused`)."""
+    out = Path(out)
+    return [p for p in (out, *out.parents) if not os.path.lexists(p)]
+
+
+def remove_unused(created: list[Path]) -> bool:
+    """Remove the folders a command created (:func:`missing_folders`, taken before it made
+    them) when it stopped before writing anything but gearcm's marker: a run refused at
+    the spec check left a folder holding only ``gearcm-folder.json``.  Only the marker
+    and empty folders are removed (``unlink`` and ``rmdir``, never a tree): a folder the
+    user had, or one holding anything else, is left as it is.  Returns whether ``out``
+    was removed."""
+    if not created:
+        return False
+    out = created[0]
+    try:
+        names = [p.name for p in out.iterdir()]
+        if names not in ([], [MARKER]) or out.is_symlink():
+            return False
+        if names:
+            (out / MARKER).unlink()
+        for folder in created:   # out, then each parent made for it while it is empty
+            folder.rmdir()
+    except OSError:         # gone, not ours to list, or no longer empty: leave it
+        pass
+    return not os.path.lexists(out)

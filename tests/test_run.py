@@ -147,6 +147,39 @@ def test_run_takes_the_fe_map_as_the_other_commands_do(tmp_path, capsys):
     assert not (out / "dataset").exists()
 
 
+def test_a_run_refused_at_the_spec_check_leaves_no_folder_it_made(tmp_path, capsys):
+    """Before: `gearcm run --limiting-line fe-map` on the rigid body was refused at the
+    dataset's check and left OUT behind holding only gearcm-folder.json.  The folders the
+    run made (OUT and its missing parents) go; a folder the user had stays."""
+    from synth.app.cli import main
+
+    out = tmp_path / "new" / "run"
+    argv = ["run", "--quick", "--limiting-line", "fe-map", "--no-progress", "--out"]
+    assert main([*argv, str(out)]) == 2
+    assert "--body elastic" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    assert main([*argv, str(mine)]) == 2
+    assert mine.is_dir() and not (mine / "dataset").exists()
+
+
+def test_remove_unused_removes_only_a_marker_and_the_empty_folders_made(tmp_path):
+    from synth.folders import MARKER, missing_folders, prepare_folder, remove_unused
+
+    out = tmp_path / "a" / "b"
+    made = missing_folders(out)
+    assert made == [out, tmp_path / "a"]
+    prepare_folder(out, "run")
+    (out / "x.txt").write_text("kept\n")          # something else: nothing removed
+    assert not remove_unused(made) and (out / "x.txt").exists()
+    (out / "x.txt").unlink()
+    (tmp_path / "a" / "other").mkdir()            # a parent that now holds more: kept
+    assert remove_unused(made) and not out.exists()
+    assert (tmp_path / "a" / "other").is_dir()
+    assert not remove_unused([]) and not (tmp_path / "a" / MARKER).exists()
+
+
 def test_run_refuses_a_users_file_before_the_work(tmp_path, monkeypatch, capsys):
     """Before: a run into a user's folder holding report.md generated, extracted, trained
     and evaluated (30-90 s), then was refused at the report."""

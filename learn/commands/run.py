@@ -178,7 +178,7 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     from learn.models import train
     from learn.persist import save_model
     from synth.dataset.execute import generate
-    from synth.folders import check_folder, prepare_folder
+    from synth.folders import check_folder, missing_folders, prepare_folder, remove_unused
     from synth.parallel import shutdown_pools
 
     if spec is None:
@@ -190,10 +190,17 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
                         body=body)
     # a user's file of one of the run's names is refused before the work, not at its end
     check_folder(out, "run", allow_unmarked=True, writes=RUN_FILES)
+    created = missing_folders(out)
     prepare_folder(out, "run", allow_unmarked=True)  # after the spec is known to be good
     times = {}
-    data = generate(spec_obj, out / "dataset", workers=workers, overwrite=overwrite,
-                    progress=progress)
+    try:
+        data = generate(spec_obj, out / "dataset", workers=workers, overwrite=overwrite,
+                        progress=progress)
+    except BaseException:
+        # refused at the dataset's checks (the crack models' calibration) before any work:
+        # leave no folder holding only the marker behind, if this run made it
+        remove_unused(created)
+        raise
     times["generate_s"] = time.perf_counter() - t
     t = time.perf_counter()
     # Methods 1/2 need a healthy partner; the table's healthy rows would carry NaN
