@@ -238,3 +238,23 @@ def test_run_console_prints_default_snr_scores_per_split_and_the_verdict():
     assert "20 dB): met" in text and "+0.430" in text and "0.990" in text
     summary["scores"]["load"] = split(0.89)
     assert "20 dB): NOT met" in "\n".join(console_summary(summary))
+
+
+def test_evaluate_prints_a_summary_and_names_the_full_report(chain, tmp_path):
+    """`gearcm evaluate MODEL FEATURES` printed the whole Markdown report (tables per held-out
+    condition, some hundred lines) on the console.  It prints the headline: the model's
+    macro-F1 per split beside the contrasts, the pooled difference to the plain RF, the
+    AUCs, and the report's path; the report on disk keeps everything."""
+    out = tmp_path / "rep"
+    code, text, err = gearcm(["evaluate", chain["model"], chain["F"], "--out", out])
+    assert code == 0, err
+    lines = text.strip().splitlines()
+    assert len(lines) <= 16, text
+    assert "|---" not in text and "## " not in text and "Per held-out condition" not in text
+    assert "macro-F1 on held-out conditions at 20 dB [95 % CI]" in lines[0]
+    assert any(x.lstrip().startswith("speed ") and "plain RF" in x for x in lines)
+    assert any(x.lstrip().startswith("pooled ") for x in lines)
+    assert any(" - plain RF pooled: " in x for x in lines)
+    assert any(x.startswith("AUC healthy vs each level") for x in lines)
+    assert lines[-1].startswith(f"report: {out / 'report.md'}")
+    assert "Per held-out condition" in (out / "report.md").read_text()

@@ -291,6 +291,50 @@ def detectability_files(model, table, out, *, baseline_select: str = "auto",
     return det
 
 
+def _aucs(rows: list[dict]) -> str:
+    return ", ".join(f"{r['level_pct']:g} %: {r['auc']:.3f}" for r in rows) or "n/a"
+
+
+def shift_summary(report: dict) -> list[str]:
+    """What ``gearcm evaluate`` prints of a domain-shift report: per split the model's
+    macro-F1 at the goal SNR with its interval beside the contrasts (the figures ``gearcm
+    run`` prints, :func:`learn.commands.run.headline`), the pooled difference to the plain
+    RandomForest, the AUCs healthy vs each level, and where the full report is.  The whole
+    Markdown report (tables per held-out condition, the detectability tables) was printed
+    before: some hundred lines on the console for a few figures."""
+    from learn.commands.run import headline
+
+    names = [r["name"] for r in report["recipes"]]
+    lines = [f"{names[0]} on {report['n_scored']} scored records ({report['n_baseline']} "
+             f"baseline records, never scored); macro-F1 on held-out conditions at "
+             f"{report['goal']['snr_db']:g} dB [95 % CI], then the contrasts:"]
+    for name, h in headline(report).items():
+        if "skipped" in h:
+            lines.append(f"  {name:<14} skipped: {h['skipped']}")
+            continue
+        lo, hi = h["macro_f1_ci95"]
+        rest = ", ".join(f"{n} {v:.3f}" for n, v in list(h["recipes"].items())[1:])
+        lines.append(f"  {name:<14} {h['macro_f1']:.3f} [{lo:.3f}, {hi:.3f}]  ({rest})")
+    po = report.get("pooled")
+    if po:
+        d = po["difference"]
+        lines.append(f"{d['what']} pooled: {d['macro_f1']:+.3f} [{d['ci95'][0]:+.3f}, "
+                     f"{d['ci95'][1]:+.3f}]")
+        lines.append("AUC healthy vs each level (held out, "
+                     f"{report['goal']['snr_db']:g} dB): {_aucs(po['auc_vs_healthy'])}")
+    if report.get("detector"):
+        det = report["detector"]
+        lines.append(f"AUC of the detection statistic {det['statistic']} (no training): "
+                     f"{_aucs(det['auc_vs_healthy'])}")
+    for k, v in report.get("recipes_skipped", {}).items():
+        lines.append(f"contrast {k} skipped: {v}")
+    files = report["files"]
+    lines.append(f"report: {files['markdown']} (figure {files['figure']}"
+                 + (f", detectability {report['detectability']['figure']}"
+                    if report.get("detectability") else "") + f"; JSON {files['report']})")
+    return lines
+
+
 def run(args: argparse.Namespace) -> dict:
     if not 0 <= args.importance_repeats <= MAX_IMPORTANCE_REPEATS:
         # each repeat rescores every feature column: 1e8 ran for ever
@@ -313,11 +357,7 @@ def run(args: argparse.Namespace) -> dict:
                             say=(lambda m: None) if args.json else None,
                             workers=args.workers)
     if not args.json and args.split == "shift":
-        text = open(report["files"]["markdown"], encoding="utf-8").read()
-        # the report's figure link is relative to its folder: on the console, its path
-        print(text.replace(f"]({Path(report['files']['figure']).name})",
-                           f"]({report['files']['figure']})"))
-        print(f"report: {report['files']['markdown']}")
+        print("\n".join(shift_summary(report)))
         return report
     if not args.json:
         ev = report["evaluation"]
