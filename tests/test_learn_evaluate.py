@@ -211,4 +211,5 @@ def test_evaluate_reruns_into_its_own_report_folder(tmp_path, capsys):
     report = model / "model-report-shift"
     assert folder_kind(report) == "report" and (report / MARKER).is_file()
     out = capsys.readouterr().out
-    assert f"]({report / 'shift.png'})" in out and f"report: {report / 'report.md'}" in out
+    # the console names the figure by its path (the report's own link is relative)
+    assert f"figure {report / 'shift.png'}" in out and f"report: {report / 'report.md'}" in out
