@@ -291,6 +291,39 @@ def detectability_files(model, table, out, *, baseline_select: str = "auto",
     return det
 
 
+def headline(report: dict) -> dict:
+    """Per split and pooled: each recipe's macro-F1 at the goal SNR with its interval."""
+    names = [r["name"] for r in report["recipes"]]
+    out: dict = {}
+    for split, e in report["splits"].items():
+        if "skipped" in e:
+            out[split] = {"skipped": e["skipped"]}
+            continue
+        first = e["recipes"][names[0]]
+        out[split] = {"macro_f1": first["at_goal_snr"]["macro_f1"],
+                      "macro_f1_ci95": first["at_goal_snr"]["macro_f1_ci95"],
+                      "mae_pct": first["mae_pct"],
+                      "out_of_envelope": first["out_of_envelope"],
+                      "recipes": {n: e["recipes"][n]["at_goal_snr"]["macro_f1"] for n in names},
+                      "per_condition": {f["held_out"]: f[names[0]] for f in e["folds"]}}
+    if "pooled" in report:
+        po = report["pooled"]
+        auc20 = {r["level_pct"]: r["auc"] for r in po.get("auc_vs_healthy", [])}.get(20.0)
+        out["pooled"] = {"macro_f1": po[names[0]]["macro_f1"],
+                         "macro_f1_ci95": po[names[0]]["macro_f1_ci95"],
+                         "recipes": {n: po[n]["macro_f1"] for n in names},
+                         "over_plain_rf": po["difference"]["macro_f1"],
+                         "over_plain_rf_ci95": po["difference"]["ci95"],
+                         "auc_20pct": auc20}
+        det = report.get("detector")
+        if det:
+            row = {r["level_pct"]: r for r in det["auc_vs_healthy"]}.get(20.0)
+            out["pooled"]["detector"] = det["statistic"]
+            out["pooled"]["auc_20pct_detector"] = None if row is None else row["auc"]
+            out["pooled"]["auc_20pct_detector_ci95"] = None if row is None else row["auc_ci95"]
+    return out
+
+
 def _aucs(rows: list[dict]) -> str:
     return ", ".join(f"{r['level_pct']:g} %: {r['auc']:.3f}" for r in rows) or "n/a"
 
@@ -298,12 +331,10 @@ def _aucs(rows: list[dict]) -> str:
 def shift_summary(report: dict) -> list[str]:
     """What ``gearcm evaluate`` prints of a domain-shift report: per split the model's
     macro-F1 at the goal SNR with its interval beside the contrasts (the figures ``gearcm
-    run`` prints, :func:`learn.commands.run.headline`), the pooled difference to the plain
+    run`` prints, :func:`headline`), the pooled difference to the plain
     RandomForest, the AUCs healthy vs each level, and where the full report is.  The whole
     Markdown report (tables per held-out condition, the detectability tables) was printed
     before: some hundred lines on the console for a few figures."""
-    from learn.commands.run import headline
-
     names = [r["name"] for r in report["recipes"]]
     lines = [f"{names[0]} on {report['n_scored']} scored records ({report['n_baseline']} "
              f"baseline records, never scored); macro-F1 on held-out conditions at "

@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 
 from learn.choices import TWIN_SETS
+from learn.commands.evaluate import headline
 from synth.app.cli import UserError
 from synth.app.progress import progress_bar
 from synth.choices import BODY_MODELS, CRACK_MODELS
@@ -268,39 +269,6 @@ def _with_twin(table, desc, feature_set: str = "resid-snr-twin"):
                         + "; ".join(bad[:5]) + (f" (and {len(bad) - 5} more)"
                                                  if len(bad) > 5 else ""))
     return add_twin_columns(table, base, desc)
-
-
-def headline(report: dict) -> dict:
-    """Per split and pooled: each recipe's macro-F1 at the goal SNR with its interval."""
-    names = [r["name"] for r in report["recipes"]]
-    out: dict = {}
-    for split, e in report["splits"].items():
-        if "skipped" in e:
-            out[split] = {"skipped": e["skipped"]}
-            continue
-        first = e["recipes"][names[0]]
-        out[split] = {"macro_f1": first["at_goal_snr"]["macro_f1"],
-                      "macro_f1_ci95": first["at_goal_snr"]["macro_f1_ci95"],
-                      "mae_pct": first["mae_pct"],
-                      "out_of_envelope": first["out_of_envelope"],
-                      "recipes": {n: e["recipes"][n]["at_goal_snr"]["macro_f1"] for n in names},
-                      "per_condition": {f["held_out"]: f[names[0]] for f in e["folds"]}}
-    if "pooled" in report:
-        po = report["pooled"]
-        auc20 = {r["level_pct"]: r["auc"] for r in po.get("auc_vs_healthy", [])}.get(20.0)
-        out["pooled"] = {"macro_f1": po[names[0]]["macro_f1"],
-                         "macro_f1_ci95": po[names[0]]["macro_f1_ci95"],
-                         "recipes": {n: po[n]["macro_f1"] for n in names},
-                         "over_plain_rf": po["difference"]["macro_f1"],
-                         "over_plain_rf_ci95": po["difference"]["ci95"],
-                         "auc_20pct": auc20}
-        det = report.get("detector")
-        if det:
-            row = {r["level_pct"]: r for r in det["auc_vs_healthy"]}.get(20.0)
-            out["pooled"]["detector"] = det["statistic"]
-            out["pooled"]["auc_20pct_detector"] = None if row is None else row["auc"]
-            out["pooled"]["auc_20pct_detector_ci95"] = None if row is None else row["auc_ci95"]
-    return out
 
 
 def _write_summary(summary: dict, report: dict, out: Path) -> Path:
