@@ -155,7 +155,9 @@ def fe_map_delta_c(pair, crack_geometry, roll, *, body: str, path=None) -> np.nd
             f"crack {crack.level_percent:g} % at {crack.angle_deg:g}°: its tip lies below the "
             "root circle, inside the gear body, and on the rigid body that part of a crack "
             "adds nothing (the FE gives deeper levels the same stiffness); use the elastic "
-            "body (MeshModel(body='elastic'), --body elastic)")
+            "body (`--body elastic` for the commands that take it, "
+            "`[model] body = \"elastic\"` in a spec for gearcm generate, "
+            "MeshModel(body='elastic') in Python)")
     return crack_map_for(pair, body, path).delta_c(crack.level_percent, crack.angle_deg, roll)
 
 
