@@ -324,6 +324,16 @@ def headline(report: dict) -> dict:
     return out
 
 
+def split_line(name: str, h: dict) -> str:
+    """One split's console line (``gearcm evaluate`` and ``gearcm run``): the pipeline's
+    macro-F1 with its 95 % interval, then the contrasts' (an entry of :func:`headline`)."""
+    if "skipped" in h:
+        return f"  {name:<14} skipped: {h['skipped']}"
+    lo, hi = h["macro_f1_ci95"]
+    rest = ", ".join(f"{n} {v:.3f}" for n, v in list(h["recipes"].items())[1:])
+    return f"  {name:<14} {h['macro_f1']:.3f} [{lo:.3f}, {hi:.3f}]  ({rest})"
+
+
 def _aucs(rows: list[dict]) -> str:
     return ", ".join(f"{r['level_pct']:g} %: {r['auc']:.3f}" for r in rows) or "n/a"
 
@@ -339,13 +349,7 @@ def shift_summary(report: dict) -> list[str]:
     lines = [f"{names[0]} on {report['n_scored']} scored records ({report['n_baseline']} "
              f"baseline records, never scored); macro-F1 on held-out conditions at "
              f"{report['goal']['snr_db']:g} dB [95 % CI], then the contrasts:"]
-    for name, h in headline(report).items():
-        if "skipped" in h:
-            lines.append(f"  {name:<14} skipped: {h['skipped']}")
-            continue
-        lo, hi = h["macro_f1_ci95"]
-        rest = ", ".join(f"{n} {v:.3f}" for n, v in list(h["recipes"].items())[1:])
-        lines.append(f"  {name:<14} {h['macro_f1']:.3f} [{lo:.3f}, {hi:.3f}]  ({rest})")
+    lines += [split_line(name, h) for name, h in headline(report).items()]
     po = report.get("pooled")
     if po:
         d = po["difference"]

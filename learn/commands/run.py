@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 
 from learn.choices import TWIN_SETS
-from learn.commands.evaluate import headline
+from learn.commands.evaluate import headline, split_line
 from synth.app.cli import UserError
 from synth.app.progress import progress_bar
 from synth.choices import BODY_MODELS, CRACK_MODELS
@@ -360,13 +360,8 @@ def console_summary(summary: dict) -> list[str]:
              f"at {goal['snr_db']:g} dB [95 % CI], then the contrasts:"]
     verdicts = []
     for name, h in summary["scores"].items():
-        if "skipped" in h:
-            lines.append(f"  {name:<14} skipped: {h['skipped']}")
-            continue
-        lo, hi = h["macro_f1_ci95"]
-        rest = ", ".join(f"{n} {v:.3f}" for n, v in list(h["recipes"].items())[1:])
-        lines.append(f"  {name:<14} {h['macro_f1']:.3f} [{lo:.3f}, {hi:.3f}]  ({rest})")
-        if name != "pooled":
+        lines.append(split_line(name, h))
+        if "skipped" not in h and name != "pooled":
             verdicts.append(h["macro_f1"] >= goal["macro_f1"])
     if not verdicts:
         lines.append(f"goal (macro-F1 >= {goal['macro_f1']} on every split): not judged, no "
