@@ -38,6 +38,16 @@ _FOLDERS: dict[Path, bool] = {}
 _WRITTEN: set[Path] = set()
 #: How many :func:`command_scope` blocks are open (only the outermost starts and ends clean).
 _SCOPE_DEPTH = 0
+#: Other per-command state to forget where a command starts (:func:`forget_per_command`).
+_PER_COMMAND_RESETS: list[Callable[[], None]] = []
+
+
+def forget_per_command(reset: Callable[[], None]) -> None:
+    """Have ``reset()`` called where the outermost :func:`command_scope` starts: state a
+    module keeps for one command (:mod:`synth.parallel`'s registry of the workers'
+    warnings, each shown once per command) then starts clean for the next command in the
+    same process."""
+    _PER_COMMAND_RESETS.append(reset)
 
 
 @contextmanager
@@ -56,6 +66,8 @@ def command_scope() -> Iterator[None]:
     if _SCOPE_DEPTH == 0:
         _FOLDERS.clear()
         _WRITTEN.clear()
+        for reset in _PER_COMMAND_RESETS:
+            reset()
     _SCOPE_DEPTH += 1
     try:
         yield

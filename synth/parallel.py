@@ -44,6 +44,8 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
+from synth import files as _files
+
 if TYPE_CHECKING:   # imported where a pool is made: the fork server starts without it
     from concurrent.futures import ProcessPoolExecutor
 
@@ -315,8 +317,11 @@ def _relaying(fn: Callable[[Any], Any], job: Any) -> tuple[Any, list[tuple]]:
 
 
 #: The registry of the warnings relayed from workers: one shown per text, category and
-#: line for the whole command (Python's ``default`` action), whichever worker raised it.
+#: line for the whole command (Python's ``default`` action), whichever worker raised it;
+#: emptied where a command starts (synth.files.command_scope), so a second command in the
+#: same process shows its own.
 _RELAYED: dict = {}
+_files.forget_per_command(_RELAYED.clear)
 
 
 def _relayed(pair: tuple[Any, list[tuple]]) -> Any:

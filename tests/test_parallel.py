@@ -248,3 +248,26 @@ def test_the_rigid_body_flag_says_how_to_model_the_crack():
 
     text = crack_into_rigid_body_message(Crack(50.0, 40.0))
     assert "shipped specs keep" in text and "--body elastic" in text
+
+
+def test_a_second_command_in_the_process_shows_the_workers_warnings_again():
+    """The relayed warnings are shown once per command, not once per process: a second
+    command (a notebook calling gearcm twice, under unchanged filters) shows its own."""
+    import warnings
+
+    from synth.files import command_scope
+
+    shutdown_pools()
+    shown = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        saved, warnings.showwarning = warnings.showwarning, \
+            lambda message, *a, **k: shown.append(str(message))
+        try:
+            for _ in range(2):
+                with command_scope():
+                    list(run_unordered(_warn_by_parity, range(4), 2))
+        finally:
+            warnings.showwarning = saved
+    assert sorted(shown) == ["flag 0", "flag 0", "flag 1", "flag 1"]
+    shutdown_pools()
