@@ -226,17 +226,26 @@ def remove_unused(created: list[Path]) -> bool:
     and empty folders are removed (``unlink`` and ``rmdir``, never a tree): a folder the
     user had, or one holding anything else, is left as it is.  Returns whether ``out``
     was removed."""
-    if not created:
+    if not created or created[0].is_symlink():
         return False
     out = created[0]
+    drop_lone_marker(out)
     try:
-        names = [p.name for p in out.iterdir()]
-        if names not in ([], [MARKER]) or out.is_symlink():
-            return False
-        if names:
-            (out / MARKER).unlink()
         for folder in created:   # out, then each parent made for it while it is empty
             folder.rmdir()
-    except OSError:         # gone, not ours to list, or no longer empty: leave it
+    except OSError:         # gone, not ours to list, or not empty: leave it
         pass
     return not os.path.lexists(out)
+
+
+def drop_lone_marker(out: Path) -> bool:
+    """Unlink gearcm's marker from ``out`` when it is all the folder holds: a command
+    refused before any work leaves a user's empty folder as empty as it found it (and a
+    folder it made ready for :func:`remove_unused`).  Returns whether it unlinked it."""
+    try:
+        if out.is_symlink() or [p.name for p in out.iterdir()] != [MARKER]:
+            return False
+        (out / MARKER).unlink()
+    except OSError:         # gone or not ours to list: leave it
+        return False
+    return True

@@ -150,7 +150,8 @@ def test_run_takes_the_fe_map_as_the_other_commands_do(tmp_path, capsys):
 def test_a_run_refused_at_the_spec_check_leaves_no_folder_it_made(tmp_path, capsys):
     """Before: `gearcm run --limiting-line fe-map` on the rigid body was refused at the
     dataset's check and left OUT behind holding only gearcm-folder.json.  The folders the
-    run made (OUT and its missing parents) go; a folder the user had stays."""
+    run made (OUT and its missing parents) go; a folder the user had stays, an empty one
+    without the marker the run wrote (it kept it before)."""
     from synth.app.cli import main
 
     out = tmp_path / "new" / "run"
@@ -161,7 +162,10 @@ def test_a_run_refused_at_the_spec_check_leaves_no_folder_it_made(tmp_path, caps
     mine = tmp_path / "mine"
     mine.mkdir()
     assert main([*argv, str(mine)]) == 2
-    assert mine.is_dir() and not (mine / "dataset").exists()
+    assert mine.is_dir() and list(mine.iterdir()) == []   # as empty as it was, no marker
+    (mine / "notes.txt").write_text("the user's\n")       # a folder holding a user's file
+    assert main([*argv, str(mine)]) == 2
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]   # kept, nothing added
 
 
 def test_remove_unused_removes_only_a_marker_and_the_empty_folders_made(tmp_path):

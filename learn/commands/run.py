@@ -179,7 +179,13 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     from learn.models import train
     from learn.persist import save_model
     from synth.dataset.execute import generate
-    from synth.folders import check_folder, missing_folders, prepare_folder, remove_unused
+    from synth.folders import (
+        check_folder,
+        drop_lone_marker,
+        missing_folders,
+        prepare_folder,
+        remove_unused,
+    )
     from synth.parallel import shutdown_pools
 
     if spec is None:
@@ -192,6 +198,7 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     # a user's file of one of the run's names is refused before the work, not at its end
     check_folder(out, "run", allow_unmarked=True, writes=RUN_FILES)
     created = missing_folders(out)
+    was_empty = not created and out.is_dir() and not any(out.iterdir())
     prepare_folder(out, "run", allow_unmarked=True)  # after the spec is known to be good
     times = {}
     try:
@@ -199,8 +206,12 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
                         progress=progress)
     except BaseException:
         # refused at the dataset's checks (the crack models' calibration) before any work:
-        # leave no folder holding only the marker behind, if this run made it
-        remove_unused(created)
+        # leave no folder holding only the marker behind if this run made it, and a user's
+        # empty folder empty
+        if created:
+            remove_unused(created)
+        elif was_empty:
+            drop_lone_marker(out)
         raise
     times["generate_s"] = time.perf_counter() - t
     t = time.perf_counter()
