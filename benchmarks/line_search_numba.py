@@ -37,13 +37,12 @@ import resource
 import statistics
 import subprocess
 import sys
-import time
 from pathlib import Path
 
+import line_search_ab
 import numpy as np
 from numba import njit
 
-import features.batch as fb
 import features.order as fo
 from features.order import _UNIT_GRID
 
@@ -353,86 +352,11 @@ def search_round_compiled(y: np.ndarray, live: list[int], search: dict, position
 
 # -- the comparison -------------------------------------------------------------------------
 
-def _records(folder: Path, limit: int):
-    """(signals, fs, tachs, options) of the first ``limit`` records of a dataset folder."""
-    from features.table import FeatureOptions
-    from synth.dataset.readers import read_parquet, waveform_matrix
-
-    df = read_parquet(folder).head(limit)
-    o = FeatureOptions()
-    sig = list(waveform_matrix(df, o.channel).astype(np.float64))
-    tach = list(waveform_matrix(df, o.tach_channel).astype(np.float64))
-    teeth = (df["pinion_teeth"].astype(int).tolist() if "pinion_teeth" in df.columns
-             else [36] * len(df))
-    opts = [o.replace(teeth=z, tach_kind="signal") for z in teeth]
-    return sig, df["fs_hz"].astype(float).tolist(), tach, opts
-
-
-def _search(records, step) -> tuple[list, float]:
-    """Per record (positions, amplitudes, pinned, noise, leak) with ``step`` as the search's
-    round, and the line search's CPU [s]."""
-    found: list = []
-    cpu = [0.0]
-    find, batch, saved = fo._find_lines_batch, fb.band_noise_and_leak_batch, fo._search_round
-
-    def find_lines(*args):
-        out = find(*args)
-        found.extend((p, a, q) for p, a, _, q in out)
-        return out
-
-    def timed(*args, **kwargs):
-        c0 = time.process_time()
-        try:
-            return batch(*args, **kwargs)
-        finally:
-            cpu[0] += time.process_time() - c0
-
-    fo._search_round, fo._find_lines_batch, fb.band_noise_and_leak_batch = (
-        step, find_lines, timed)
-    try:
-        fb.clear_plan_cache()
-        sig, fs, tach, opts = records
-        res = []
-        for k in range(0, len(sig), 50):
-            res += fb.analyse_records(sig[k:k + 50], fs[k:k + 50], tach[k:k + 50],
-                                      opts[k:k + 50])
-    finally:
-        fo._search_round, fo._find_lines_batch, fb.band_noise_and_leak_batch = (
-            saved, find, batch)
-    return [(p, a, q, r.order_noise, r.order_leak)
-            for (p, a, q), r in zip(found, res, strict=True)], cpu[0]
-
-
 def compare(folder: Path, limit: int, rounds: int) -> dict:
-    """Both searches on the records of a dataset folder, side by side."""
-    records = _records(folder, limit)
-    cpu = {"numpy": [], "numba": []}
-    for k in range(rounds):
-        for name in (("numpy", "numba") if k % 2 == 0 else ("numba", "numpy")):
-            rows, c = _search(records, fo._search_round if name == "numpy"
-                              else search_round_compiled)
-            cpu[name].append(c / len(rows))
-            if name == "numpy":
-                ref = rows
-            else:
-                new = rows
-    out = {"records": len(ref), "lines": 0, "same_lines": 0, "same_pinned": 0, "pos": 0.0,
-           "amp": 0.0, "noise": 0.0, "leak": 0.0,
-           **{k: statistics.median(v) for k, v in cpu.items()}}
-    for (p0, a0, q0, n0, l0), (p1, a1, q1, n1, l1) in zip(ref, new, strict=True):
-        out["lines"] += p0.size
-        same = p0.size == p1.size
-        out["same_lines"] += same
-        out["same_pinned"] += np.array_equal(q0, q1)
-        if same and p0.size:
-            out["pos"] = max(out["pos"], float(np.abs(p1 - p0).max()))
-            out["amp"] = max(out["amp"], float((np.abs(a1 - a0) / np.abs(a0)).max()))
-        if n0 is not None:
-            out["noise"] = max(out["noise"], float(np.abs(n1 - n0).max())
-                               / max(float(np.abs(n0).max()), 1e-300))
-            out["leak"] = max(out["leak"], float(np.abs(l1 - l0).max())
-                              / max(float(np.abs(l0).max()), 1e-300))
-    return out
+    """Both searches on the records of a dataset folder, side by side
+    (:func:`line_search_ab.compare`)."""
+    return line_search_ab.compare(folder, limit, rounds, "_search_round",
+                                  {"numpy": fo._search_round, "numba": search_round_compiled})
 
 
 def startup_cpu(with_kernels: bool) -> float:
