@@ -203,13 +203,7 @@ def compiled_contact_part(corr, L, i, ta, speed, torque_nm):
     tidx, fine, parts, tau = corr
     J, nodes = len(tidx), len(fine)
     real = ta.dtype
-    spec = np.zeros((J, nodes, L // 2 + 1), dtype=np.result_type(real, 1j))
-    spec[:, :, : parts.shape[2]] = np.swapaxes(parts, 0, 1) * L
-    tables = np.empty((J, nodes, L + 3), dtype=real)
-    tables[:, :, 1:L + 1] = qs.irfft(spec, n=L, axis=-1)
-    tables[:, :, 0] = tables[:, :, L]
-    tables[:, :, L + 1:] = tables[:, :, 1:3]
-    flat = tables.ravel()
+    flat = qs._contact_angle_tables(parts, L, real)
     x = qs.node_position(speed * 60 / (2 * math.pi)) * qs.CONTACT_SUBDIVISION - fine[0]
     n0, wts = compiled_stencil_weights(x, nodes, qs.SPEED_POINTS, real)
     xt = np.log(tau / torque_nm) / math.log(qs.TORQUE_RATIO) - tidx[0]

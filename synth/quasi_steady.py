@@ -1121,6 +1121,24 @@ def _add_lagrange_gather(acc: np.ndarray, flat: np.ndarray, base: np.ndarray, st
         acc += part
 
 
+def _contact_angle_tables(parts: np.ndarray, L: int, real: np.dtype) -> np.ndarray:
+    """The contact part's angle tables as :func:`_contact_part` reads them, flat: row
+    (torque node, speed node) = the inverse FFT over L angle points of that node's
+    harmonics ``parts`` (speed, torque, harmonic), one wrapped point before and two after
+    (the 4-point stencil)."""
+    J, nodes = parts.shape[1], parts.shape[0]
+    # the tables' inverse FFT in the gathers' precision (GATHER_DTYPE): single-precision
+    # rounding, ~1e-6 of the contact part (itself ≤ ~20 % of w), where the tables were
+    # rounded to it anyway; half the transform's time and memory (J × nodes rows of L)
+    spec = np.zeros((J, nodes, L // 2 + 1), dtype=np.result_type(real, 1j))
+    spec[:, :, : parts.shape[2]] = np.swapaxes(parts, 0, 1) * L
+    tables = np.empty((J, nodes, L + 3), dtype=real)
+    tables[:, :, 1:L + 1] = irfft(spec, n=L, axis=-1)          # (torque, speed, angle)
+    tables[:, :, 0] = tables[:, :, L]
+    tables[:, :, L + 1:] = tables[:, :, 1:3]
+    return tables.ravel()
+
+
 def _contact_part(corr, L: int, i: np.ndarray, ta: np.ndarray, speed: np.ndarray,
                   torque_nm: float) -> np.ndarray:
     """Σ_l ℓ_l(ln τ) Σ_k L_k(ln Ω) c_{k,l}(θ): the contact-loss part of w from angle tables
@@ -1131,17 +1149,7 @@ def _contact_part(corr, L: int, i: np.ndarray, ta: np.ndarray, speed: np.ndarray
     tidx, fine, parts, tau = corr
     J, nodes = len(tidx), len(fine)
     real = ta.dtype
-    # the tables' inverse FFT in the gathers' precision (GATHER_DTYPE): single-precision
-    # rounding, ~1e-6 of the contact part (itself ≤ ~20 % of w), where the tables were
-    # rounded to it anyway; half the transform's time and memory (J × nodes rows of L)
-    spec = np.zeros((J, nodes, L // 2 + 1), dtype=np.result_type(real, 1j))
-    spec[:, :, : parts.shape[2]] = np.swapaxes(parts, 0, 1) * L
-    tables = np.empty((J, nodes, L + 3), dtype=real)
-    tables[:, :, 1:L + 1] = irfft(spec, n=L, axis=-1)          # (torque, speed, angle)
-    # one wrapped sample before and two after each period for the 4-point stencil
-    tables[:, :, 0] = tables[:, :, L]
-    tables[:, :, L + 1:] = tables[:, :, 1:3]
-    flat = tables.ravel()
+    flat = _contact_angle_tables(parts, L, real)
     x = node_position(speed * 60 / (2 * math.pi)) * CONTACT_SUBDIVISION - fine[0]
     # the node weights in the gathers' precision from the start (rounding 1e-7 of a weight)
     n0, wts = _stencil_weights(x, nodes, SPEED_POINTS, real)     # (points, N) across speeds
