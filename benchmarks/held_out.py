@@ -152,19 +152,26 @@ def with_twin(model, table: pd.DataFrame, baseline: pd.DataFrame | None, raw: di
     """``table`` with each record's twin profile (:func:`learn.twin.add_twin_columns`, the
     set's gearbox, the loads of ``baseline`` or, for None, of the baseline commissioned from
     the table) when the model reads the twin features (``gearcm run --feature-set
-    resid-snr-twin`` or ``resid-path-twin``); else ``table`` itself.  None where the baseline
-    has one load at some speed (the twin's load slope needs two)."""
+    resid-snr-twin`` or ``resid-path-twin``; the model's twin reference, ``--twin-reference``);
+    else ``table`` itself.  None where the baseline has one load at some speed and the
+    model's twin features need two (:func:`learn.twin.needs_two_loads`)."""
     if not getattr(model, "reads_twin", False):
         return table
+    from dataclasses import replace
+
     from learn.baseline import split_baseline
-    from learn.twin import TwinDescription, add_twin_columns, one_load_points
+    from learn.twin import TwinDescription, add_twin_columns, needs_two_loads, one_load_points
     from synth.dataset.spec import parse_spec
 
     if baseline is None:
         baseline, _ = split_baseline(table, "one")
-    if one_load_points(table, baseline):
+    stored = model.twin_description
+    desc = TwinDescription.from_spec(parse_spec(raw, base_dir))
+    if stored is not None:
+        desc = replace(desc, reference=stored.reference)
+    if needs_two_loads(desc, model.reads_twin_residual) and one_load_points(table, baseline):
         return None
-    return add_twin_columns(table, baseline, TwinDescription.from_spec(parse_spec(raw, base_dir)))
+    return add_twin_columns(table, baseline, desc)
 
 
 def predictions(model, plain, table: pd.DataFrame, baseline: pd.DataFrame | None) -> dict:

@@ -37,6 +37,11 @@ FEATURE_SETS = ("all", "order", "core", "core-snr", "resid-snr", "resid-snr-stif
 #: Feature sets that read each record's simulated-twin profile (learn.twin; the model stores
 #: the twin's description: gearcm run builds it from the spec, gearcm train --twin-spec).
 TWIN_SETS = ("resid-snr-twin", "resid-path-twin")
+#: What the twin's crack change is divided by (learn.twin.profile_with_errors): ``slope``,
+#: the load-proportional part T·S^tw of its healthy mesh harmonic, S^tw fitted over the
+#: loads of the machine's baseline; ``healthy``, its healthy mesh harmonic |F^0_hz(T)|² at
+#: the record's own speed and load, which needs no second load.
+TWIN_REFERENCES = ("slope", "healthy")
 #: Nominal crack level of each default severity class [%] (:class:`learn.data.SeverityBins`).
 DEFAULT_LEVELS_PCT: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0)
 #: CLI names of the splits by operating condition (:data:`learn.splits.SPLITS`).

@@ -357,7 +357,8 @@ class TrainedModel:
             return table
         from learn.twin import ensure_twin_columns
 
-        return ensure_twin_columns(table, baseline, self.twin_description)
+        return ensure_twin_columns(table, baseline, self.twin_description,
+                                   measured_slope=self.reads_twin_residual)
 
     @property
     def reads_noise(self) -> bool:

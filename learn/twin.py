@@ -23,6 +23,14 @@ F_o ∝ ω_o² δ_o with δ the static transmission error T/(r k(θ)) (inertial 
 φ^dyn_h → |ΔC_hz|² / |C_hz|², the static profile (with a load-independent Hertz term;
 the test's limiting case).
 
+``reference = "healthy"`` (:data:`learn.choices.TWIN_REFERENCES`) divides by the twin's
+healthy harmonic at the record's own load instead, |F^0_hz(T)|² in place of |T S^tw_hz|²:
+the healthy harmonic the record's baseline at that point holds through the path, so that
+q_h = β^dyn_h B_h of :func:`learn.baseline.path_twin_referenced` is the crack's excess the
+twin predicts there, with one baseline load a speed.  With the load-dependent Hertz term
+the two differ (the compliance's harmonics grow less than in proportion to the load: about
+10 % at 10 N m on the paper's pair, the tests); with a load-independent one they agree.
+
 What the twin knows is what a user knows: the gear pair, the rig's dynamics, the mesh
 model (:class:`TwinDescription`, from the spec of ``gearcm run``), the record's speed and
 stated load and the loads of its commissioning baseline.  Never the realised gear errors,
@@ -41,6 +49,7 @@ import numpy as np
 import pandas as pd
 
 from learn.baseline import REFERENCE_CRACK, TWIN_COLUMN
+from learn.choices import TWIN_REFERENCES
 from synth.exceptions import InputError
 
 #: Mesh harmonics of the twin's profile (those of ``ord_tsa_noise``, features.table).
@@ -54,9 +63,11 @@ class TwinDescription:
     ``pair`` (:class:`synth.params.GearPair`), ``dynamics``
     (:class:`synth.dynamics.DynamicsParams`), ``mesh_model`` (:class:`synth.tvms.MeshModel`),
     ``positions_per_period`` (TVMS positions per mesh period), ``band_hz`` (the highest
-    frequency resolved: the records' fs / 2) and ``gearbox_hash`` (the fingerprint of the
+    frequency resolved: the records' fs / 2), ``gearbox_hash`` (the fingerprint of the
     spec's ``[gearbox]``, :attr:`synth.gearbox.Gearbox.fingerprint`, that records of such a
-    dataset carry in their ``gearbox_hash`` column; '' for a spec without one).
+    dataset carry in their ``gearbox_hash`` column; '' for a spec without one) and
+    ``reference`` (:data:`TWIN_REFERENCES`: what its profile divides the crack's change by;
+    ``healthy`` needs one baseline load a speed, not two).
     """
 
     pair: object
@@ -65,6 +76,11 @@ class TwinDescription:
     positions_per_period: int
     band_hz: float
     gearbox_hash: str = ""
+    reference: str = "slope"
+
+    def __post_init__(self) -> None:
+        if self.reference not in TWIN_REFERENCES:
+            raise ValueError(f"twin reference {self.reference!r}: one of {TWIN_REFERENCES}")
 
     @classmethod
     def from_request(cls, request) -> TwinDescription:
@@ -93,7 +109,8 @@ class TwinDescription:
         return {"pair": asdict(self.pair), "dynamics": asdict(self.dynamics),
                 "mesh_model": asdict(self.mesh_model),
                 "positions_per_period": int(self.positions_per_period),
-                "band_hz": float(self.band_hz), "gearbox_hash": str(self.gearbox_hash)}
+                "band_hz": float(self.band_hz), "gearbox_hash": str(self.gearbox_hash),
+                "reference": str(self.reference)}
 
     @classmethod
     def from_dict(cls, d: dict) -> TwinDescription:
@@ -111,8 +128,8 @@ class TwinDescription:
             return cls(GearPair(gear(pair["pinion"]), gear(pair["gear"])),
                        DynamicsParams(**d["dynamics"]), MeshModel(**d["mesh_model"]),
                        int(d["positions_per_period"]), float(d["band_hz"]),
-                       # files written before the fingerprint was stored have none
-                       str(d.get("gearbox_hash", "")))
+                       # files written before the fingerprint / reference was stored
+                       str(d.get("gearbox_hash", "")), str(d.get("reference", "slope")))
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"the model's twin description is not readable "
                              f"({type(exc).__name__}: {exc})") from None
@@ -156,28 +173,34 @@ def bearing_force_spectra(desc: TwinDescription, rpm: float, cracks: Sequence,
 @lru_cache(maxsize=256)
 def dynamic_profile(desc: TwinDescription, rpm: float, torque: float,
                     loads: tuple[float, ...], harmonics: int = TWIN_HARMONICS,
-                    crack=None) -> tuple[np.ndarray, np.ndarray]:
+                    crack=None, reference: str = "slope") -> tuple[np.ndarray, np.ndarray]:
     """(φ^dyn_h, β^dyn_h) of the perfect-gear twin (:func:`profile_with_errors`, cached)."""
-    return profile_with_errors(desc, rpm, torque, loads, harmonics, crack, None)
+    return profile_with_errors(desc, rpm, torque, loads, harmonics, crack, None, reference)
 
 
 def profile_with_errors(desc: TwinDescription, rpm: float, torque: float,
                         loads: tuple[float, ...], harmonics: int = TWIN_HARMONICS,
-                        crack=None, errors=None) -> tuple[np.ndarray, np.ndarray]:
+                        crack=None, errors=None, reference: str = "slope"
+                        ) -> tuple[np.ndarray, np.ndarray]:
     """(φ^dyn_h, β^dyn_h), h = 1 … ``harmonics`` (module docstring), of the twin at
     ``rpm`` and ``torque`` with its load slope fitted over ``loads`` (two or more distinct
     loads); NaN for harmonics whose band reaches above ``desc.band_hz``.  ``crack``: the
-    reference crack (default :data:`learn.baseline.REFERENCE_CRACK`).  Cached per
-    operating point (a few harmonic-balance solves, ~0.03 s of CPU each)."""
+    reference crack (default :data:`learn.baseline.REFERENCE_CRACK`).  ``reference``
+    (:data:`TWIN_REFERENCES`): ``healthy`` divides the crack's change by the twin's healthy
+    harmonic at ``torque`` instead of T·S^tw, |F^0_hz(T)|² in place of |T S^tw_hz|² in the
+    module docstring's φ and β (``loads`` is then not read: one load is enough).  Cached
+    per operating point (a few harmonic-balance solves, ~0.03 s of CPU each)."""
     from synth.crack import Crack
 
-    loads = tuple(sorted({float(t) for t in loads}))
-    if len(loads) < 2:
+    if reference not in TWIN_REFERENCES:
+        raise ValueError(f"reference {reference!r}: one of {TWIN_REFERENCES}")
+    torque = float(torque)
+    loads = (torque,) if reference == "healthy" else tuple(sorted({float(t) for t in loads}))
+    if reference == "slope" and len(loads) < 2:
         raise ValueError(f"the twin's load slope needs two loads or more, got {loads}")
     if crack is None:
         level, angle, line = REFERENCE_CRACK
         crack = Crack(level_percent=level, angle_deg=angle, limiting_line=line)
-    torque = float(torque)
     healthy_t = [*loads] + ([] if torque in loads else [torque])
     F, P = bearing_force_spectra(desc, rpm, [None] * len(healthy_t) + [crack],
                                  [*healthy_t, torque], errors)
@@ -186,12 +209,16 @@ def profile_with_errors(desc: TwinDescription, rpm: float, torque: float,
     h = np.arange(1, harmonics + 1)
     top = (h + 0.5) * z * P                    # a band must lie below the twin's K
     mesh = np.minimum(h * z * P, K)
-    T = np.asarray(loads)
-    tc = T - T.mean()
-    Fl = F[:len(loads)][:, mesh]
-    slope = (tc @ (Fl - Fl.mean(axis=0))) / float(tc @ tc)
-    delta = F[-1] - F[healthy_t.index(torque)]
-    power = np.abs(torque * slope) ** 2
+    healthy = F[healthy_t.index(torque)]
+    delta = F[-1] - healthy
+    if reference == "healthy":
+        power = np.abs(healthy[mesh]) ** 2
+    else:
+        T = np.asarray(loads)
+        tc = T - T.mean()
+        Fl = F[:len(loads)][:, mesh]
+        slope = (tc @ (Fl - Fl.mean(axis=0))) / float(tc @ tc)
+        power = np.abs(torque * slope) ** 2
     # pinion orders o (span harmonics o·P) of each band (h − ½)z ≤ o < (h + ½)z
     o = np.arange(K // P + 1)
     band = np.floor(o / z + 0.5).astype(int) - 1
@@ -239,30 +266,38 @@ def baseline_loads(table: pd.DataFrame, baseline: pd.DataFrame) -> list[tuple[fl
 
 def add_twin_columns(table: pd.DataFrame, baseline: pd.DataFrame, desc: TwinDescription,
                      harmonics: int = TWIN_HARMONICS,
-                     errors: dict | None = None) -> pd.DataFrame:
+                     errors: dict | None = None, reference: str | None = None
+                     ) -> pd.DataFrame:
     """``table`` with :data:`TWIN_COLUMN`: each record's twin profile at its stated speed
     and load (columns ``rpm``, ``torque_nm``), its slope over its baseline's loads
     (:func:`baseline_loads`); the feature set ``resid-snr-twin`` reads it.  A record whose
     baseline has one load at that speed gets NaN (no slope).  ``errors``: per machine id
     the gear errors (:class:`synth.errors.MeshErrors`) its twin is given
     (:func:`profile_with_errors`; ``benchmarks/twin_errors.py``: the realised ones, a
-    bound); a machine not in it gets the perfect-gear twin."""
+    bound); a machine not in it gets the perfect-gear twin.  ``reference``
+    (:data:`TWIN_REFERENCES`; default ``desc.reference``): ``healthy`` reads the crack's
+    change against the twin's healthy harmonic at the record's own load, no slope, so one
+    load a speed is enough."""
+    reference = desc.reference if reference is None else reference
     points = _baseline_points(table, baseline)
     own: dict = {}
     rows = []
     for n, t, (m, _, ld) in zip(table["rpm"].to_numpy(dtype=float),
                                 table["torque_nm"].to_numpy(dtype=float), points, strict=True):
-        if len(ld) < 2:
+        if reference == "healthy":
+            ld = ()          # not read: one cache entry per operating point
+        elif len(ld) < 2:
             rows.append(np.full(2 * harmonics, np.nan))
             continue
         if errors is not None and errors.get(m) is not None:
             key = (m, float(n), float(t), ld)
             if key not in own:
                 own[key] = profile_with_errors(desc, float(n), float(t), ld, harmonics,
-                                               None, errors[m])
+                                               None, errors[m], reference)
             phi, beta = own[key]
         else:
-            phi, beta = dynamic_profile(desc, float(n), float(t), ld, harmonics)
+            phi, beta = dynamic_profile(desc, float(n), float(t), ld, harmonics, None,
+                                        reference)
         rows.append(np.concatenate([phi, beta]))
     out = table.copy()
     out[TWIN_COLUMN] = rows
@@ -297,15 +332,24 @@ def _other_gearbox(table: pd.DataFrame, desc: TwinDescription) -> str:
     return "; ".join(out)
 
 
+def needs_two_loads(desc: TwinDescription, measured_slope: bool = False) -> bool:
+    """Whether a twin feature needs the baseline at two loads a speed: the twin's own load
+    slope (``desc.reference`` ``slope``), or the baseline's measured one that the
+    stiffness-referenced twin residual of ``resid-snr-twin`` reads (``measured_slope``)."""
+    return measured_slope or desc.reference == "slope"
+
+
 def ensure_twin_columns(table: pd.DataFrame, baseline: pd.DataFrame,
-                        desc: TwinDescription | None) -> pd.DataFrame:
+                        desc: TwinDescription | None,
+                        measured_slope: bool = False) -> pd.DataFrame:
     """``table`` with :data:`TWIN_COLUMN` (:func:`add_twin_columns` over ``baseline``'s
     loads) unless it has it already; what predict and evaluate do for a model of the
-    feature set ``resid-snr-twin`` (``desc``: the twin the model stores).
+    feature set ``resid-snr-twin`` (``desc``: the twin the model stores; ``measured_slope``:
+    the model reads the baseline's own load slope too, :func:`needs_two_loads`).
 
     Raises :class:`synth.exceptions.InputError` where ``desc`` is None (a model without a
-    stored twin) or the baseline has one load at a record's speed, instead of the NaN
-    feature the record would get."""
+    stored twin) or, where :func:`needs_two_loads`, the baseline has one load at a record's
+    speed, instead of the NaN feature the record would get."""
     if TWIN_COLUMN in table.columns:
         return table
     if desc is None:
@@ -324,11 +368,13 @@ def ensure_twin_columns(table: pd.DataFrame, baseline: pd.DataFrame,
         raise InputError(f"the records are not of the gearbox the model's twin describes "
                          f"({other}): a twin of another gearbox would read them wrong; add "
                          f"their own twin column (learn.twin.add_twin_columns)")
-    bad = one_load_points(table, baseline)
+    bad = one_load_points(table, baseline) if needs_two_loads(desc, measured_slope) else []
     if bad:
         raise InputError("the twin's load slope needs the baseline at two loads or more at "
                          "each speed it reads a record against; the baseline has "
                          + "; ".join(bad[:5]) + (f" (and {len(bad) - 5} more)"
                                                   if len(bad) > 5 else "")
-                         + ": commission the machine at a second load there")
+                         + ": commission the machine at a second load there"
+                         + ("" if measured_slope else " (or train the resid-path-twin model "
+                            "with --twin-reference healthy, which reads one load)"))
     return add_twin_columns(table, baseline, desc)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -61,6 +62,29 @@ def test_the_dynamic_profile_is_the_static_compliance_profile_at_low_speed():
     assert np.all(beta[kept] >= phi[kept])          # the band holds its mesh order
     fast, _ = dynamic_profile(_description("constant"), 1200.0, 10.0, (6.0, 14.0), 12)
     assert np.max(np.abs(np.log(fast[kept] / static[kept]))) > np.log(2)
+
+
+def test_the_healthy_reference_is_the_static_profile_at_the_records_own_load():
+    """With the load-dependent Hertz term the compliance's harmonics grow less than in
+    proportion to the load, so the load slope T·S over 6-14 N m is not the healthy harmonic
+    at 10 N m: at 5 rpm (quasi-static, as above) ``reference="healthy"`` reads
+    |ΔC_hz(T)|²/|C_hz(T)|² of the static compliance at the record's own 10 N m (the
+    independent figure, ``_static_profile``) within the same 1 %, where the slope reads
+    about 10 % above it (measured 1.10-1.12); with a constant Hertz term the two agree.
+    The healthy reference needs one load only."""
+    desc = _description("load-dependent", band_hz=200.0)
+    static, kept = _static_profile(desc, 12)
+    kept = kept[:12]
+    own, own_beta = dynamic_profile(desc, 5.0, 10.0, (), 12, None, "healthy")
+    assert own[kept] / static[kept] == pytest.approx(np.ones(kept.sum()), rel=0.01)
+    assert np.all(own_beta[kept] >= own[kept])
+    slope, _ = dynamic_profile(desc, 5.0, 10.0, (6.0, 14.0), 12)
+    assert np.all(slope[kept] / static[kept] > 1.05)
+    flat = _description("constant", band_hz=200.0)
+    assert dynamic_profile(flat, 5.0, 10.0, (10.0,), 12, None, "healthy")[0][kept] == \
+        pytest.approx(dynamic_profile(flat, 5.0, 10.0, (6.0, 14.0), 12)[0][kept], rel=1e-3)
+    with pytest.raises(ValueError, match="reference"):
+        dynamic_profile(flat, 5.0, 10.0, (10.0,), 12, None, "secant")
 
 
 def test_the_profile_is_nan_above_the_band_and_needs_two_loads():
@@ -360,6 +384,13 @@ def test_gearcm_train_stores_the_twin_of_its_spec(tmp_path):
     with pytest.raises(InputError, match="--twin-spec goes with"):
         train_features(tmp_path / "plain.parquet", tmp_path / "n",
                        feature_set="resid-snr", **kw)
+    # --twin-reference is stored with the twin, and needs one
+    train_features(tmp_path / "plain.parquet", tmp_path / "h", feature_set="resid-path-twin",
+                   twin_reference="healthy", **kw)
+    assert load_model(tmp_path / "h").twin_description.reference == "healthy"
+    with pytest.raises(InputError, match="--twin-reference goes with --twin-spec"):
+        train_features(tmp_path / "plain.parquet", tmp_path / "k", feature_set="resid-path",
+                       twin_reference="healthy", **{**kw, "twin_spec": None})
 
 
 def _machine_errors(grade: float = 6.0, seed: int = 5):
@@ -483,3 +514,65 @@ def test_the_path_twin_feature_reads_one_for_the_twin_through_any_band_flat_path
         assert got["b_resid_path_twin"].to_numpy() == pytest.approx([0.0, 1.0], abs=1e-9)
         ls.append(got["b_resid_path_ls"].iloc[1])
     assert abs(np.log(ls[0] / ls[1])) > 0.1
+
+
+def test_the_healthy_reference_reads_one_for_the_twin_on_a_baseline_at_one_load():
+    """With the load-dependent Hertz term (the default mesh) the twin's bearing force is not
+    proportional to the load, so the load slope's T S^tw_hz is not F_hz(T) and the slope
+    reference reads the twin's own reference crack off 1 (measured about 0.9); the healthy
+    reference divides by F^0_hz(T) itself, the same healthy harmonic the record's baseline
+    holds through the path, and reads it as 1 (and a healthy record as 0) through any
+    band-flat path, with the baseline commissioned at the record's load only, where the
+    slope reference has no reading."""
+    from learn.twin import ensure_twin_columns
+    from synth.exceptions import InputError
+
+    slope = _description()
+    healthy = replace(slope, reference="healthy")
+    o, z = np.arange(1025), 36
+    for seed in (1, 2):
+        per_band = np.random.default_rng(seed).lognormal(0, 1, 30)[
+            np.floor(o / z + 0.5).astype(int)]
+        t = _twin_table(slope, per_band, np.zeros(1025))
+        base, rest = t[t.repeat == 0], t[t.repeat == 1]
+        one = base[base.torque_nm == 10.0]
+        got = HealthyBaseline.from_table(one, ["f0"]).reference(
+            ensure_twin_columns(rest, one, healthy), noise=True, path=True, path_twin=True)
+        assert got["b_resid_path_twin"].to_numpy() == pytest.approx([0.0, 1.0], abs=1e-9)
+        off = HealthyBaseline.from_table(base, ["f0"]).reference(
+            add_twin_columns(rest, base, slope), noise=True, path=True, path_twin=True)
+        assert abs(off["b_resid_path_twin"].iloc[1] - 1.0) > 0.05
+    with pytest.raises(InputError, match="two loads.*--twin-reference healthy"):
+        ensure_twin_columns(rest, one, slope)
+    # the mesh-order twin residual reads the baseline's measured slope: two loads still
+    with pytest.raises(InputError, match="two loads") as err:
+        ensure_twin_columns(rest, one, healthy, measured_slope=True)
+    assert "--twin-reference" not in str(err.value)
+
+
+def test_gearcm_run_takes_the_healthy_twin_on_a_one_load_baseline():
+    """``--twin-reference healthy``: resid-path-twin's column on a one-load baseline (the
+    quick spec's, the held-out SNR and crack-model sets', a user's); resid-snr-twin, which
+    reads the baseline's own slope, is still refused; the reference goes with a twin set."""
+    from learn.baseline import TWIN_COLUMN
+    from learn.commands.run import _with_twin, main_job
+    from synth.app.cli import UserError
+
+    healthy = replace(_description(), reference="healthy")
+    t = _twin_table(healthy, np.ones(1025), np.zeros(1025))
+    one_load = t[t.torque_nm == 10.0]
+    got = _with_twin(one_load, healthy, "resid-path-twin")
+    assert np.isfinite(np.stack(got[TWIN_COLUMN].to_numpy())[:, :3]).all()
+    with pytest.raises(UserError, match="two loads"):
+        _with_twin(one_load, healthy, "resid-snr-twin")
+    with pytest.raises(UserError, match="--twin-reference goes with"):
+        main_job(None, Path("unused"), feature_set="resid-path", twin_reference="healthy")
+
+
+def test_the_twin_reference_is_stored_with_the_description():
+    desc = replace(_description(), reference="healthy")
+    assert TwinDescription.from_dict(desc.to_dict()) == desc
+    old = {k: v for k, v in desc.to_dict().items() if k != "reference"}
+    assert TwinDescription.from_dict(old).reference == "slope"
+    with pytest.raises(ValueError, match="twin reference"):
+        replace(desc, reference="secant")

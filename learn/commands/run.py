@@ -28,9 +28,10 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
-from learn.choices import TWIN_SETS
+from learn.choices import TWIN_REFERENCES, TWIN_SETS
 from learn.commands.evaluate import headline, split_line
 from synth.app.cli import UserError
 from synth.app.progress import progress_bar
@@ -121,6 +122,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "simulated twin of the spec's gearbox per mesh harmonic; "
                              "resid-path-twin: resid-path with the twin's crack spread per "
                              "band in its least squares, README)")
+    parser.add_argument("--twin-reference", choices=TWIN_REFERENCES, default="slope",
+                        help="--feature-set resid-path-twin: what the twin's crack change is "
+                             "read against, its healthy load slope over the baseline's loads "
+                             "(slope, two loads a speed) or its healthy harmonic at the "
+                             "record's own load (healthy, one load is enough; learn.twin); "
+                             "default %(default)s")
 
 
 def run_spec(spec: Path, *, gearbox: str | None = None, limiting_line: str | None = None,
@@ -170,8 +177,9 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
              overwrite: bool = False, progress: bool = True, gearbox: str | None = None,
              limiting_line: str | None = None, realism: str | None = None,
              body: str | None = None, quick: bool = False, detectability: bool = True,
-             feature_set: str = FEATURE_SET) -> dict:
-    """Run the whole chain; returns the summary (also written to ``report.json``)."""
+             feature_set: str = FEATURE_SET, twin_reference: str = "slope") -> dict:
+    """Run the whole chain; returns the summary (also written to ``report.json``).
+    ``twin_reference``: the twin's :data:`learn.twin.TWIN_REFERENCES` (twin feature sets)."""
     from features.table import FeatureOptions, extract_features
     from learn.baseline import split_baseline
     from learn.commands.evaluate import shift_files
@@ -188,6 +196,9 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     )
     from synth.parallel import shutdown_pools
 
+    if twin_reference != "slope" and feature_set not in TWIN_SETS:
+        raise UserError(f"--twin-reference goes with --feature-set {' / '.join(TWIN_SETS)}, "
+                        f"not {feature_set}")
     if spec is None:
         spec = data_path(QUICK_RUN_SPEC if quick else RUN_SPEC)
     elif quick:
@@ -231,7 +242,7 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
         from learn.twin import TwinDescription
 
         t_twin = time.perf_counter()
-        twin = TwinDescription.from_spec(spec_obj)
+        twin = replace(TwinDescription.from_spec(spec_obj), reference=twin_reference)
         table = _with_twin(table, twin, feature_set)
         times["twin_s"] = time.perf_counter() - t_twin
     baseline, scored = split_baseline(table, BASELINE_SELECT)
@@ -269,14 +280,16 @@ def _with_twin(table, desc, feature_set: str = "resid-snr-twin"):
     ``desc``: learn.twin.TwinDescription) at its stated speed and load, its load slope
     over the loads of the run's baseline."""
     from learn.baseline import split_baseline
-    from learn.twin import add_twin_columns, one_load_points
+    from learn.twin import add_twin_columns, needs_two_loads, one_load_points
 
     base, _ = split_baseline(table, BASELINE_SELECT)
-    bad = one_load_points(table, base)
+    two = needs_two_loads(desc, measured_slope=feature_set == "resid-snr-twin")
+    bad = one_load_points(table, base) if two else []
     if bad:
         # the load slope the twin feature is read against needs two loads at a speed
         raise UserError(f"--feature-set {feature_set} needs the baseline at two loads or "
-                        "more at every speed of the spec (torque_nm); its baseline has "
+                        "more at every speed of the spec (torque_nm; resid-path-twin with "
+                        "--twin-reference healthy needs one); its baseline has "
                         + "; ".join(bad[:5]) + (f" (and {len(bad) - 5} more)"
                                                  if len(bad) > 5 else ""))
     return add_twin_columns(table, base, desc)
@@ -401,7 +414,7 @@ def run(args: argparse.Namespace) -> dict:
                        gearbox=args.gearbox, limiting_line=args.limiting_line,
                        body=args.body, realism=args.realism, quick=args.quick,
                        detectability=not args.no_detectability,
-                       feature_set=args.feature_set)
+                       feature_set=args.feature_set, twin_reference=args.twin_reference)
     if not args.json:
         print("\n".join(console_summary(summary)))
         if args.quick:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from learn.choices import (
@@ -21,6 +22,7 @@ from learn.choices import (
     FEATURE_SETS,
     MODEL_KINDS,
     MODES,
+    TWIN_REFERENCES,
 )
 from synth.app.cli import non_negative_int, options_in_errors
 from synth.app.progress import progress_bar
@@ -88,6 +90,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "twin, computes FEATURES' twin column when it lacks it, and "
                              "gearcm predict / evaluate compute it for tables without it "
                              "(default: none; then every table needs the column)")
+    parser.add_argument("--twin-reference", choices=TWIN_REFERENCES, default="slope",
+                        help="with --twin-spec: what the twin's crack change is read against, "
+                             "its healthy load slope over the baseline's loads (slope: two "
+                             "loads a speed) or its healthy harmonic at the record's own load "
+                             "(healthy: one load is enough for resid-path-twin); default "
+                             "%(default)s")
 
 
 def train_features(features: str | Path, out: str | Path, *, kind: str = DEFAULT_KIND,
@@ -98,12 +106,14 @@ def train_features(features: str | Path, out: str | Path, *, kind: str = DEFAULT
                    mode: str = "plain", baseline_select: str = "auto",
                    context: bool = False, feature_set: str = "all",
                    healthy_relative: bool = False, drop_nan_features: bool = False,
-                   progress=None, twin_spec: str | Path | None = None) -> dict:
+                   progress=None, twin_spec: str | Path | None = None,
+                   twin_reference: str = "slope") -> dict:
     """Read a feature table, train, save the model to the folder ``out`` (``out/model.skops``);
     returns the summary dict.
 
     ``twin_spec``: feature set ``resid-snr-twin``, the spec of the simulated twin's
-    gearbox (:meth:`learn.twin.TwinDescription.from_spec`), stored in the model."""
+    gearbox (:meth:`learn.twin.TwinDescription.from_spec`), stored in the model, with
+    ``twin_reference`` (:data:`learn.choices.TWIN_REFERENCES`)."""
     from learn.data import CONDITION_COLUMNS, SeverityBins, read_feature_table
     from learn.models import train
     from learn.persist import MODEL_FILE, check_model_path, save_model
@@ -113,7 +123,7 @@ def train_features(features: str | Path, out: str | Path, *, kind: str = DEFAULT
     refuse_file_form(out, ".skops", MODEL_FILE)
     check_folder(out, "model")  # refuse a wrong --out before the training, not after
     check_model_path(Path(out) / MODEL_FILE)
-    twin = _twin_of(twin_spec, feature_set, mode)
+    twin = _twin_of(twin_spec, feature_set, mode, twin_reference)
     table = read_feature_table(features)
     if group_by not in table.columns:
         labels = [c for c in table.columns if c in CONDITION_COLUMNS]
@@ -148,9 +158,11 @@ def train_features(features: str | Path, out: str | Path, *, kind: str = DEFAULT
             "inner_cv_mae_pct": info.get("regressor_inner_mae_pct")}
 
 
-def _twin_of(twin_spec, feature_set: str, mode: str):
+def _twin_of(twin_spec, feature_set: str, mode: str, reference: str = "slope"):
     """The twin of ``--twin-spec`` (None without it), refused with another feature set."""
     if twin_spec is None:
+        if reference != "slope":
+            raise InputError("--twin-reference goes with --twin-spec")
         return None
     from learn.choices import TWIN_SETS
 
@@ -161,7 +173,7 @@ def _twin_of(twin_spec, feature_set: str, mode: str):
     from synth.dataset.spec import load_spec
 
     try:
-        return TwinDescription.from_spec(load_spec(twin_spec))
+        return replace(TwinDescription.from_spec(load_spec(twin_spec)), reference=reference)
     except ValueError as exc:    # a SpecError, or a spec of several gearboxes
         raise InputError(f"--twin-spec {twin_spec}: {exc}") from None
 
@@ -179,6 +191,7 @@ def run(args: argparse.Namespace) -> dict:
                                  healthy_relative=args.healthy_relative,
                                  drop_nan_features=args.drop_nan_features,
                                  twin_spec=args.twin_spec,
+                                 twin_reference=args.twin_reference,
                                  progress=progress_bar("gearcm train", enabled=not args.json,
                                                        unit="fit"))
     except InputError:  # bad input; any other error is a bug the CLI reports as one
