@@ -12,10 +12,16 @@ from :meth:`learn.baseline.HealthyBaseline.reference` itself), appended to its o
 kept by the ``resid-snr`` design (``b_*``).  ``--candidates none`` scores the run as it is
 (the same figures as ``gearcm run``'s report: a check of this script).
 
-    python benchmarks/path_screen.py OUT [OUT ...] [--candidates none ratio_ls ...] [--json F]
+    python benchmarks/path_screen.py OUT [OUT ...] [--candidates none ratio_ls ...]
+        [--seed K [K ...]] [--json F]
 
 ``--seed K`` refits the report's forests (and draws its bootstrap) with seed K instead of
-``gearcm run``'s 0: how far a candidate's difference is the forests' own draw.
+``gearcm run``'s 0: how far a candidate's difference is the forests' own draw.  With several
+seeds (``--seed 0 1 2``) every table and candidate is scored with each, and the last lines
+give each candidate's paired differences against the first candidate named, each table's
+difference the mean over the forest seeds, as mean [min, max] over the tables: a screen
+that judges a variant on more than one forest draw (``swap_ratio`` is today's default
+``resid-path``, so ``--candidates swap_ratio CANDIDATE ...`` screens against it).
 """
 
 from __future__ import annotations
@@ -106,6 +112,31 @@ def ratio_max(b: dict, min_snr: float = 3.0) -> np.ndarray:
     return np.array([np.max(r[k]) if k.any() else 0.0 for r, k in zip(rho, ok, strict=True)])
 
 
+def twin_median(b: dict, min_snr: float = 3.0) -> np.ndarray:
+    """The median over the bands of :func:`ratio_median` (excess above ``min_snr`` times the
+    noise) of ρ_h / β^dyn_h, each band's ratio over the twin's crack spread there: a reading
+    of the twin's template that one band off (a machine's own mesh factor there) does not
+    move, where the least squares of :func:`twin_scale` follows it; 0 where no band votes."""
+    rho, ok = _per_band(b, min_snr)
+    beta = _twin_betas(b)
+    ok = ok & (beta > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = rho / beta
+    return np.array([np.median(r[k]) if k.any() else 0.0 for r, k in zip(g, ok, strict=True)])
+
+
+def ratio_best(b: dict) -> np.ndarray:
+    """ρ_h of the band whose excess stands out most from its noise (largest X_h / N_h): the
+    one band where the ratio is measured best; 0 where no band's excess is positive."""
+    X, N, B = b["R"] - b["N"], b["N"], b["B"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        snr = np.where((N > 0) & (B > 0), X / N, -np.inf)
+        rho = X / B
+    k = np.argmax(snr, axis=1)
+    at = np.arange(len(k))
+    return np.where(snr[at, k] > 0, rho[at, k], 0.0)
+
+
 def ratio_bands(b: dict, bands: int = 10) -> dict[str, np.ndarray]:
     """ρ_h = X_h / B_h of the first ``bands`` mesh-harmonic bands, one column each."""
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -130,8 +161,19 @@ CANDIDATES["swap_ratio_twin"] = CANDIDATES["ratio_twin"]
 #: ``swap_ratio`` is the feature set ``resid-path`` (learn.baseline.path_referenced, the same
 #: columns in the same order: ``gearcm run --feature-set resid-path`` gives its figures).
 CANDIDATES["swap_ratio"] = CANDIDATES["ratio_robust"]
-#: Candidates that read the table's twin profile (learn.twin.add_twin_columns).
-NEEDS_TWIN = ("twin_B", "twin_M", "ratio_twin", "swap_twin", "swap_ratio_twin")
+#: The same two with the twin's crack change over its healthy harmonic at the record's own
+#: load (learn.twin.add_twin_columns ``reference="healthy"``) instead of its load slope.
+CANDIDATES["twin_B_own"] = CANDIDATES["twin_B"]
+CANDIDATES["swap_ratio_best"] = lambda b: {**CANDIDATES["ratio_robust"](b),
+                                           "b_ratio_best": ratio_best(b)}
+CANDIDATES["swap_ratio_twin_own"] = CANDIDATES["ratio_twin"]
+#: Candidates that read the table's twin profile (learn.twin.add_twin_columns), and the
+#: reference of the twin's profile each reads (the others: ``slope``).
+CANDIDATES["swap_ratio_twin_median"] = lambda b: {**CANDIDATES["ratio_twin"](b),
+                                                  "b_twin_median": twin_median(b)}
+NEEDS_TWIN = ("twin_B", "twin_M", "ratio_twin", "swap_twin", "swap_ratio_twin", "twin_B_own",
+              "swap_ratio_twin_own", "swap_ratio_twin_median")
+TWIN_REFERENCE = {"twin_B_own": "healthy", "swap_ratio_twin_own": "healthy"}
 #: The path-weighted columns a ``swap_*`` candidate takes out of the design (their bands
 #: weighted by the machine's own baseline energy: benchmarks/machine_spread.py).
 PATH_WEIGHTED = ("b_resid_energy", "b_resid_band_energy", "b_resid_band_snr")
@@ -218,7 +260,8 @@ def score(folder: Path, candidate: str, workers: int | None, spec: Path | None =
         base, _ = split_baseline(table, BASELINE_SELECT)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            table = add_twin_columns(table, base, TwinDescription.from_spec(load_spec(spec)))
+            table = add_twin_columns(table, base, TwinDescription.from_spec(load_spec(spec)),
+                                     reference=TWIN_REFERENCE.get(candidate, "slope"))
     ctx = nullcontext() if candidate == "none" else Patch(
         CANDIDATES[candidate], PATH_WEIGHTED if candidate.startswith("swap") else ())
     with ctx, warnings.catch_warnings():
@@ -239,6 +282,31 @@ def score(folder: Path, candidate: str, workers: int | None, spec: Path | None =
     return out
 
 
+def _line(r: dict) -> str:
+    return "  ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
+                     for k, v in r.items())
+
+
+def forest_mean(by_seed: dict[int, dict]) -> dict:
+    """The figures of one table and candidate averaged over the forest seeds scored."""
+    keys = [k for k in next(iter(by_seed.values())) if k in (*SPLITS, "pooled", "auc_20pct")]
+    return {k: float(np.mean([r[k] for r in by_seed.values()])) for k in keys}
+
+
+def paired(result: dict, first: str) -> dict[str, dict[str, list[float]]]:
+    """Per candidate other than ``first``: per split the paired differences against
+    ``first`` of each table, each the mean over the forest seeds scored."""
+    out: dict[str, dict[str, list[float]]] = {}
+    for cands in result.values():
+        ref = cands[first]["forest_mean"]
+        for cand, r in cands.items():
+            if cand == first:
+                continue
+            for k, v in r["forest_mean"].items():
+                out.setdefault(cand, {}).setdefault(k, []).append(v - ref[k])
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("folders", type=Path, nargs="+", help="gearcm run output folders")
@@ -248,21 +316,38 @@ def main() -> int:
                     help="processes (1: the candidates' columns are made in this one)")
     ap.add_argument("--spec", type=Path, nargs="+",
                     help="the runs' specs, one per folder (twin candidates)")
-    ap.add_argument("--seed", type=int, default=0,
-                    help="the report's forests' and bootstrap's seed (gearcm run: 0)")
+    ap.add_argument("--seed", type=int, nargs="+", default=[0],
+                    help="the report's forests' and bootstrap's seeds (gearcm run: 0); "
+                         "with several, each table and candidate is scored with each and "
+                         "the differences against the first candidate are their means")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     result: dict = {}
     specs = args.spec or [None] * len(args.folders)
     for folder, spec in zip(args.folders, specs, strict=True):
         for cand in args.candidates:
-            r = score(folder, cand, args.workers, spec, args.seed)
-            result.setdefault(str(folder), {})[cand] = r
-            print(f"{folder} {cand}: " + "  ".join(
-                f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()),
-                flush=True)
+            by_seed = {}
+            for seed in args.seed:
+                r = score(folder, cand, args.workers, spec, seed)
+                by_seed[seed] = r
+                tag = f" seed {seed}" if len(args.seed) > 1 else ""
+                print(f"{folder} {cand}{tag}: {_line(r)}", flush=True)
+            mean = forest_mean(by_seed)
+            if len(args.seed) > 1:
+                print(f"{folder} {cand} mean of {len(args.seed)} forest seeds: {_line(mean)}",
+                      flush=True)
+            result.setdefault(str(folder), {})[cand] = {
+                "by_seed": {str(k): v for k, v in by_seed.items()}, "forest_mean": mean}
             if args.json:
                 args.json.write_text(json.dumps(result, indent=1))
+    if len(args.candidates) > 1:
+        first = args.candidates[0]
+        print(f"paired against {first}, each table's difference the mean over forest seeds "
+              f"{' '.join(map(str, args.seed))}; mean [min, max] over the {len(result)} tables:")
+        for cand, diffs in paired(result, first).items():
+            print(f"  {cand}: " + "  ".join(
+                f"{k} {np.mean(v):+.3f} [{min(v):+.3f}, {max(v):+.3f}]"
+                for k, v in diffs.items()), flush=True)
     return 0
 
 
