@@ -523,30 +523,20 @@ class _BandMedians:
             out[self.inside] = np.maximum(self.m @ at_zero, 0.0) / (r * r) * (points / p) ** 2
         return out
 
-    def local_noise(self) -> tuple[int, np.ndarray, np.ndarray]:
-        """(o0, mean, dof): the noise mean at the non-synchronous bins oR + j of the bands,
-        orders o0, o0 + 1, … (the bands are contiguous), shape (orders, R − 1): the fit
-        a_h + b_h (1 − cos 2πj/R) of the band's m_j read at j, floored at the band's least
-        m_j (a fit is no noise level where it dips below every median); and per order the
-        degrees of freedom ν of that mean, as the scatter of a mean of ν exponential
-        variables: a median of c exponential variables scatters by 1/(c (ln 2)²) of its
-        square (the median's asymptotic variance 1/(4 c f²), f = ½ the density at the
-        median ln 2), and the fit's value by its largest leverage of that, so
-        ν_h = (ln 2)² c_h / max_j λ_j."""
-        if not self.inside.size:
-            return 0, np.zeros((0, self.r - 1)), np.zeros(0)
-        level, dof = self.band_noise()
-        counts = self.counts()
-        return (int(self.lo[self.inside[0]]), np.repeat(level, counts, axis=0),
-                np.repeat(dof, counts))
-
     def counts(self) -> np.ndarray:
         """Orders of each band that holds orders."""
         return self.hi[self.inside] - self.lo[self.inside]
 
     def band_noise(self) -> tuple[np.ndarray, np.ndarray]:
-        """(level, dof): :meth:`local_noise` per band before it is repeated over the band's
-        orders, shapes (bands, R − 1) and (bands,)."""
+        """(level, dof) per band, shapes (bands, R − 1) and (bands,): the noise mean at the
+        non-synchronous bins oR + j of each order of band h (the same for all its orders),
+        the fit a_h + b_h (1 − cos 2πj/R) of the band's m_j read at j, floored at the band's
+        least m_j (a fit is no noise level where it dips below every median); and the
+        degrees of freedom ν of that mean, as the scatter of a mean of ν exponential
+        variables: a median of c exponential variables scatters by 1/(c (ln 2)²) of its
+        square (the median's asymptotic variance 1/(4 c f²), f = ½ the density at the
+        median ln 2), and the fit's value by its largest leverage of that, so
+        ν_h = (ln 2)² c_h / max_j λ_j."""
         basis, hat, leverage = _fit_terms(self.r)
         level = (self.m @ hat.T) @ basis.T                          # (bands, R − 1)
         level = np.maximum(level, self.m.min(axis=1, keepdims=True))
@@ -996,7 +986,7 @@ def _find_lines_batch(spectra: np.ndarray, n: int, r: int, teeth: int, harmonics
 def _round_limits(y: np.ndarray, live: list[int], bands: list, least: list, r: int,
                   false_alarm: float) -> tuple[list[int], dict]:
     """The records of ``live`` that a round searches (those where a bin can pass,
-    :func:`_no_bin_can_pass`) and, for them, what the search reads: {record: (o0, tested,
+    :func:`_no_bin_can_pass_batch`) and, for them, what the search reads: {record: (o0, tested,
     ratio, limit, floor, row)}, ``tested`` a view of the record's row of y, (orders, R − 1),
     ``ratio`` one of the rows of the searched records' ratios, ``search["ratio"]``."""
     first = bands[live[0]]
@@ -1013,7 +1003,7 @@ def _round_limits(y: np.ndarray, live: list[int], bands: list, least: list, r: i
     if not can.any():
         return [], {}
     keep = np.flatnonzero(can)
-    # the noise mean of every tested bin (:meth:`_BandMedians.local_noise`), floored at the
+    # the noise mean of every tested bin (:meth:`_BandMedians.band_noise`), floored at the
     # rounding of the stored samples (no record holds less noise)
     mean = np.maximum(np.repeat(level[keep], counts, axis=1), low[keep, None, None])
     # the least noise mean of each tested order's band (a line's sidelobes are taken off where
@@ -1165,32 +1155,26 @@ def _band_medians_batch(power: np.ndarray, r: int, teeth: int, harmonics: int) -
     return [_BandMedians(r, lo, hi, inside, m[k]) for k in range(b)]
 
 
-#: Relative margin of :func:`_no_bin_can_pass`'s bound below the detection limit: far above
+#: Relative margin of :func:`_no_bin_can_pass_batch`'s bound below the detection limit: far above
 #: the few ulps by which the threshold of a band's degrees of freedom, computed once per band,
 #: may differ from the one computed per order, far below any line's excess.
 _PRETEST_MARGIN = 1e-9
 
 
-def _no_bin_can_pass(tested_power: np.ndarray, bands: _BandMedians, least: float,
-                     false_alarm: float) -> bool:
-    """True when no tested bin can exceed its detection limit (so the search has nothing to
-    fit and the per-bin limits need not be built): the limit of bin oR + j, the noise mean
-    max(level_hj, least) of :meth:`_BandMedians.local_noise` times the threshold of band h's
-    degrees of freedom, is the same for every order of the band, so comparing each band's
-    largest power per j with it decides the same as comparing every bin, up to
-    :data:`_PRETEST_MARGIN` (taken on the safe side: when in doubt, the full test runs).
-    ``tested_power``: |X_m|² of the tested bins, (orders, R − 1), as the search reads them."""
-    level, dof = bands.band_noise()
-    return bool(_no_bin_can_pass_batch(tested_power[None], level[None], dof[None],
-                                       np.array([least]), bands.counts(), false_alarm)[0])
-
-
 def _no_bin_can_pass_batch(tested_power: np.ndarray, level: np.ndarray, dof: np.ndarray,
                            least: np.ndarray, counts: np.ndarray, false_alarm: float
                            ) -> np.ndarray:
-    """:func:`_no_bin_can_pass` of B records of one band layout at once: ``tested_power``
-    (B, orders, R − 1), the bands' ``level`` (B, bands, R − 1) and ``dof`` (B, bands) of
-    :meth:`_BandMedians.band_noise`, ``least`` (B,), the bands' order ``counts`` → (B,)."""
+    """Per record, True when no tested bin can exceed its detection limit (so the search has
+    nothing to fit and the per-bin limits need not be built): the limit of bin oR + j, the
+    noise mean max(level_hj, least) of :meth:`_BandMedians.band_noise` times the threshold
+    of band h's degrees of freedom, is the same for every order of the band, so comparing
+    each band's largest power per j with it decides the same as comparing every bin, up to
+    :data:`_PRETEST_MARGIN` (taken on the safe side: when in doubt, the full test runs).
+
+    B records of one band layout at once: ``tested_power`` |X_m|² of the tested bins as the
+    search reads them (B, orders, R − 1), the bands' ``level`` (B, bands, R − 1) and ``dof``
+    (B, bands) of :meth:`_BandMedians.band_noise`, ``least`` (B,), the bands' order
+    ``counts`` → (B,)."""
     t = line_threshold(tested_power[0].size, false_alarm, dof)
     bound = np.maximum(level, least[:, None, None]) * (t[:, :, None] * (1.0 - _PRETEST_MARGIN))
     peak = np.maximum.reduceat(tested_power, np.r_[0, np.cumsum(counts)[:-1]], axis=1)

@@ -585,7 +585,7 @@ def test_a_record_without_noise_has_no_lines():
 
 
 def test_the_pre_test_skips_only_searches_that_would_find_nothing(monkeypatch):
-    """The search's pre-test (``_no_bin_can_pass``, a band's largest power per j against its
+    """The search's pre-test (``_no_bin_can_pass_batch``, a band's largest power per j against its
     limit) changes nothing it finds: white-noise records at R = 4, 9 and 37 (with a tone in
     some, at levels from below the threshold to well above it) give the same lines, bit for
     bit, with the pre-test and with it always failing (every bin tested); the pre-test
@@ -616,9 +616,11 @@ def test_the_pre_test_skips_only_searches_that_would_find_nothing(monkeypatch):
             bands = fo._BandMedians.of(np.abs(spec) ** 2, r, 36, 5)
             o0 = int(bands.lo[bands.inside[0]])
             tested = spec[o0 * r:(o0 + int(bands.counts().sum())) * r].reshape(-1, r)[:, 1:]
-            passed = fo._no_bin_can_pass(tested.real ** 2 + tested.imag ** 2, bands,
-                                         fo._rounding_power(np.abs(spec) ** 2, n),
-                                         fo.LINE_FALSE_ALARM)
+            level, dof = bands.band_noise()
+            least = fo._rounding_power(np.abs(spec) ** 2, n)
+            passed = bool(fo._no_bin_can_pass_batch(
+                (tested.real ** 2 + tested.imag ** 2)[None], level[None], dof[None],
+                np.array([least]), bands.counts(), fo.LINE_FALSE_ALARM)[0])
             key = "with" if got[0].size else "without"
             skipped[key] += passed
             assert not (passed and got[0].size)
