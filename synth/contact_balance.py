@@ -79,7 +79,12 @@ from synth.mesh_input import PeriodicStiffness, excitation_coefficients
 def _private_fft_agrees() -> bool:
     """Whether scipy's private pocketfft entry points still take the arguments used here
     and give scipy.fft's bits (a private module may change between scipy releases:
-    then the public transforms are used, slower by the temporaries only)."""
+    then the public transforms are used, slower by the temporaries only).
+
+    Kept where harmonic_balance dropped them: the public transforms (numpy.fft with
+    ``out``) make a ``field`` record 12 % slower, a steady realistic record 4.8 % and
+    a shard of ``gearcm run``'s dataset 6 % (docs/measurements-throughput.md,
+    ``benchmarks/fft_entry_points.py``)."""
     x = np.cos(np.arange(12.0) * 0.7) + 0.1 * np.arange(12.0)
     spec = rfft(x)
     try:

@@ -534,43 +534,19 @@ class BalanceOperator:
         return self.pack(d + self.h[self.owner[rows]] * self.convolve(d, rows))
 
 
-def _rows_fft_agree(pfft) -> bool:
-    """Whether scipy's private pocketfft entry points take the arguments
-    :func:`_lean_fixed_point` gives them and return scipy.fft's bits on rows of a 2-D
-    array (a private module may change between releases: then the public transforms)."""
-    x = np.cos(np.arange(24.0).reshape(2, 12) * 0.7) + 0.1 * np.arange(24.0).reshape(2, 12)
-    spec = rfft(x, axis=1)
-    try:
-        out = np.empty((2, 12))
-        back = pfft.c2r(spec, (1,), 12, False, 2, out, 1)
-        fwd = pfft.r2c(x, (1,), True, 0, None, 1)
-    except Exception:                                           # pragma: no cover
-        return False
-    return bool(np.array_equal(back, irfft(spec, n=12, axis=1)) and np.array_equal(fwd, spec))
-
-
-@lru_cache(maxsize=1)
-def _pocketfft():
-    """pocketfft's transforms, which scipy.fft's rfft/irfft call (see _lean_fixed_point),
-    when they agree with the public ones (:func:`_rows_fft_agree`), else None.  Imported
-    at the first excitation_harmonics, not with this module: the ideal chain never
-    needs it, and its dataset workers import no scipy (synth.fast_len)."""
-    try:
-        from scipy.fft._pocketfft import pypocketfft as pfft
-    except ImportError:                                         # pragma: no cover
-        return None
-    return pfft if _rows_fft_agree(pfft) else None
-
-
 def _lean_fixed_point(op: BalanceOperator, h: np.ndarray):
     """``(d, rows) ↦ h[owner[rows]] * op.convolve(d, rows)``, the fixed-point map of
     :func:`excitation_harmonics`, with the same operations in the same order (so the same
-    bits) but the member rows' stiffness, damping and receptance taken once per set of
-    rows, the spectrum and grid buffers kept, and pocketfft's transforms called directly
-    (what scipy.fft's irfft/rfft call, without their dispatch, checks and copies: ~60 of
-    the ~200 µs of a two-member step at K ≈ 1000)."""
+    bits, tests/test_harmonic_balance.py) but the member rows' stiffness, damping and
+    receptance taken once per set of rows and the spectrum, grid and transform buffers
+    kept (numpy.fft's ``out``).
+
+    The public transforms, not scipy's private ``pypocketfft`` entry points that an
+    earlier version called to skip the public functions' dispatch: that dispatch costs
+    ~20 µs of a ~90 µs transform pair at K ≈ 1000, 2.2 ms (1.3 %) of a ``field`` record
+    (docs/measurements-throughput.md, ``benchmarks/fft_entry_points.py``): not worth a
+    private module that may change between scipy releases."""
     K, N = op.K, op.N
-    pfft = _pocketfft()
     kept: dict = {}
 
     def apply(d: np.ndarray, rows: np.ndarray) -> np.ndarray:
@@ -579,12 +555,14 @@ def _lean_fixed_point(op: BalanceOperator, h: np.ndarray):
             src = op.owner[rows]
             kept[key] = (op.damp[src], op.dk_t[src], h[src],
                          np.zeros((src.size, N // 2 + 1), dtype=complex),
-                         np.empty((src.size, N)))
-        damp, dk, hs, spec, grid = kept[key]
+                         np.empty((src.size, N)),
+                         np.empty((src.size, N // 2 + 1), dtype=complex))
+        damp, dk, hs, spec, grid, back = kept[key]
         np.multiply(d, damp, out=spec[:, : K + 1])
-        prod = pfft.c2r(spec, (1,), N, False, 2, grid, 1)
+        prod = irfft(spec, n=N, axis=1, out=grid)
         np.multiply(dk, prod, out=prod)
-        return hs * pfft.r2c(prod, (1,), True, 0, None, 1)[:, : K + 1]
+        # a new array: the kept ``back`` is overwritten by the next application
+        return hs * rfft(prod, axis=1, out=back)[:, : K + 1]
 
     return apply
 
@@ -760,12 +738,8 @@ def excitation_harmonics(params: DynamicsParams, stiffness, rpm, *, order: int,
     rhs[:batch, 0] = np.einsum("bi,i->b", x_unit, g)
     if with_error:
         rhs[batch:] = h[with_error] * eps[with_error]
-    if _pocketfft() is not None:
-        fixed_point = _lean_fixed_point(op, h)
-    else:                                                       # pragma: no cover
-        def fixed_point(d, rows):
-            return h[owner[rows]] * op.convolve(d, rows)
-    delta, residual, steps = _richardson(fixed_point, rhs, tol=tol, max_steps=max_steps)
+    delta, residual, steps = _richardson(_lean_fixed_point(op, h), rhs, tol=tol,
+                                         max_steps=max_steps)
     slow = np.flatnonzero(~np.isfinite(residual) | (residual > tol))
     if slow.size:
         # the fixed-point map does not contract fast enough for these members: GMRES

@@ -232,3 +232,32 @@ def test_matches_solve_ivp_reference_and_etd(paper_curves, rpm, case):
     ref = reference_steady(params, s, rpm, 10.0, steps=4 * etd.samples, rtol=1e-9)
     assert family_dev(hb, ref, case == "healthy") < 0.01
     assert family_dev(hb, etd, case == "healthy") < 0.01
+
+
+@pytest.mark.parametrize("K", [7, 300, 1000])
+def test_the_lean_fixed_point_map_gives_the_operator_s_bits(K):
+    """excitation_harmonics' fixed-point map (kept buffers, numpy.fft's ``out``) is
+    ``h · op.convolve`` bit for bit, on any rows and with its buffers reused: a second
+    application leaves the first's result as it was."""
+    from synth.fast_len import next_fast_len
+    from synth.harmonic_balance import BalanceOperator, _lean_fixed_point
+
+    rng = np.random.default_rng(K)
+    N = next_fast_len(4 * K + 2, real=True)
+    scenarios = 3
+
+    def cplx(*shape):
+        return rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
+
+    owner = np.array([0, 1, 2, 0, 2])
+    op = BalanceOperator(rng.standard_normal((scenarios, N)), cplx(scenarios, K + 1),
+                         cplx(scenarios, K + 1), K, N, owner=owner)
+    apply = _lean_fixed_point(op, op.h)
+    for rows in (np.arange(5), np.array([1, 3]), np.array([4]), np.array([1, 3])):
+        d = cplx(rows.size, K + 1)
+        got = apply(d, rows)
+        kept = got.copy()
+        want = op.h[owner[rows]] * op.convolve(d, rows)
+        np.testing.assert_array_equal(got, want)
+        apply(cplx(rows.size, K + 1), rows)
+        np.testing.assert_array_equal(got, kept)
