@@ -41,6 +41,8 @@ References
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .gear_crack import INSPECT, KEEP, REPLACE
@@ -88,23 +90,34 @@ class BeliefFilter:
             self._whiten.append(np.linalg.inv(chol))
             self._logdet.append(2.0 * np.log(np.einsum("gii->gi", chol)).sum(axis=1))
         self.k = len(e.feature_names)
+        # where a running interval at each operating point takes every (node, C class,
+        # quadrature node), as flat (node, C) indices of the lower and upper node: fixed by
+        # the grid, so made once here rather than at every prediction and look-ahead
+        c = np.arange(nc)[None, :, None]
+        self.keep_flat = [(i0 * nc + c, (i0 + 1) * nc + c) for i0, _, _ in m.op_keep]
+        # 1 where the tooth survives the interval, as floats: the same products as the
+        # boolean (cast to 1.0 / 0.0), without a casting loop
+        self.keep_alive = [(~fail).astype(float) for _, _, fail in m.op_keep]
         self.reset()
 
     def reset(self) -> None:
         self.b = self.prior.copy()
 
+    def support(self) -> np.ndarray:
+        """The level nodes where the belief lives (mass above :data:`SUPPORT`)."""
+        return np.flatnonzero(self.b.sum(axis=1) > SUPPORT)
+
     def predict(self, op: int) -> float:
         """Belief after a running interval at ``op``; returns the probability of breakage."""
         m = self.model
         n, nc = self.b.shape
-        rows = np.flatnonzero(self.b.sum(axis=1) > SUPPORT)  # where the belief lives
+        rows = self.support()
         b = self.b[rows]  # (r, nc)
-        k_i0, k_f, k_fail = m.op_keep[op]
-        i0, f, alive = k_i0[rows], k_f[rows], ~k_fail[rows]  # (r, nc, nq)
+        lo, hi = self.keep_flat[op]
+        f, alive = m.op_keep[op][1][rows], self.keep_alive[op][rows]  # (r, nc, nq)
         w = (b[:, :, None] * m.w_eps[None, None, :]) * alive
-        c = np.arange(nc)[None, :, None]
-        out = np.bincount((i0 * nc + c).ravel(), (w * (1.0 - f)).ravel(), n * nc)
-        out += np.bincount(((i0 + 1) * nc + c).ravel(), (w * f).ravel(), n * nc)
+        out = np.bincount(lo[rows].ravel(), (w * (1.0 - f)).ravel(), n * nc)
+        out += np.bincount(hi[rows].ravel(), (w * f).ravel(), n * nc)
         out = out.reshape(n, nc)
         out[-1] = 0.0  # the last node is the critical level: broken
         survive = out.sum()
@@ -141,6 +154,19 @@ class BeliefFilter:
         return float(self.b.sum(axis=1) @ self.model.levels)
 
 
+class _KeepTerms(NamedTuple):
+    """The grid's terms of Q_keep on level nodes ``rows`` at one operating point, each
+    (r, nc, nq): the flat (node, C) indices of the lower and upper node a running interval
+    reaches, their weights 1 − f and f, and whether the tooth breaks."""
+
+    rows: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    stay: np.ndarray
+    f: np.ndarray
+    fail: np.ndarray
+
+
 class BeliefPolicy:
     """QMDP with a one-step inspection look-ahead on a :class:`BeliefFilter` (module doc).
 
@@ -175,30 +201,34 @@ class BeliefPolicy:
                      abs(kv[0][1] - key[1]))[1]
         return op
 
-    def _q_under_belief(self, t: int, op: int) -> np.ndarray:
+    def _q_under_belief(self, t: int, op: int, terms: _KeepTerms) -> np.ndarray:
         dp, m, e = self.dp, self.dp.model, self.env
         b = self.filter.b
         if t >= m.horizon:
             return np.array([e.revenue, -e.action_cost(INSPECT, t),
                              -e.action_cost(REPLACE, t)])
-        rows = np.flatnonzero(b.sum(axis=1) > SUPPORT)
-        q_keep = self._q_keep(t, op, rows)
+        q_keep = self._q_keep(t, op, terms)
         w = dp.w_next[t, :, :, op]
-        return np.array([float((b[rows] * q_keep).sum()),
+        return np.array([float((b[terms.rows] * q_keep).sum()),
                          -e.action_cost(INSPECT, t) + float((b * w).sum()),
                          -e.action_cost(REPLACE, t) + dp.replace_value[t, op]])
 
-    def _q_keep(self, t: int, op: int, rows: np.ndarray) -> np.ndarray:
-        """Q_keep(Φ, C) at interval t and operating point op on the level nodes ``rows``."""
+    def _keep_terms(self, op: int, rows: np.ndarray) -> _KeepTerms:
+        """What :meth:`_q_keep` reads of the grid at ``op`` on the level nodes ``rows``."""
+        _, k_f, k_fail = self.dp.model.op_keep[op]
+        lo, hi = self.filter.keep_flat[op]
+        f = k_f[rows]
+        return _KeepTerms(rows, lo[rows], hi[rows], 1.0 - f, f, k_fail[rows])
+
+    def _q_keep(self, t: int, op: int, terms: _KeepTerms) -> np.ndarray:
+        """Q_keep(Φ, C) at interval t and operating point op on the level nodes of
+        ``terms`` (:meth:`_keep_terms`, shared by the decision at t and the look-ahead at
+        t + 1: the same nodes and operating point)."""
         m, e = self.dp.model, self.env
-        w = self.dp.w_next[t, :, :, op]  # (n, nc)
-        k_i0, k_f, k_fail = m.op_keep[op]
-        i0, f = k_i0[rows], k_f[rows]
-        nc = w.shape[1]
-        flat = (i0 * nc + np.arange(nc)[None, :, None])
-        wf = w.ravel()
-        cont = wf[flat] * (1.0 - f) + wf[flat + nc] * f
-        cont[k_fail[rows]] = -e.failure_cost
+        # (n·nc,), widened once (exactly): float64 gathers, no mixed-type loops below
+        wf = self.dp.w_next[t, :, :, op].astype(np.float64).ravel()
+        cont = wf[terms.lo] * terms.stay + wf[terms.hi] * terms.f
+        cont[terms.fail] = -e.failure_cost
         return e.revenue + cont @ m.w_eps
 
     def __call__(self, obs, info=None) -> int:
@@ -215,14 +245,14 @@ class BeliefPolicy:
                                      e.inspect_sd_pct)
         f.correct_features(obs[:self._k], op)
         t = self._t
-        q = self._q_under_belief(t, op)
+        terms = self._keep_terms(op, f.support())
+        q = self._q_under_belief(t, op, terms)
         a = int(np.argmax(q))
         if t + 1 < self.dp.model.horizon:
             # value of inspecting now: the level is known next interval, C is not
             e_cost = -e.action_cost(INSPECT, t)
-            rows = np.flatnonzero(f.b.sum(axis=1) > SUPPORT)
-            b = f.b[rows]
-            keep_g = (b * self._q_keep(t + 1, op, rows)).sum(axis=1)
+            b = f.b[terms.rows]
+            keep_g = (b * self._q_keep(t + 1, op, terms)).sum(axis=1)
             rep_g = b.sum(axis=1) * (-e.action_cost(REPLACE, t + 1) +
                                      self.dp.replace_value[t + 1, op])
             q_info = e_cost + float(np.maximum(keep_g, rep_g).sum())
