@@ -161,3 +161,20 @@ def test_ppo_numpy_forward_pass_equals_stable_baselines3(tmp_path, env):
             ref, _ = model.predict(x, deterministic=True)
         assert pol(obs) == int(ref)
     assert math.isfinite(run_episode(env, pol, 0)["return"])
+
+
+def test_episode_progress_counts_every_episode_and_changes_no_result(env):
+    """evaluate_policy and tune report (done, total) after each episode, in order, the
+    tuning over all candidates' episodes; the results are those of a run without it."""
+    from learn.env.evaluate import tune
+
+    seen: list = []
+    pol = FixedIntervalPolicy(env, 20)
+    with_bar = evaluate_policy(env, pol, 5, seed=3, progress=lambda d, t: seen.append((d, t)))
+    assert seen == [(i, 5) for i in range(1, 6)]
+    assert with_bar == evaluate_policy(env, pol, 5, seed=3)
+    seen.clear()
+    cands = [FixedIntervalPolicy(env, t) for t in (10, 30, 50)]
+    best = tune(env, cands, 4, seed=7, progress=lambda d, t: seen.append((d, t)))
+    assert seen == [(i, 12) for i in range(1, 13)]
+    assert best[1] == tune(env, cands, 4, seed=7)[1] and best[0] is tune(env, cands, 4, seed=7)[0]

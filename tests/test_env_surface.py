@@ -95,6 +95,22 @@ def test_surface_cache_is_reused_and_keyed(tmp_path, monkeypatch):
     assert surf_mod.surface_path(named, tmp_path) != path
 
 
+def test_a_surface_build_reports_its_nodes_and_a_cached_one_nothing(tmp_path):
+    """GearCrackEnv(surface_progress=...) sees (done, total) after each node of a surface
+    it builds (the command's bar), and no call when the surface is cached."""
+    from learn.env import GearCrackEnv
+
+    rec = RecordSettings(duration_s=0.2, fs_hz=12800.0, features=("rms", "fm4"))
+    seen: list = []
+    kw = dict(rpms=(1000.0,), torques=(10.0, 15.0), record=rec, surface_levels=(0.0, 50.0),
+              surface_repeats=2, cache_dir=tmp_path)
+    GearCrackEnv(surface_progress=lambda d, t: seen.append((d, t)), **kw)
+    assert seen == [(i, 4) for i in range(1, 5)]
+    seen.clear()
+    GearCrackEnv(surface_progress=lambda d, t: seen.append((d, t)), **kw)
+    assert seen == []
+
+
 def test_a_record_simulator_callable_drives_the_build_and_the_exact_mode():
     """The switch to another chain (e.g. with nuisance) is the simulator argument."""
     from learn.env import GearCrackEnv

@@ -206,9 +206,14 @@ def run(args: argparse.Namespace) -> dict:
     if args.action == "train":
         return _train(args, presets)
     out = {"mode": args.mode, "episodes": args.episodes, "seed": args.seed, "presets": {}}
+    from synth.app.progress import progress_bar
+
+    shown = not getattr(args, "json", False)
     for preset in presets:
         kw = _env_kwargs(args, preset)
-        env = _make("fast", kw)
+        # a surface that is not cached takes minutes to build: its nodes get a bar
+        env = _make("fast", {**kw, "surface_progress": progress_bar(
+            f"gearcm env: {preset} surface", enabled=shown, unit="node")})
         eval_env = _make("exact", kw) if args.mode == "exact" else None
         learned = None
         if args.learned is not None:
@@ -224,9 +229,11 @@ def run(args: argparse.Namespace) -> dict:
         res = study(env, args.episodes, args.seed, model=args._model, learned=learned,
                     eval_env=eval_env, n_tune=args.tune_episodes,
                     with_oracle=not args.no_oracle, with_belief=not args.no_oracle,
-                    progress=_say)
+                    progress=_say,
+                    bar=lambda label: progress_bar(f"gearcm env: {label}", enabled=shown,
+                                                   unit="episode"))
         out["presets"][preset] = res
-        if not getattr(args, "json", False):
+        if shown:
             print(study_text(preset, res))
     return out
 

@@ -79,14 +79,28 @@ def mean_ci(values, level: float = 0.95) -> tuple[float, float, float]:
     return m, m - half, m + half
 
 
-def evaluate_policy(env, policy, n_episodes: int, seed: int = 0) -> dict:
+#: ``progress(done, total)`` over episodes, or None.
+Progress = Callable[[int, int], None] | None
+
+
+def _episodes(env, policy, seeds: range, progress: Progress) -> list[dict]:
+    eps = []
+    for s in seeds:
+        eps.append(run_episode(env, policy, s))
+        if progress is not None:
+            progress(len(eps), len(seeds))
+    return eps
+
+
+def evaluate_policy(env, policy, n_episodes: int, seed: int = 0,
+                    progress: Progress = None) -> dict:
     """Mean return with its 95 % interval over ``n_episodes`` seeded episodes."""
     if isinstance(n_episodes, bool) or int(n_episodes) != n_episodes or n_episodes < 2:
         raise InputError(f"n_episodes = {n_episodes!r} must be a whole number >= 2")
     from learn.models import limited_threads
 
     with limited_threads():  # one-row predictions: OpenMP start-up would dominate
-        eps = [run_episode(env, policy, seed + i) for i in range(int(n_episodes))]
+        eps = _episodes(env, policy, range(seed, seed + int(n_episodes)), progress)
     returns = [e["return"] for e in eps]
     m, lo, hi = mean_ci(returns)
     settings = policy.settings() if hasattr(policy, "settings") else {"policy": policy.name}
@@ -97,15 +111,23 @@ def evaluate_policy(env, policy, n_episodes: int, seed: int = 0) -> dict:
 
 
 def tune(env, candidates, n_episodes: int = TUNING_EPISODES,
-         seed: int = TUNING_SEED_OFFSET) -> tuple[Policy, float]:
-    """(best policy, its mean return) among ``candidates`` on the tuning episodes."""
+         seed: int = TUNING_SEED_OFFSET, progress: Progress = None) -> tuple[Policy, float]:
+    """(best policy, its mean return) among ``candidates`` on the tuning episodes
+    (``progress`` over all candidates' episodes)."""
     best, best_r = None, -math.inf
     from learn.models import limited_threads
 
+    candidates = list(candidates)
+    total = len(candidates) * n_episodes
+
+    def each(k: int) -> Progress:
+        return None if progress is None else \
+            (lambda done, _: progress(k * n_episodes + done, total))
+
     with limited_threads():
-        for pol in candidates:
-            r = float(np.mean([run_episode(env, pol, seed + i)["return"]
-                               for i in range(n_episodes)]))
+        for k, pol in enumerate(candidates):
+            eps = _episodes(env, pol, range(seed, seed + n_episodes), each(k))
+            r = float(np.mean([e["return"] for e in eps]))
             if r > best_r:
                 best, best_r = pol, r
     return best, best_r
@@ -118,51 +140,71 @@ def best_fixed_interval(env, candidates=FIXED_INTERVALS, n_episodes: int = TUNIN
     return pol.interval
 
 
+#: ``bar(label)``: a ``progress(done, total)`` for the episodes of one step, or None.
+Bar = Callable[[str], Progress] | None
+
+
+def _no_bar(label: str) -> Progress:
+    return None
+
+
 def simple_baselines(env, *, model=None, seed: int = 0, n_tune: int = TUNING_EPISODES,
-                     progress: Callable[[str], None] | None = None) -> list[Policy]:
+                     progress: Callable[[str], None] | None = None,
+                     bar: Bar = None) -> list[Policy]:
     """The simple baselines for ``env``, each tuned (module doc).
 
     One :class:`FeatureThresholdPolicy` per observed feature; the classifier
     policy uses ``model`` (a :class:`learn.models.TrainedModel`) or a classifier
-    trained on surface samples.
+    trained on surface samples.  ``progress`` gets a line per step, ``bar`` makes
+    each step's episode counter.
     """
     say = progress or (lambda msg: None)
+    bar = bar or _no_bar
     out: list[Policy] = [RandomPolicy(env, seed=seed)]
-    say("tuning the fixed replacement interval")
-    out.append(tune(env, [FixedIntervalPolicy(env, t) for t in FIXED_INTERVALS], n_tune)[0])
-    say("tuning inspect-every-k")
-    out.append(tune(env, [InspectEveryKPolicy(env, k, q) for k in INSPECT_KS
-                          for q in INSPECT_THRESHOLDS_PCT], n_tune)[0])
+
+    def tuned(label: str, candidates) -> Policy:
+        say(label)
+        return tune(env, candidates, n_tune, progress=bar(label))[0]
+
+    out.append(tuned("tuning the fixed replacement interval",
+                     [FixedIntervalPolicy(env, t) for t in FIXED_INTERVALS]))
+    out.append(tuned("tuning inspect-every-k",
+                     [InspectEveryKPolicy(env, k, q) for k in INSPECT_KS
+                      for q in INSPECT_THRESHOLDS_PCT]))
     for f in env.unwrapped.feature_names:
-        say(f"tuning the threshold on {f}")
-        out.append(tune(env, [FeatureThresholdPolicy(env, f, z) for z in FEATURE_Z],
-                        n_tune)[0])
+        out.append(tuned(f"tuning the threshold on {f}",
+                         [FeatureThresholdPolicy(env, f, z) for z in FEATURE_Z]))
     if model is not None:
         clf = ClassifierThresholdPolicy.from_model(env, model)
     else:
         say("training the severity classifier on surface samples")
         c, levels = train_surface_classifier(env, seed=seed)
         clf = ClassifierThresholdPolicy(env, c, levels, env.unwrapped.feature_names)
-    say("tuning the classifier threshold")
-    out.append(tune(env, [clf.with_threshold(q) for q in CLASSIFIER_THRESHOLDS_PCT], n_tune)[0])
+    out.append(tuned("tuning the classifier threshold",
+                     [clf.with_threshold(q) for q in CLASSIFIER_THRESHOLDS_PCT]))
     return out
 
 
 def study(env, n_episodes: int = 100, seed: int = 0, *, model=None, learned=None,
           eval_env=None, n_tune: int = TUNING_EPISODES, with_oracle: bool = True,
-          with_belief: bool = True, progress: Callable[[str], None] | None = None) -> dict:
+          with_belief: bool = True, progress: Callable[[str], None] | None = None,
+          bar: Bar = None) -> dict:
     """All policies on one environment: returns, intervals, value of information, gap closed.
 
     ``env`` (fast mode) is used for tuning and by the model-based policies;
     ``eval_env`` (default ``env``; e.g. an exact-mode twin) for the evaluation
     episodes.  ``learned`` is an extra policy (e.g. :mod:`learn.env.learned`).
+    ``progress`` gets a line per step, ``bar(label)`` makes each step's episode
+    counter (:func:`simple_baselines`).
     """
     from .belief import BeliefPolicy
     from .oracle import DecisionModel, OracleDP, OraclePolicy
 
     say = progress or (lambda msg: None)
     ev = env if eval_env is None else eval_env
-    policies = simple_baselines(env, model=model, seed=seed, n_tune=n_tune, progress=progress)
+    bar = bar or _no_bar
+    policies = simple_baselines(env, model=model, seed=seed, n_tune=n_tune, progress=progress,
+                                bar=bar)
     dp = None
     if with_oracle or with_belief:
         say("dynamic programming on the hidden state")
@@ -175,8 +217,9 @@ def study(env, n_episodes: int = 100, seed: int = 0, *, model=None, learned=None
         policies.append(learned)
     results = []
     for pol in policies:
-        say(f"{pol.name}: {n_episodes} episodes")
-        results.append(evaluate_policy(ev, pol, n_episodes, seed))
+        label = f"{pol.name}: {n_episodes} episodes"
+        say(label)
+        results.append(evaluate_policy(ev, pol, n_episodes, seed, progress=bar(label)))
     return summarize(results, dp_expected=None if dp is None else dp.expected_return)
 
 

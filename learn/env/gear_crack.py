@@ -55,6 +55,7 @@ cheating.  Presets of the constructor values: :mod:`learn.env.presets`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
@@ -183,6 +184,8 @@ class GearCrackEnv(gym.Env):
         hold the operating points and use ``record``)
     simulator : record simulator of the exact mode and of surface builds
         (default :func:`learn.env.surface.default_simulator`)
+    surface_progress : ``progress(done, total)`` over the surface's nodes while a
+        fast-mode surface that is not cached is built (minutes; the env prints nothing)
     """
 
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
@@ -197,7 +200,8 @@ class GearCrackEnv(gym.Env):
                  window_every: int | None = None, off_window_factor: float | None = None,
                  surface_levels=None, surface_repeats: int | None = None, cache_dir=None,
                  surface: ResponseSurface | None = None,
-                 simulator: RecordSimulator | None = None):
+                 simulator: RecordSimulator | None = None,
+                 surface_progress: Callable[[int, int], None] | None = None):
         if mode not in MODES:
             raise InputError(f"GearCrackEnv.mode = {mode!r}; allowed: {MODES}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -243,7 +247,7 @@ class GearCrackEnv(gym.Env):
         if mode == "fast":
             levels = level_steps(top_pct=50.0) if surface_levels is None else surface_levels
             self.surface = surface if surface is not None else self._load_surface(
-                levels, surface_repeats, cache_dir)
+                levels, surface_repeats, cache_dir, surface_progress)
             self._check_surface(self.surface)
             self._samplers = [self.surface.node_sampler(n, t) for n, t in self.operating_points]
 
@@ -268,7 +272,7 @@ class GearCrackEnv(gym.Env):
         self._obs = np.empty(len(self._low))  # work buffer of _observe
         self.observation_space = spaces.Box(self._low, self._high, dtype=np.float32)
 
-    def _load_surface(self, levels, repeats, cache_dir) -> ResponseSurface:
+    def _load_surface(self, levels, repeats, cache_dir, progress=None) -> ResponseSurface:
         kw = {} if repeats is None else {"repeats": repeats}
         grid = SurfaceGrid(levels_pct=tuple(levels), rpms=self.rpms, torques=self.torques,
                            record=self.record, **kw,
@@ -276,7 +280,7 @@ class GearCrackEnv(gym.Env):
                                              "name", repr(self.simulator)))
         memo = (grid.key(), str(cache_dir))
         if memo not in _SURFACES:
-            _SURFACES[memo] = load_surface(grid, cache_dir, self.simulator)
+            _SURFACES[memo] = load_surface(grid, cache_dir, self.simulator, progress)
         return _SURFACES[memo]
 
     def _check_surface(self, surf: ResponseSurface) -> None:
