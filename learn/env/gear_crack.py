@@ -442,7 +442,9 @@ class GearCrackEnv(gym.Env):
         obs[:k] = self._features()
         obs[k:] = (rpm, torque, min(self._age, AGE_CAP), min(self._revealed, 100.0),
                    min(self._since, AGE_CAP), (-self._t) % w if w else 0)
-        np.clip(obs, self._low64, self._high64, out=obs)
+        # np.clip's values (NaN kept too) at half its cost: its Python wrapper was ~1.3 µs
+        # of a ~30 µs step, run ~500 000 times by gearcm env evaluate
+        np.minimum(np.maximum(obs, self._low64, out=obs), self._high64, out=obs)
         return obs.astype(np.float32)
 
     def _info(self) -> dict:
