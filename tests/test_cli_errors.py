@@ -159,3 +159,72 @@ def test_other_warnings_keep_pythons_format():
 
     text = format_warning(DeprecationWarning("old"), DeprecationWarning, "/x/y.py", 3)
     assert "/x/y.py:3: DeprecationWarning: old" in text
+
+
+def _gearcm_argv(*args: str) -> list[str]:
+    import sys
+
+    return [sys.executable, "-c", "from synth.app.cli import main; raise SystemExit(main())",
+            *args]
+
+
+@pytest.mark.parametrize("args", [("gearbox", "show", "wu2008"),
+                                  ("gearbox", "show", "wu2008", "--json")])
+def test_a_reader_that_stops_reading_is_not_a_bug(args):
+    """``gearcm gearbox show wu2008 --json | head -c 100``: the reader closes the pipe before
+    gearcm writes.  That printed "internal error (a bug in gearcm ...): BrokenPipeError" and,
+    with --json, a raw traceback (the error's JSON object failed on the same pipe)."""
+    import subprocess
+
+    proc = subprocess.Popen(_gearcm_argv(*args), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()               # the reader is gone before anything is written
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=120)
+    proc.stderr.close()
+    assert proc.returncode == 141, err           # as a command ended by SIGPIPE
+    assert err == "", err                        # no traceback, no "internal error"
+
+
+def test_a_broken_pipe_elsewhere_stays_an_error(monkeypatch, capsys):
+    """Only the reader of stdout going away is quiet: a BrokenPipeError from anything else
+    (a socket, a child's pipe) is reported as the bug it may be."""
+    import synth.app.cli as cli
+
+    monkeypatch.setattr(cli, "_stdout_gone", lambda: False)
+    monkeypatch.setattr(stiffness, "run", _boom(BrokenPipeError(32, "Broken pipe")))
+    assert main(["stiffness"]) == 1
+    assert "BrokenPipeError" in capsys.readouterr().err
+
+
+def test_stdout_gone_tells_a_closed_pipe_from_an_open_one(monkeypatch):
+    import os
+    import sys
+
+    import synth.app.cli as cli
+
+    read, write = os.pipe()
+    with os.fdopen(write, "w") as out:
+        monkeypatch.setattr(sys, "stdout", out)
+        assert not cli._stdout_gone()      # the reader is there
+        os.close(read)
+        assert cli._stdout_gone()          # the reader went away
+        monkeypatch.undo()
+
+
+def test_ctrl_c_while_the_commands_load_is_an_interruption(monkeypatch, capsys):
+    """Ctrl-C while the plug-ins are imported (before any command runs) printed Python's
+    KeyboardInterrupt traceback; it is the one-line interruption, exit 130, and with --json
+    one JSON object."""
+    import synth.app.cli as cli
+
+    def interrupted(argv=None):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "build_parser", interrupted)
+    assert main(["features", "D", "F"]) == 130
+    assert capsys.readouterr().err.strip() == "gearcm features: interrupted"
+    assert main(["features", "D", "F", "--json"]) == 130
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["error"]["kind"] == "interrupted"
+    assert captured.err.strip() == "gearcm features: interrupted"

@@ -520,12 +520,49 @@ def _nested_item(args: argparse.Namespace) -> list[str]:
     return [item] if isinstance(item, str) else []
 
 
+#: Exit status when the reader of gearcm's output went away (``gearcm ... | head``): the
+#: shell's 128 + SIGPIPE, what a command killed by the signal would give.
+EXIT_OUTPUT_CLOSED = 141
+
+
+def _output_closed() -> int:
+    """The reader of stdout went away (``gearcm inspect F --json | head -c 100``): stop
+    quietly, as a command ended by SIGPIPE does.  stdout is pointed at the null device so
+    that the interpreter's last flush at exit has nowhere to fail (it printed "Exception
+    ignored ... BrokenPipeError")."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):   # no real stdout (a test's capture): nothing to flush
+        pass
+    return EXIT_OUTPUT_CLOSED
+
+
+def _stdout_gone() -> bool:
+    """Whether stdout is a pipe whose reader has closed it (poll reports an error on it):
+    a BrokenPipeError from elsewhere (a socket, a child's pipe) stays an error."""
+    import select
+
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(event & select.POLLERR for _, event in poller.poll(0))
+    except (AttributeError, OSError, ValueError):  # no poll (Windows), no real stdout
+        return True
+
+
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(sys.argv[1:] if argv is None else list(argv))
+    except BrokenPipeError:
+        # the reader of the output went away: not a bug, not bad input, no traceback (an
+        # error line written to stdout would fail the same way)
+        return _output_closed()
+
+
+def _parse(argv: list[str]) -> argparse.Namespace:
     global _json_requested
-    argv = sys.argv[1:] if argv is None else list(argv)
-    debug = _take_debug(argv)
-    if not debug:
-        one_line_warnings()
     if argv[:1] == ["generate"]:
         # before the plug-ins' discovery (importlib.metadata and the entry points, ~60 ms):
         # the fork server's imports are the first shard's critical path
@@ -534,10 +571,23 @@ def main(argv: list[str] | None = None) -> int:
         start_workers_early(argv[1:])
     _json_requested = _wants_json(argv)
     try:
-        parser = build_parser(argv)
-        args = parser.parse_args(argv)
+        return build_parser(argv).parse_args(argv)
     finally:
         _json_requested = False
+
+
+def _main(argv: list[str]) -> int:
+    debug = _take_debug(argv)
+    if not debug:
+        one_line_warnings()
+    try:
+        args = _parse(argv)
+    except KeyboardInterrupt as exc:
+        # Ctrl-C while the plug-ins are imported (a second or more on a busy machine) is
+        # an interruption like any other, not a KeyboardInterrupt traceback
+        name = " ".join(["gearcm", *argv[:1]]) if argv[:1] and argv[0][:1] != "-" \
+            else "gearcm"
+        return report_error(exc, name, argv, debug, {} if _wants_json(argv) else None)
     command = " ".join(["gearcm", args.command, *_nested_item(args)])
     try:
         from synth.files import command_scope  # the guard of one command (synth.files)
@@ -551,6 +601,10 @@ def main(argv: list[str] | None = None) -> int:
             json.dump(_to_jsonable(result or {}), sys.stdout)
             sys.stdout.write("\n")
         return 0
+    except BrokenPipeError as exc:
+        if _stdout_gone():
+            raise      # main: the reader of stdout went away
+        return report_error(exc, command, argv, debug, {} if args.json else None)
     except ReportedFailure as exc:
         return report_error(exc, command, argv, debug,
                             (exc.result or {}) if args.json else None)
