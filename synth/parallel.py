@@ -51,9 +51,10 @@ if TYPE_CHECKING:   # imported where a pool is made: the fork server starts with
 
 _POOLS: dict[int, ProcessPoolExecutor] = {}
 _POOL_LOCK = threading.RLock()
-#: The threads :func:`prestart` started and the futures they submitted: waited for before
-#: the pools are shut down, so that no worker is still starting then.
-_PRESTARTS: list[tuple[threading.Thread, list]] = []
+#: The threads :func:`prestart` started, the futures they submitted and the pool they
+#: submitted them to: waited for before the pools are shut down, so that no worker is still
+#: starting then.
+_PRESTARTS: list[tuple[threading.Thread, list, list]] = []
 
 
 def worker_count(workers: int | None, n_jobs: int) -> int:
@@ -138,14 +139,44 @@ def tune_allocator() -> bool:
         bool(mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD))
 
 
-def init_worker(parent_pid: int) -> None:
-    """The shared pools' worker initializer: one-line warnings, :func:`tune_allocator`, then
-    :func:`watch_parent`."""
+def init_worker(parent_pid: int, ctrl_c_ignored: bool = False) -> None:
+    """The shared pools' worker initializer: one-line warnings, :func:`tune_allocator`,
+    :func:`watch_parent`, then Ctrl-C as the command takes it (:func:`_take_ctrl_c`)."""
     from synth.exceptions import one_line_warnings
 
     one_line_warnings()   # a worker's warning reads as the command's own (synth.exceptions)
     tune_allocator()
     watch_parent(parent_pid)
+    _take_ctrl_c(ctrl_c_ignored)   # last: a Ctrl-C within the set-up printed a traceback
+
+
+def _take_ctrl_c(ignored: bool) -> None:
+    """A worker takes Ctrl-C as the command does (the fork server it was forked from
+    ignores it, :func:`_start_fork_server`): an interrupted command's workers stop with it,
+    mid-job; a command started with SIGINT ignored (``nohup``, a background job) keeps
+    workers that ignore it too."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN if ignored else signal.default_int_handler)
+
+
+def _start_fork_server() -> None:
+    """Start the fork server (if none runs) with Ctrl-C ignored.  The server inherits it:
+    Ctrl-C during its imports (the first second or more of a command) killed it with a
+    KeyboardInterrupt traceback on the user's terminal, and the command's thread starting
+    a worker printed an EOFError one; CPython's server ignores SIGINT only once its
+    imports are done.  The workers take it again (:func:`init_worker`).  Only the main
+    thread can set the handler, for the few milliseconds of the spawn (a Ctrl-C within
+    them is lost): :func:`prestart` and :func:`start_server` call this from it."""
+    from multiprocessing import forkserver
+
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:      # not the main thread: start it as CPython does
+        forkserver.ensure_running()
+        return
+    try:
+        forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 #: The start method of the workers: a fork server where the platform has one.
@@ -179,8 +210,13 @@ def shared_pool(workers: int, modules: Sequence[str] = ()) -> ProcessPoolExecuto
             # which `gearcm generate` would pay before it starts the fork server
             from concurrent.futures import ProcessPoolExecutor
 
-            pool = ProcessPoolExecutor(max_workers=workers, mp_context=_context(modules),
-                                       initializer=init_worker, initargs=(os.getpid(),))
+            context = _context(modules)
+            if START_METHOD == "forkserver":
+                _start_fork_server()
+            ignored = signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+            pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                                       initializer=init_worker,
+                                       initargs=(os.getpid(), ignored))
             _POOLS[workers] = pool
         return pool
 
@@ -205,18 +241,24 @@ def prestart(workers: int, modules: Sequence[str] = ()) -> None:
         return
     mods = tuple(modules)
     submitted: list = []
+    started_in: list = []      # the pool the futures belong to
 
     def start() -> None:
         try:
             pool = shared_pool(workers, mods)
+            started_in.append(pool)
             for _ in range(workers):
                 submitted.append(pool.submit(_import_modules, mods))
-        except RuntimeError:       # a broken pool: the first real submit starts a new one
+        except (RuntimeError, OSError, EOFError):
+            # a broken pool, or a fork server gone (Ctrl-C): the first real submit starts
+            # a new one; the thread's traceback would only repeat the interruption
             _discard(workers)
 
     _context(mods)     # the preload is set before any process starts
+    if START_METHOD == "forkserver":
+        _start_fork_server()     # here, in the main thread: Ctrl-C ignored by the server
     thread = threading.Thread(target=start, name="gearcm-prestart", daemon=True)
-    _PRESTARTS.append((thread, submitted))
+    _PRESTARTS.append((thread, submitted, started_in))
     thread.start()
 
 
@@ -232,9 +274,15 @@ def wait_for_prestarts() -> None:
     from concurrent.futures import wait
 
     while _PRESTARTS:
-        thread, submitted = _PRESTARTS.pop()
+        thread, submitted, started_in = _PRESTARTS.pop()
         if thread is not threading.current_thread():
             thread.join(PRESTART_WAIT_S)
+        if not any(pool is live for pool in started_in for live in _POOLS.values()):
+            # that pool was shut down (an error, Ctrl-C) and its workers joined: none is
+            # starting.  Its futures may never finish (a pool that broke with cancelled
+            # jobs in it stops reporting), and waiting for them held a Ctrl-C-ed
+            # `gearcm features` for PRESTART_WAIT_S.
+            continue
         wait(list(submitted), timeout=PRESTART_WAIT_S)
 
 
@@ -256,7 +304,7 @@ def start_server(modules: Sequence[str] = ()) -> bool:
     if getattr(server, "_forkserver_pid", None) is not None:
         return False
     _context(modules)
-    forkserver.ensure_running()
+    _start_fork_server()
     return True
 
 

@@ -271,3 +271,89 @@ def test_a_second_command_in_the_process_shows_the_workers_warnings_again():
             warnings.showwarning = saved
     assert sorted(shown) == ["flag 0", "flag 0", "flag 1", "flag 1"]
     shutdown_pools()
+
+
+def test_a_shut_down_pools_prestart_is_not_waited_for(monkeypatch):
+    """Ctrl-C 3 s into `gearcm features D F` (SIGINT to the process group) held the command
+    for 30 s (PRESTART_WAIT_S) about one run in four: the pool was discarded under the
+    workers' start-up futures, which never finished, and the CLI waited for them.  A pool
+    that was shut down has joined its workers: nothing of it is starting."""
+    import time
+    from concurrent.futures import Future
+
+    from synth import parallel
+
+    shutdown_pools()
+    monkeypatch.setattr(parallel, "PRESTART_WAIT_S", 3.0)
+    parallel.prestart(2, ("synth.parallel",))
+    thread, submitted, *_ = parallel._PRESTARTS[-1]
+    thread.join()
+    submitted.append(Future())           # a start-up that never reports
+    parallel._discard(2)                 # what an interrupted stage does with its pool
+    t0 = time.monotonic()
+    parallel.wait_for_prestarts()
+    assert time.monotonic() - t0 < 1.0
+    shutdown_pools()
+
+
+def test_a_prestart_whose_fork_server_is_gone_prints_nothing(monkeypatch):
+    """Ctrl-C in the first second of `gearcm features D F`: the fork server died and the
+    prestart thread printed "Exception in thread gearcm-prestart: ... EOFError: unexpected
+    EOF" (or ConnectionRefusedError) on the terminal, below the one-line interruption."""
+    import threading
+
+    from synth import parallel
+
+    shutdown_pools()
+    seen = []
+    monkeypatch.setattr(threading, "excepthook", lambda args: seen.append(args.exc_type))
+
+    def gone(workers, modules=()):
+        raise EOFError("unexpected EOF")
+
+    monkeypatch.setattr(parallel, "shared_pool", gone)
+    parallel.prestart(2, ("synth.parallel",))
+    parallel._PRESTARTS[-1][0].join()
+    parallel.wait_for_prestarts()
+    assert seen == []
+    monkeypatch.undo()
+    shutdown_pools()
+
+
+_SERVER_SCRIPT = """
+import os, signal, time
+from multiprocessing import forkserver
+from synth import parallel
+parallel.start_server(("numpy", "scipy.signal", "synth.parallel"))
+pid = forkserver._forkserver._forkserver_pid
+os.kill(pid, signal.SIGINT)           # Ctrl-C while the server imports its modules
+time.sleep(1.0)
+print("server alive", parallel.process_alive(pid))
+print("workers take ctrl-c", set(parallel.run_unordered(_handler, range(2), 2)))
+parallel.shutdown_pools()
+"""
+
+
+def test_ctrl_c_while_the_fork_server_imports_leaves_it_quiet_and_workers_take_it(tmp_path):
+    """The fork server imports the stage's modules for a second or more; Ctrl-C then killed
+    it with a KeyboardInterrupt traceback on the terminal (CPython's server ignores SIGINT
+    only after its imports).  It is started with SIGINT ignored; the workers take Ctrl-C
+    again, so an interrupted command's workers still stop mid-job."""
+    import subprocess
+    import sys
+
+    from synth.parallel import START_METHOD
+
+    if START_METHOD != "forkserver":
+        pytest.skip("no fork server on this platform")
+    script = tmp_path / "server.py"
+    script.write_text("import signal\n\ndef _handler(_job):\n"
+                      "    return signal.getsignal(signal.SIGINT) is signal.default_int_handler\n"
+                      "\nif __name__ == '__main__':\n"
+                      + "".join(f"    {line}\n" for line in _SERVER_SCRIPT.strip().splitlines()))
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=300, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "server alive True" in done.stdout, done.stdout + done.stderr
+    assert "workers take ctrl-c {True}" in done.stdout, done.stdout
+    assert "Traceback" not in done.stderr, done.stderr
