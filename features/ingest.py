@@ -225,18 +225,43 @@ def _read_csv(path: Path) -> tuple[dict[str, np.ndarray], float | None]:
     rate = None
     for t in TIME_COLUMNS:
         if t in found:
-            dt = np.diff(found[t])
-            if dt.size == 0 or not np.all(dt > 0):
-                raise IngestError(f"{path}: time column {t!r} is not strictly increasing")
-            step = float(np.median(dt))
-            if np.max(np.abs(dt - step)) > 1e-3 * step:
-                raise IngestError(f"{path}: time column {t!r} is not uniformly sampled (steps "
-                                  f"{dt.min():.6g} to {dt.max():.6g} s); resample it first")
-            # to 9 significant digits: a text time column carries no more, and a rate of
-            # 12800.000000002 Hz would be another rate than the file means
-            rate = float(f"{1.0 / step:.9g}")
+            rate = _rate_of_time_column(found[t], f"{path}: time column {t!r}")
             break
     return found, rate
+
+
+#: Largest deviation of a text time column from its uniform grid, in sampling steps: a
+#: column rounded to 6 decimals at 25.6 kHz is 1.3 % off; a missing, repeated or
+#: half-step-shifted sample is 0.5 or more.
+MAX_GRID_DEVIATION = 0.05
+
+
+def _rate_of_time_column(time: np.ndarray, what: str) -> float:
+    """The sampling rate of a uniform time column [Hz], from its span.
+
+    The step is the span over the number of steps: a DAQ's text export rounds each time
+    stamp (``%.8f`` at 25.6 kHz: 3.906e-05 and 3.907e-05 s), and the median step read
+    25601.6 Hz for 25600 (0.006 %, so the speed and every order were off).  The rate is
+    then the number with the fewest significant digits within what the column's own
+    rounding allows (its largest deviation from the grid, at both ends of the span):
+    25600, not 25600.00006; 12800, not 12800.000000002.
+    """
+    dt = np.diff(time)
+    if dt.size == 0 or not np.all(dt > 0):
+        raise IngestError(f"{what} is not strictly increasing")
+    span = float(time[-1] - time[0])
+    step = span / dt.size
+    deviation = float(np.max(np.abs(time - time[0] - step * np.arange(time.size))))
+    if deviation > MAX_GRID_DEVIATION * step:
+        raise IngestError(f"{what} is not uniformly sampled (steps {dt.min():.6g} to "
+                          f"{dt.max():.6g} s); resample it first")
+    rate = 1.0 / step
+    tolerance = rate * max(2.0 * deviation / span, 1e-9)
+    for digits in range(1, 17):
+        shortest = float(f"{rate:.{digits}g}")
+        if abs(shortest - rate) <= tolerance:
+            return shortest
+    return rate
 
 
 def _read_tdms(path: Path) -> tuple[dict[str, np.ndarray], float | None]:

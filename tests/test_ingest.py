@@ -234,3 +234,33 @@ def test_overwrite_replaces_only_a_dataset_folder(tmp_path, capsys):
     assert main([*argv, str(ds), "--overwrite"]) == 0
     assert not (ds / "notes.txt").exists() and (ds / "gearcm-folder.json").is_file()
     assert main([*argv, str(ds)]) == 2  # without --overwrite a non-empty folder is refused
+
+
+@pytest.mark.parametrize("decimals", [6, 8, 10])
+def test_a_csv_time_column_rounded_as_a_daq_writes_it_gives_the_true_rate(tmp_path, decimals):
+    """A DAQ's CSV export rounds its time stamps: at 25.6 kHz with 8 decimals the steps read
+    3.906e-05 and 3.907e-05 s, and the median step gave 25601.64 Hz (1200.08 rpm, records of
+    25602 samples); with 6 decimals the file was refused as "not uniformly sampled".  The
+    rate is the span's, to the precision the column holds."""
+    fs = 25600.0
+    t = np.arange(int(4 * fs)) / fs
+    x = np.sin(2 * np.pi * 500 * t)
+    tach = ((t * 20.0) % 1.0 < 0.05).astype(float)              # 1200 rpm
+    path = tmp_path / "daq.csv"
+    with open(path, "w") as f:
+        f.write("time_s,accel_y,tach\n")
+        for ti, xi, ki in zip(t, x, tach, strict=True):
+            f.write(f"{ti:.{decimals}f},{xi:.6f},{ki:.0f}\n")
+    rec = read_recording(path)
+    assert rec.fs_hz == fs
+    s = ingest([path], tmp_path / "ds", IngestOptions(teeth=Z, record_s=1.0))
+    assert s["records"] == 4 and s["fs_hz"] == [fs] and s["rpm"] == [1200.0] * 4
+
+
+def test_a_time_column_with_a_missing_sample_is_still_refused(tmp_path):
+    fs = 25600.0
+    t = np.delete(np.arange(int(fs)) / fs, 5000)
+    path = tmp_path / "gap.csv"
+    pd.DataFrame({"time_s": t, "accel_y": np.zeros(t.size)}).to_csv(path, index=False)
+    with pytest.raises(ValueError, match="not uniformly sampled"):
+        read_recording(path, IngestOptions(tach_channel=None, rpm=1000.0))
