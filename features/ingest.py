@@ -523,19 +523,18 @@ RECORDING_SCHEMA = {
 
 
 def _write_mcap(path: Path, labels: dict, chunk, info: dict, block: int = 1024) -> None:
-    from mcap.writer import CompressionType, IndexType, Writer
-
     from synth import __version__
     from synth.dataset.mcap_io import EPOCH_NS, PROTO_SCHEMA, WAVEFORM_BLOCK
+    from synth.dataset.mcap_writer import new_writer
 
     def dumps(obj) -> bytes:
         return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
 
     slot = (int(np.ceil(max(r[2].size / r[1].fs_hz for r in chunk))) + 1) * 10**9
     with open(path, "wb") as stream:
-        w = Writer(stream, compression=CompressionType.ZSTD, index_types=IndexType.ALL,
-                   use_chunking=True, use_statistics=True, use_summary_offsets=True,
-                   enable_crcs=True, enable_data_crcs=True)
+        # the writer of every gearcm MCAP file: its own (an attachment index with no
+        # attachments) failed `gearcm inspect --validate` and pymcap-cli doctor
+        w = new_writer(stream)
         w.start(profile="", library=f"gearcm {__version__}")
         s_rec = w.register_schema("gearcm.Recording", "jsonschema", dumps(RECORDING_SCHEMA))
         s_blk = w.register_schema("gearcm.WaveformBlock", "protobuf", PROTO_SCHEMA)

@@ -264,3 +264,18 @@ def test_a_time_column_with_a_missing_sample_is_still_refused(tmp_path):
     pd.DataFrame({"time_s": t, "accel_y": np.zeros(t.size)}).to_csv(path, index=False)
     with pytest.raises(ValueError, match="not uniformly sampled"):
         read_recording(path, IngestOptions(tach_channel=None, rpm=1000.0))
+
+
+def test_an_ingested_datasets_mcap_passes_validation(tables):
+    """`gearcm inspect D/mcap/part-00000.mcap --validate` of an ingested dataset failed:
+    "the SummaryOffset of the ATTACHMENT_INDEX group points to an empty group" (pymcap-cli
+    doctor: SUMMARY_OFFSET_WITHOUT_GROUP).  Ingest wrote with a writer of its own, not the
+    one of every other gearcm MCAP file."""
+    from synth.app.replay.validate import validate_mcap
+
+    root, _ = tables
+    shards = sorted(root.glob("ds-*/mcap/*.mcap"))
+    assert len(shards) == 2 * len(SUFFIX)
+    for shard in shards:
+        report = validate_mcap(shard)
+        assert report.ok, (shard, report.to_dict())
