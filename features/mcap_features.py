@@ -57,11 +57,14 @@ def _dumps(obj: object) -> bytes:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
 
 
-def feature_schema(labels: Sequence[str], names: Sequence[str]) -> dict:
-    """JSON schema of a ``gearcm.Features`` message with these label and feature fields."""
+def feature_schema(labels: Sequence[str], names: Sequence[str],
+                   text_labels: Sequence[str] = ()) -> dict:
+    """JSON schema of a ``gearcm.Features`` message with these label and feature fields;
+    ``text_labels``: labels whose values are text besides the usual ones (a dataset's
+    ``gearbox_id``, ``machine_id``, ``realised``, an ingested one's ``record_name``)."""
     props: dict[str, dict] = {}
     for k in labels:
-        if k in _STRING_LABELS:
+        if k in _STRING_LABELS or k in text_labels:
             props[k] = {"type": ["string", "null"]}
         elif k in ("scenario_index", "seed", "repeat", "n_samples"):
             props[k] = {"type": "integer"}
@@ -124,8 +127,11 @@ def write_features_mcap(path: str | Path, rows: Sequence[Mapping[str, object]],
     with open(path, "wb") as stream:
         writer = new_writer(stream)
         writer.start(profile="", library=f"gearcm {__version__}")
+        # the labels' types from their values: a realistic or multi-gearbox dataset's text
+        # labels typed as numbers failed `gearcm inspect --validate` on every message
+        text = [k for k in labels if any(isinstance(row.get(k), str) for row in rows)]
         schema = writer.register_schema(SCHEMA_NAME, "jsonschema",
-                                        _dumps(feature_schema(labels, names)))
+                                        _dumps(feature_schema(labels, names, text)))
         channel = writer.register_channel(FEATURES_TOPIC, "json", schema)
         writer.add_metadata(METADATA_NAME, {"info": json.dumps(
             info, sort_keys=True, separators=(",", ":"), allow_nan=False)})

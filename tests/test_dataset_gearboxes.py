@@ -112,3 +112,17 @@ def test_dataset_identity_names_every_gearbox_table(made):
     manifest = json.loads((made / "ds" / "manifest.json").read_text())
     assert manifest["identity"]["calibration_hash"] == provenance(spec)["calibration_hash"]
     assert provenance()["calibration_hash"].startswith("rigid:")
+
+
+def test_the_feature_mcap_of_a_multi_gearbox_dataset_passes_validation(made):
+    """`gearcm inspect F/mcap/part-00000.mcap --validate` failed on every message of a
+    dataset with gearboxes (or realism): the schema typed `gearbox_id` and `gearbox_hash`
+    (and `machine_id`, `realised`) as numbers."""
+    from synth.app.replay.validate import validate_mcap
+
+    shards = sorted((made / "ft" / "mcap").glob("*.mcap"))
+    assert shards
+    for shard in shards:
+        report = validate_mcap(shard)
+        assert report.ok, report.summary_lines()
+        assert report.json_validated > 0

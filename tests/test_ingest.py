@@ -279,3 +279,16 @@ def test_an_ingested_datasets_mcap_passes_validation(tables):
     for shard in shards:
         report = validate_mcap(shard)
         assert report.ok, (shard, report.to_dict())
+
+
+def test_an_ingested_feature_tables_mcap_passes_validation(tables):
+    """The `/features` messages of an ingested dataset carry `record_name` (text), which the
+    schema typed as a number: every message failed `gearcm inspect --validate`."""
+    from synth.app.replay.validate import validate_mcap
+
+    root, _ = tables
+    shards = sorted(root.glob("ft-*/mcap/*.mcap"))
+    assert len(shards) == 2 * len(SUFFIX)
+    for shard in shards:
+        report = validate_mcap(shard)
+        assert report.ok, (shard, report.to_dict())
