@@ -46,3 +46,10 @@ ENV_PRESETS = ("default", "cheap-inspection", "noisy-sensor", "varying-duty", "w
                "realistic")
 #: Which healthy records of a table are the baseline (:func:`learn.baseline.split_baseline`).
 BASELINE_SELECTIONS = ("auto", "repeat0", "one", "all")
+
+
+def scored_snr(goal: dict) -> str:
+    """The SNR a domain-shift report's goal scores were read at (its ``goal``: ``"20 dB"``,
+    or every SNR of a table with no scored record at the goal's); reports written before
+    the field existed were read at the goal's SNR."""
+    return goal.get("scored_at") or f"{goal['snr_db']:g} dB"

@@ -52,6 +52,7 @@ import numpy as np
 import pandas as pd
 
 from learn.baseline import HealthyBaseline, resolve_selection, split_baseline
+from learn.choices import scored_snr
 from learn.data import SeverityBins, condition_values, severity_target
 from learn.models import train
 from learn.splits import (
@@ -412,11 +413,24 @@ def run_split(table: pd.DataFrame, baseline_all: pd.DataFrame, split, *,
 
 
 def _snr_mask(table: pd.DataFrame, snr_db: float) -> np.ndarray:
+    """The records at ``snr_db``; every record when none is (a table without the column,
+    or recorded at other SNRs: :func:`scored_snr` then says so)."""
     if "snr_db" not in table.columns:
         return np.ones(len(table), bool)
     v = condition_values(table, "snr_db")
     m = np.isclose(v, snr_db)
     return m if m.any() else np.ones(len(table), bool)
+
+
+def _scored_at(table: pd.DataFrame, snr_db: float) -> str:
+    """Where the goal's scores are read: ``"20 dB"``, or every SNR when no scored record is
+    at the goal's (:func:`_snr_mask`; :func:`learn.choices.scored_snr` reads it).  A table
+    of 25 dB records was scored on all of them while the console, the report and the
+    figure said "at 20 dB"."""
+    if "snr_db" in table.columns and np.isclose(condition_values(table, "snr_db"),
+                                                snr_db).any():
+        return f"{snr_db:g} dB"
+    return f"every SNR of the table (no scored record at {snr_db:g} dB)"
 
 
 def domain_shift(table: pd.DataFrame, *, splits=None, recipes=RECIPES,
@@ -463,6 +477,7 @@ def domain_shift(table: pd.DataFrame, *, splits=None, recipes=RECIPES,
               "n_baseline": int(len(baseline_all)),
               "baseline_select": resolve_selection(table, baseline_select),
               "baseline_scope": scope, "goal": {"macro_f1": GOAL_F1, "snr_db": goal_snr_db,
+                                                "scored_at": _scored_at(scored, goal_snr_db),
                                                 "pipeline_over_rf": 0.03, "auc_20pct": 0.95},
               "interval": "95 % percentile bootstrap over operating-condition groups "
                           f"(split_group), {N_BOOT} resamples", "splits": {}}
@@ -876,7 +891,7 @@ def plot_shift(report: dict, path: str | Path) -> Path:
                    label=f"chance (uniform guess) 1/{report['n_classes']}")
     ax.set_xticks(x, groups, fontsize=8)
     ax.set_ylim(0, 1.05)
-    ax.set_ylabel(f"macro-F1 at {goal['snr_db']:g} dB (held out)")
+    ax.set_ylabel(f"macro-F1 at {scored_snr(goal)} (held out)", fontsize=8)
     ax.set_title("Domain shift: held-out conditions (95 % CI over operating points)",
                  fontsize=8)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
@@ -936,7 +951,7 @@ def shift_markdown(report: dict) -> str:
              f"{report['interval']}.  Goal: macro-F1 ≥ {goal['macro_f1']} at "
              f"{goal['snr_db']:g} dB on every split.", "",
              "| split | " + " | ".join(f"{n} macro-F1 [95 % CI]" for n in names)
-             + f" | {names[0]} at {goal['snr_db']:g} dB | MAE [%] | out of envelope | goal |",
+             + f" | {names[0]} at {scored_snr(goal)} | MAE [%] | out of envelope | goal |",
              "|---" * (len(names) + 5) + "|"]
     for name, e in report["splits"].items():
         if "skipped" in e:
@@ -962,7 +977,7 @@ def shift_markdown(report: dict) -> str:
             f"(goal ≥ +{goal['pipeline_over_rf']})."]
         if po.get("auc_vs_healthy"):
             lines += ["", f"AUC healthy vs each level ({names[0]}, held out, "
-                      f"{goal['snr_db']:g} dB): " + ", ".join(
+                      f"{scored_snr(goal)}): " + ", ".join(
                           f"{r['level_pct']:g} %: {r['auc']:.3f} [{r['auc_ci95'][0]:.3f}, "
                           f"{r['auc_ci95'][1]:.3f}]" for r in po["auc_vs_healthy"])]
     if report.get("detector"):

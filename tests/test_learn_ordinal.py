@@ -188,3 +188,24 @@ def test_shared_fits_are_made_once_and_change_no_number():
     assert m == q
     # only the first recipe regresses the level (its MAE is the one reported)
     assert m["pipeline"]["mae_pct"] is not None and m["plain RF"]["mae_pct"] is None
+
+
+def test_a_table_without_records_at_the_goal_snr_says_where_it_was_scored():
+    """A user's 25 dB dataset was scored on every record (the goal's 20 dB has none) while
+    the console, report.md and the figure said "macro-F1 ... at 20 dB"."""
+    from learn.commands.evaluate import shift_summary
+    from learn.shift import shift_markdown
+
+    df = feature_table(rpm=(700, 1000, 1300), snr_db=(25.0,), repeats=2, nuisance=3.0,
+                       offset=1.0, sigma=0.01, n_noise=0).drop(columns=["speed_hz", "load"])
+    recipes = (Recipe("pipeline", "rf", "baseline", True), Recipe("plain RF", "rf"))
+    rep = domain_shift(df, recipes=recipes, splits=["speed"])
+    assert rep["goal"]["snr_db"] == 20.0        # the goal stays the goal
+    where = "every SNR of the table (no scored record at 20 dB)"
+    assert rep["goal"]["scored_at"] == where
+    rep["files"] = {"markdown": "r.md", "figure": "s.png", "report": "r.json"}
+    text = "\n".join(shift_summary(rep)) + shift_markdown(rep)
+    assert "at 20 dB [95 % CI]" not in text and f"at {where} [95 % CI]" in text
+    assert f"pipeline at {where}" in text        # the report's column
+    at_goal = domain_shift(df.assign(snr_db=20.0), recipes=recipes, splits=["speed"])
+    assert at_goal["goal"]["scored_at"] == "20 dB"

@@ -26,7 +26,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from learn.choices import BASELINE_SELECTIONS, SPLIT_NAMES
+from learn.choices import BASELINE_SELECTIONS, SPLIT_NAMES, scored_snr
 from synth.app.cli import UserError, non_negative_int
 from synth.app.progress import progress_bar
 
@@ -348,7 +348,7 @@ def shift_summary(report: dict) -> list[str]:
     names = [r["name"] for r in report["recipes"]]
     lines = [f"{names[0]} on {report['n_scored']} scored records ({report['n_baseline']} "
              f"baseline records, never scored); macro-F1 on held-out conditions at "
-             f"{report['goal']['snr_db']:g} dB [95 % CI], then the contrasts:"]
+             f"{scored_snr(report['goal'])} [95 % CI], then the contrasts:"]
     lines += [split_line(name, h) for name, h in headline(report).items()]
     po = report.get("pooled")
     if po:
@@ -356,7 +356,7 @@ def shift_summary(report: dict) -> list[str]:
         lines.append(f"{d['what']} pooled: {d['macro_f1']:+.3f} [{d['ci95'][0]:+.3f}, "
                      f"{d['ci95'][1]:+.3f}]")
         lines.append("AUC healthy vs each level (held out, "
-                     f"{report['goal']['snr_db']:g} dB): {_aucs(po['auc_vs_healthy'])}")
+                     f"{scored_snr(report['goal'])}): {_aucs(po['auc_vs_healthy'])}")
     if report.get("detector"):
         det = report["detector"]
         lines.append(f"AUC of the detection statistic {det['statistic']} (no training): "

@@ -30,7 +30,7 @@ import json
 import time
 from pathlib import Path
 
-from learn.choices import TWIN_SETS
+from learn.choices import TWIN_SETS, scored_snr
 from learn.commands.evaluate import headline, split_line
 from synth.app.cli import UserError
 from synth.app.progress import progress_bar
@@ -258,6 +258,7 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
                "scored_records": report["n_scored"], "features": feats["features"],
                "model_kind": kind, "feature_set": feature_set,
                "goal": {"macro_f1": GOAL_F1, "snr_db": DEFAULT_SNR_DB,
+                        "scored_at": report["goal"].get("scored_at"),
                         "pipeline_over_rf": GOAL_OVER_RF, "auc_20pct": GOAL_AUC_20},
                "scores": headline(report), "times_s": times, "files": files}
     summary["files"]["report"] = str(_write_summary(summary, report, out))
@@ -368,7 +369,7 @@ def console_summary(summary: dict) -> list[str]:
     goal = summary["goal"]
     lines = [f"{summary['records']} records, {summary['features']} features, pipeline "
              f"{summary['model_kind']} (baseline-referenced); macro-F1 on held-out conditions "
-             f"at {goal['snr_db']:g} dB [95 % CI], then the contrasts:"]
+             f"at {scored_snr(goal)} [95 % CI], then the contrasts:"]
     verdicts = []
     for name, h in summary["scores"].items():
         lines.append(split_line(name, h))
@@ -379,7 +380,7 @@ def console_summary(summary: dict) -> list[str]:
                      "split was possible")
     else:
         lines.append(f"goal (macro-F1 >= {goal['macro_f1']} on every split at "
-                     f"{goal['snr_db']:g} dB): " + ("met" if all(verdicts) else "NOT met"))
+                     f"{scored_snr(goal)}): " + ("met" if all(verdicts) else "NOT met"))
     po = summary["scores"].get("pooled")
     if po:
         lines.append(f"pipeline - plain RF pooled: {po['over_plain_rf']:+.3f} (goal >= "
