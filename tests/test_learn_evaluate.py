@@ -213,3 +213,22 @@ def test_evaluate_reruns_into_its_own_report_folder(tmp_path, capsys):
     out = capsys.readouterr().out
     # the console names the figure by its path (the report's own link is relative)
     assert f"figure {report / 'shift.png'}" in out and f"report: {report / 'report.md'}" in out
+
+
+def test_train_says_when_a_class_has_no_training_record(tmp_path, capsys):
+    """One healthy record per operating point (one crack angle, no repeats) and --mode
+    baseline: every healthy record became the baseline, the model trained on no healthy
+    record and can never say "healthy", and only `classes_present` in the JSON said so."""
+    df = feature_table(rpm=(800, 1000, 1200), levels_pct=(0, 20, 40), repeats=1)
+    df.to_parquet(tmp_path / "features.parquet")
+    argv = ["train", str(tmp_path / "features.parquet"), "--levels", "0", "20", "40",
+            "--no-search", "--model", "logreg"]
+    assert main([*argv, "--out", str(tmp_path / "b"), "--mode", "baseline", "--json"]) == 0
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert out["classes_absent"] == ["0 %"] and out["baseline_records"] == 3
+    warning = captured.err.strip().splitlines()
+    assert len(warning) == 1 and warning[0].startswith("gearcm train: warning: ")
+    assert "class 0 %" in warning[0] and "baseline" in warning[0]
+    assert main([*argv, "--out", str(tmp_path / "p")]) == 0     # every class trained on
+    assert "warning" not in capsys.readouterr().err

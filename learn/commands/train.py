@@ -140,12 +140,30 @@ def train_features(features: str | Path, out: str | Path, *, kind: str = DEFAULT
             "baseline_records": None if baseline is None else int(len(baseline)),
             "classes": bins.names,
             "classes_present": [bins.names[c] for c in info["classes_present"]],
+            "classes_absent": [n for c, n in enumerate(bins.names)
+                               if c not in info["classes_present"]],
             "seen_conditions": info["seen_conditions"], "search": info["search"],
             "group_by": info["group_by"],
             "classifier_params": info.get("classifier_params"),
             "inner_cv_macro_f1": info.get("classifier_inner_macro_f1"),
             "regressor_params": info.get("regressor_params"),
             "inner_cv_mae_pct": info.get("regressor_inner_mae_pct")}
+
+
+def absent_classes_warning(summary: dict) -> str:
+    """The line ``gearcm train`` prints when a class has no training record.  A baseline-mode
+    model on a table with one healthy record per machine and operating point (one crack
+    angle, no repeats) trained on no healthy record, so it never says "healthy", and only
+    ``classes_present`` in the JSON said so."""
+    absent = summary["classes_absent"]
+    line = (f"gearcm train: warning: no training record in class{'es' if len(absent) > 1 else ''}"
+            f" {', '.join(absent)}: the model never predicts {'them' if len(absent) > 1 else 'it'}")
+    healthy = summary["classes"][0]
+    if summary["mode"] == "baseline" and healthy in absent and summary["baseline_records"]:
+        line += (f"; every healthy record ({summary['baseline_records']}) is the machines' "
+                 "baseline, which is never trained on: record a second healthy record per "
+                 "machine and operating point (a repeat, another crack angle's) to train on")
+    return line
 
 
 def _twin_of(twin_spec, feature_set: str, mode: str):
@@ -183,6 +201,10 @@ def run(args: argparse.Namespace) -> dict:
                                                        unit="fit"))
     except InputError:  # bad input; any other error is a bug the CLI reports as one
         raise
+    if summary["classes_absent"]:
+        # a model that never saw a class never predicts it: on the console whatever the
+        # output format, as predict's baseline warning (stderr)
+        print(absent_classes_warning(summary), file=sys.stderr)
     if summary["dropped_nan_features"]:
         print(f"gearcm train: left out {len(summary['dropped_nan_features'])} feature columns "
               f"holding NaN or infinite values: {', '.join(summary['dropped_nan_features'])}",
