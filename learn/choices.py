@@ -19,7 +19,7 @@ MODES = ("plain", "baseline")
 #: the records (learn.baseline.NOISE_FEATURES, tables with ``ord_tsa_noise``).
 #: ``resid-snr`` (baseline mode only): the residual of the record's TSA against the baseline's
 #: and over the noise (the ``b_*`` features of learn.baseline) without the referenced record
-#: statistics (``bz_*``, ``br_*``) of ``core`` (gearcm run's pipeline; README, Learning).
+#: statistics (``bz_*``, ``br_*``) of ``core`` (gearcm run's pipeline until 2026-12-18).
 #: ``resid-snr-stiffness``: ``resid-snr`` and the residual over the baseline's
 #: load-proportional part (learn.baseline.STIFFNESS_FEATURES; measured, not the default).
 #: ``resid-snr-twin``: ``resid-snr`` and the same residual against a simulated twin's
@@ -34,6 +34,11 @@ MODES = ("plain", "baseline")
 #: stores the twin as ``resid-snr-twin`` does; measured, not the default).
 FEATURE_SETS = ("all", "order", "core", "core-snr", "resid-snr", "resid-snr-stiffness",
                 "resid-snr-twin", "resid-path", "resid-path-twin", "raw")
+#: gearcm run's pipeline (learn.commands.run, README Learning): its model kind and feature
+#: set, here so that `gearcm train --help` names the pipeline it is (it named resid-snr,
+#: the pipeline before).
+RUN_MODEL_KIND = "rf-balanced"
+RUN_FEATURE_SET = "resid-path"
 #: Feature sets that read each record's simulated-twin profile (learn.twin; the model stores
 #: the twin's description: gearcm run builds it from the spec, gearcm train --twin-spec).
 TWIN_SETS = ("resid-snr-twin", "resid-path-twin")

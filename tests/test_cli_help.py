@@ -90,3 +90,16 @@ def test_version(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["--version"])
     assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"gearcm {__version__}"
+
+
+def test_train_help_names_the_pipeline_gearcm_run_trains():
+    """`gearcm train --help` called resid-snr "gearcm run's pipeline" after run had moved to
+    resid-path: a user reproducing the main job's model by hand trained the one before."""
+    from learn.commands import run
+
+    parser = _command_parser(["train"])
+    text = next(a.help for a in parser._actions if "--feature-set" in a.option_strings)
+    assert (f"gearcm run's pipeline is --mode baseline --feature-set {run.FEATURE_SET} "
+            f"--model {run.DEFAULT_KIND}") in text
+    run_parser = _command_parser(["run"])
+    assert run_parser.get_default("feature_set") == run.FEATURE_SET

@@ -30,7 +30,7 @@ import json
 import time
 from pathlib import Path
 
-from learn.choices import TWIN_SETS, scored_snr
+from learn.choices import RUN_FEATURE_SET, RUN_MODEL_KIND, TWIN_SETS, scored_snr
 from learn.commands.evaluate import headline, split_line
 from synth.app.cli import UserError
 from synth.app.progress import progress_bar
@@ -43,7 +43,7 @@ HELP = "the main job: generate a realistic dataset, extract features, train, eva
        "unseen conditions (domain shift), write a report"
 #: The pipeline's model kind (the shift report's recipe): a RandomForest with balanced class
 #: weights and leaves of at least 3 records.
-DEFAULT_KIND = "rf-balanced"
+DEFAULT_KIND = RUN_MODEL_KIND
 #: The pipeline's features: the residual of each record's TSA against the machine's
 #: baseline, over the noise measured in the record, its shape, and each mesh-harmonic band's
 #: residual over the machine's own baseline in that band read without the path as weights
@@ -52,7 +52,7 @@ DEFAULT_KIND = "rf-balanced"
 #: pipeline before; ``rf`` on ``core-snr`` before that), paired on four dataset seeds
 #: (20261217-20, the last one not screened): pooled better on each, the machine and
 #: transfer-path splits better on average (README, Learning).
-FEATURE_SET = "resid-path"
+FEATURE_SET = RUN_FEATURE_SET
 #: Feature sets ``--feature-set`` offers (variants of the pipeline's residual design;
 #: ``resid-snr-twin`` and ``resid-path-twin`` add each record's simulated-twin profile to the
 #: table, learn.twin).

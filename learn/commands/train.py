@@ -21,6 +21,8 @@ from learn.choices import (
     FEATURE_SETS,
     MODEL_KINDS,
     MODES,
+    RUN_FEATURE_SET,
+    RUN_MODEL_KIND,
 )
 from synth.app.cli import non_negative_int, options_in_errors
 from synth.app.progress import progress_bar
@@ -77,9 +79,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--feature-set", choices=FEATURE_SETS, default="all",
                         help="all feature columns, the order-domain ones (order), the raw "
                              "statistics (raw: rms, kurtosis, crest factor, skewness); with "
-                             "--mode baseline also core, core-snr and resid-snr (the TSA's "
-                             "residual against the baseline and over the record's noise: "
-                             "gearcm run's pipeline, with --model rf-balanced); "
+                             "--mode baseline also core, core-snr, resid-snr (the TSA's "
+                             "residual against the baseline and over the record's noise) and "
+                             "its variants; gearcm run's pipeline is --mode baseline "
+                             f"--feature-set {RUN_FEATURE_SET} --model {RUN_MODEL_KIND}; "
                              "default %(default)s")
     parser.add_argument("--twin-spec", type=Path, default=None, metavar="SPEC",
                         help="--feature-set resid-snr-twin / resid-path-twin: the dataset "

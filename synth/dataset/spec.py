@@ -35,7 +35,8 @@ TOML layout (every key is optional except where noted; see
     [model]                      # model choices for every record of the dataset
     body = "elastic"             # elastic | rigid: the gear body (--body; rigid: the paper's)
     crack_mouth = "auto"         # auto | on | off: the crack-mouth compliance term of the
-                                 # limiting lines (--crack-mouth; auto = on for mll)
+                                 # limiting lines (--crack-mouth; auto = off, the lines as
+                                 # published)
 
     gearbox = "paper"            # optional, a top-level key before the tables: a preset
                                  # name or a .toml file inside the spec's folder, a list
