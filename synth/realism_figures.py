@@ -54,8 +54,16 @@ def _spectrum(x: np.ndarray, fs: float):
     return np.fft.rfftfreq(x.size, 1 / fs), np.abs(np.fft.rfft(x * w)) * 2 / w.sum()
 
 
-def comparison_figure(cases: dict, fs: float, teeth: int, path) -> None:
-    """``cases``: label → (ideal signal, ideal tach times, realistic signal, realistic tach)."""
+#: How the ideal record's quantity (:data:`synth.dynamics.QUANTITIES`) is named in the legend.
+IDEAL_NAMES = {"pinion_accel": "pinion ÿ1", "gear_accel": "gear ÿ2",
+               "transmission_error": "transmission error", "mesh_force": "mesh force"}
+
+
+def comparison_figure(cases: dict, fs: float, teeth: int, path,
+                      quantity: str = "pinion_accel") -> None:
+    """``cases``: label → (ideal signal, ideal tach times, realistic signal, realistic tach);
+    ``quantity``: what the ideal signal is (the gearbox's sensor: a gear-side accelerometer's
+    ideal trace was labelled the pinion's)."""
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(len(cases), 3, figsize=(15, 3.6 * len(cases)), squeeze=False)
@@ -64,7 +72,7 @@ def comparison_figure(cases: dict, fs: float, teeth: int, path) -> None:
         n = min(xi.size, int(0.12 * fs))
         t = np.arange(n) / fs
         ax[0].plot(t, xr[:n], lw=0.6, label="realistic (housing)")
-        ax[0].plot(t, xi[:n], lw=0.6, label="ideal (pinion ÿ1)")
+        ax[0].plot(t, xi[:n], lw=0.6, label=f"ideal ({IDEAL_NAMES.get(quantity, quantity)})")
         ax[0].set(xlabel="time [s]", ylabel="acceleration [m/s²]", title=f"{label}: time")
         ax[0].legend(fontsize=8)
         for x, name in ((xr, "realistic"), (xi, "ideal")):

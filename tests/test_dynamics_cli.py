@@ -141,3 +141,27 @@ def test_dominant_harmonic_against_the_paper(tmp_path, capsys):
                              "--crack-level", "0", "--no-figure", "--out", str(tmp_path / "b")])
     got = {s["rpm"]: s["dominant_mesh_harmonic"] for s in out["scenarios"] + out2["scenarios"]}
     assert got == {850.0: 5, 1000.0: 3, 1400.0: 2}
+
+
+def test_realism_figure_names_the_gearboxs_own_sensor(tmp_path, capsys, monkeypatch):
+    """`gearcm simulate --gearbox MINE --realism ...` with the accelerometer on the gear: the
+    ideal trace of realism.png (the gear's acceleration) was labelled "ideal (pinion ÿ1)"."""
+    import synth.realism_figures as figures
+
+    assert main(["gearbox", "show", "wu2008"]) == 0
+    text = capsys.readouterr().out
+    assert 'body = "pinion"' in text
+    box = tmp_path / "gear_side.toml"
+    box.write_text(text.replace('body = "pinion"', 'body = "gear"'))
+    legends = []
+
+    def keep(fig, path, **kw):
+        legends.extend(t.get_text() for ax in fig.axes if ax.get_legend()
+                       for t in ax.get_legend().get_texts())
+        raise KeyboardInterrupt     # the figure is what this test reads: skip the run-up
+
+    monkeypatch.setattr(figures, "save_figure", keep)
+    assert main(["simulate", "--gearbox", str(box), "--realism", "test-bench",
+                 "--limiting-line", "straight", "--crack-level", "0", "30", "--duration", "0.2",
+                 "--out", str(tmp_path / "sim")]) == 130
+    assert "ideal (gear ÿ2)" in legends and "ideal (pinion ÿ1)" not in legends

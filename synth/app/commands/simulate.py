@@ -358,7 +358,7 @@ def _realism_figures(res, args, out: Path) -> dict:
         cases[label] = (ideal.record.waveforms[req.channel], ideal.tach_times,
                         real.record.waveforms["accel_y"], real.tach_times)
     teeth = res["pair"].pinion.teeth
-    comparison_figure(cases, args.fs, teeth, out / "realism.png")
+    comparison_figure(cases, args.fs, teeth, out / "realism.png", quantity=first[0].quantity)
     base = read_realism(args.realism)
     values = {k: dict(v) for k, v in base.values.items()}
     values.setdefault("operating", {}).update({"profile": "ramp",
