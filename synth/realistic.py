@@ -413,6 +413,31 @@ class ContactLossWarning(RuntimeWarning):
     """A realistic record whose teeth separate (mesh force < 0) was kept linear."""
 
 
+class AdcClippingWarning(RuntimeWarning):
+    """A realistic record's channel exceeded the ADC's full scale on more than
+    :data:`CLIPPING_WARN_FRACTION` of its samples (docs/realism.md §6.3)."""
+
+
+#: Share of a channel's samples beyond the ADC's full scale above which a record is
+#: flagged: a DAQ shows any overload; a few samples (the shipped test-bench at 1500 rpm
+#: clips up to 2e-4 of them) leave the features as they are, 5-11 % (a 25:50 rig at
+#: 25-40 N m, ±100 g) is what the features then read.
+CLIPPING_WARN_FRACTION = 1e-3
+
+
+def _warn_clipping(channel: str, fraction: float) -> None:
+    """One text for every record (shown once per command), the share in the metadata."""
+    if fraction > CLIPPING_WARN_FRACTION:
+        import warnings
+
+        warnings.warn(AdcClippingWarning(
+            f"the ADC clipped more than {CLIPPING_WARN_FRACTION:.1%} of the samples of "
+            f"{channel} in some records (the signal exceeds the full scale of [realism."
+            "transfer] adc_range_v at sensitivity_mv_per_g): their features read the "
+            f"clipping; each record's share is its realised realism.{channel}."
+            "clipped_fraction"), stacklevel=3)
+
+
 def _contact_loss(prep: _Prepared, force: np.ndarray, steady: bool,
                   kept: list | None = None, separated: str | None = None) -> str:
     """What to do with a record whose linear mesh force ``force`` [N] goes negative:
@@ -570,6 +595,7 @@ def _finish(prep: _Prepared, realism: RealismSpec, response, transient=None,
             meta[f"realism.{ch.name}.gear_power_ms2sq"] = float(gear_power(gear))
         x, info = digitise(ch, x, fs)
         meta[f"realism.{ch.name}.clipped_fraction"] = info["clipped_fraction"]
+        _warn_clipping(ch.name, info["clipped_fraction"])
         waveforms[ch.name] = x.astype(np.float32)
         units[ch.name] = "m/s^2"
     waveforms["tach"] = tachometer_signal(tt, fs, n, width).astype(np.float32)

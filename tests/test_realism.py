@@ -384,3 +384,26 @@ def test_sensor_placement_sets_the_bearing_of_the_first_channel():
     meta = run_chain([req])[0].record.metadata
     assert meta["realism.transfer.ch1.bearing"] == "gear"
     assert 0.1 <= meta["realism.transfer.ch1.far_bearing_ratio"] <= 0.5
+
+
+def test_a_record_clipped_by_the_adc_is_flagged():
+    """My 25:50 rig at 25-40 N m drove the simulated ±100 g ADC into clipping on 2-11 % of
+    the samples of every record of one machine, and nothing said so (only the realised
+    realism.accel_y.clipped_fraction).  A record beyond 0.1 % is warned, one text for all."""
+    import warnings
+
+    from synth.realistic import CLIPPING_WARN_FRACTION, AdcClippingWarning
+
+    small = parse_realism({"transfer": {"adc_range_v": 0.05}})     # ±0.5 g at 100 mV/g
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rec = run_chain([RecordRequest(rpm=1000.0, seed=3, realism=small)])[0].record
+    clipped = rec.metadata["realism.accel_y.clipped_fraction"]
+    assert clipped > CLIPPING_WARN_FRACTION
+    flagged = [w for w in caught if issubclass(w.category, AdcClippingWarning)]
+    assert len(flagged) == 1 and "adc_range_v" in str(flagged[0].message)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rec = run_chain([RecordRequest(rpm=1000.0, seed=3, realism=parse_realism({}))])[0]
+    assert rec.record.metadata["realism.accel_y.clipped_fraction"] <= CLIPPING_WARN_FRACTION
+    assert not [w for w in caught if issubclass(w.category, AdcClippingWarning)]
