@@ -165,3 +165,22 @@ def test_realism_figure_names_the_gearboxs_own_sensor(tmp_path, capsys, monkeypa
                  "--limiting-line", "straight", "--crack-level", "0", "30", "--duration", "0.2",
                  "--out", str(tmp_path / "sim")]) == 130
     assert "ideal (gear ÿ2)" in legends and "ideal (pinion ÿ1)" not in legends
+
+
+def test_response_figure_shows_a_few_revolutions(tmp_path, capsys, monkeypatch):
+    """response.png drew the whole record (1 s at 1000 rpm: ~400 mesh periods in 500 pixels,
+    a solid band), so the crack's once-per-revolution pulse the docs point to in it
+    (docs/dynamics.md §5, "as in Fig. 19") could not be seen.  It draws 3 revolutions."""
+    import synth.app.commands.simulate as simulate
+
+    spans = []
+
+    def keep(fig, path):
+        spans.extend(ax.get_xlim()[1] for ax in fig.axes if "time" in ax.get_xlabel())
+
+    monkeypatch.setattr(simulate, "_save", keep)
+    assert main(["simulate", "--rpm", "1000", "--duration", "1.0", "--crack-level", "0", "50",
+                 "--limiting-line", "straight", "--out", str(tmp_path)]) == 0
+    revolution = 60.0 / 1000
+    assert len(spans) == 2
+    assert all(2.9 * revolution < s < 3.1 * revolution for s in spans), spans

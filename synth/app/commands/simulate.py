@@ -285,6 +285,10 @@ def _save(fig, path: Path) -> None:
     save_figure(fig, path, dpi=120)
 
 
+#: Pinion revolutions of the time record in response.png.
+RESPONSE_REVOLUTIONS = 3
+
+
 def _response_figure(res, args, path: Path) -> None:
     import matplotlib
     import numpy as np
@@ -295,12 +299,17 @@ def _response_figure(res, args, path: Path) -> None:
     rpm0 = res["rpms"][0]
     rows = [r for r in res["rows"] if r["rpm"] == rpm0]
     fig, axes = plt.subplots(len(rows), 2, figsize=(11, 2.6 * len(rows)), squeeze=False)
+    # a few revolutions, not the whole record: 1 s at 1000 rpm is ~400 mesh periods in
+    # 500 pixels, a solid band in which the crack's once-per-revolution pulse was invisible
+    n = min(rows[0]["signal"].size, int(round(RESPONSE_REVOLUTIONS * 60.0 / rpm0 * args.fs)))
     for ax, r in zip(axes, rows, strict=True):
-        t = np.arange(r["signal"].size) / args.fs
-        ax[0].plot(t, r["signal"], lw=0.5)
+        t = np.arange(n) / args.fs
+        ax[0].plot(t, r["signal"][:n], lw=0.5)
         for tp in r["tach_times"]:
-            ax[0].axvline(tp, color="0.7", lw=0.5, zorder=0)
-        ax[0].set_xlabel("time [s]")
+            if tp <= t[-1]:
+                ax[0].axvline(tp, color="0.7", lw=0.5, zorder=0)
+        ax[0].set_xlim(0, t[-1])
+        ax[0].set_xlabel(f"time [s] (the first {n / args.fs * rpm0 / 60:.3g} revolutions)")
         ax[0].set_ylabel(f"{args.quantity} [{r['unit']}]")
         label = "healthy" if r["crack_level"] == 0 else f"{r['crack_level']:g} % crack"
         ax[0].set_title(f"{label}, {rpm0:g} rpm (grey: tachometer)")
