@@ -424,3 +424,21 @@ def test_cli_env_evaluate_json(tmp_path, capsys):
         assert p["ci95"][0] <= p["mean_return"] <= p["ci95"][1]
     assert "value_of_information" in out and "gap_closed" in out
     assert main(["env", "evaluate", "--episodes", "1"]) == 2
+
+
+def test_cli_env_refuses_the_other_actions_options(tmp_path, capsys):
+    """`gearcm env evaluate --out D` ran the whole study and wrote nothing to D (--out is
+    train's policy folder): an option silently ignored.  Each action now refuses the
+    other's file options, before any work."""
+    from synth.app.cli import main
+
+    small = ["--episodes", "2", "--tune-episodes", "1", "--episode-steps", "5", "--no-oracle",
+             "--rpm", "1000", "--torque", "10", "--duration", "0.2", "--fs", "12800",
+             "--surface-step", "25", "--surface-repeats", "2", "--cache-dir", str(tmp_path)]
+    assert main(["env", "evaluate", *small, "--out", str(tmp_path / "P")]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "writes no files" in err
+    assert not (tmp_path / "P").exists()
+    assert main(["env", "train", "--learned", str(tmp_path / "p.npz"),
+                 "--out", str(tmp_path / "P")]) == 2
+    assert "--learned goes with gearcm env evaluate" in capsys.readouterr().err

@@ -201,6 +201,13 @@ def run(args: argparse.Namespace) -> dict:
         raise UserError(f"--episodes must be >= 2 for a confidence interval, got {args.episodes}")
     if args.tune_episodes < 1:
         raise UserError(f"--tune-episodes must be >= 1, got {args.tune_episodes}")
+    if args.action == "evaluate" and args.out is not None:
+        # it was ignored: the user looked for files that never came
+        raise UserError("--out is gearcm env train's policy folder; gearcm env evaluate "
+                        "writes no files (it prints its study; --json for one JSON object)")
+    if args.action == "train" and args.learned is not None:
+        raise UserError("--learned goes with gearcm env evaluate (the policy to score); "
+                        "gearcm env train writes one to --out")
     args._model = None
     presets = list(PRESETS) if args.preset == "all" else [args.preset]
     if args.action == "train":
