@@ -67,6 +67,8 @@ def test_main_job_quick(tmp_path):
     report = (out / "report.md").read_text()
     assert "## Headline" in report and "| speed |" in report and "| angle |" in report
     assert "| pooled |" in report and "shift.png" in report
+    # the run's own design, not the shipped spec's words (0-50 % in six classes)
+    assert "pinion acceleration" in report and "crack levels 0-50 % in 2 classes" in report
     for key in ("dataset", "features", "model", "report", "figure", "detectability"):
         assert (tmp_path / summary["files"][key]).exists(), key
     assert json.loads((out / "report.json").read_text())["records"] == 16
@@ -201,3 +203,15 @@ def test_run_refuses_a_users_file_before_the_work(tmp_path, monkeypatch, capsys)
     err = capsys.readouterr().err
     assert "shift.png" in err and "did not write" in err
     assert (folder / "evaluation" / "shift.png").read_text() == "mine\n"
+
+
+def test_run_report_names_its_own_sensor_and_levels():
+    """My run (a gear-side accelerometer, cracks 0-30 %) read "pinion acceleration ... crack
+    levels 0-50 % in six classes" in its report.md, the shipped spec's words."""
+    from learn.commands.run import _levels_text, _signal_text
+
+    mine = {"sensors": ["gear"], "crack_levels_pct": [0.0, 15.0, 30.0]}
+    assert _signal_text(mine).startswith("gear acceleration")
+    assert _levels_text(mine, {"n_classes": 3}) == "crack levels 0-30 % in 3 classes"
+    assert _signal_text({}).startswith("pinion acceleration")       # a summary from before
+

@@ -255,6 +255,8 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     summary = {"spec": str(spec), "gearboxes": [g.id for g in spec_obj.gearboxes] or ["paper"],
                "realism": spec_obj.config.get("realism", {"ideal": True}),
                "records": data["scenarios"], "baseline_records": report["n_baseline"],
+               "sensors": sorted({g.sensor.body for g in spec_obj.gearboxes}) or ["pinion"],
+               "crack_levels_pct": sorted({float(v) for v in table["crack_level_pct"]}),
                "scored_records": report["n_scored"], "features": feats["features"],
                "model_kind": kind, "feature_set": feature_set,
                "goal": {"macro_f1": GOAL_F1, "snr_db": DEFAULT_SNR_DB,
@@ -292,8 +294,7 @@ def _write_summary(summary: dict, report: dict, out: Path) -> Path:
         + (f" on {real['machines']} machines" if real.get("machines") else ""))
     lines = ["# gearcm run — fault-severity diagnostics on unseen conditions", "",
              f"Spec `{summary['spec']}`: {summary['records']} simulated records ({where}; "
-             "pinion acceleration with a once-per-revolution tachometer), crack levels "
-             "0-50 % in six classes.  "
+             f"{_signal_text(summary)}), {_levels_text(summary, report)}.  "
              f"{summary['features']} features per record (`gearcm features --no-methods`).  "
              f"{summary['baseline_records']} healthy records are the machines' commissioning "
              f"baseline (one healthy record of each machine at each operating point), "
@@ -361,6 +362,23 @@ def _write_summary(summary: dict, report: dict, out: Path) -> Path:
     path = atomic_write_text(out / "report.md", "\n".join(lines))
     atomic_write_text(out / "report.json", json.dumps(summary, indent=1, default=str))
     return path
+
+
+def _signal_text(summary: dict) -> str:
+    """The run's measured signal, from its spec's gearboxes (the report said "pinion
+    acceleration" of a gear-side sensor too); summaries written before the field were of
+    the shipped specs, the pinion's."""
+    sensors = " / ".join(summary.get("sensors", ["pinion"]))
+    return f"{sensors} acceleration with a once-per-revolution tachometer"
+
+
+def _levels_text(summary: dict, report: dict) -> str:
+    """The run's crack levels and the classes scored, from its table (the report said
+    "crack levels 0-50 % in six classes" of a 0-30 % run in two)."""
+    levels = summary.get("crack_levels_pct", [0.0, 50.0])
+    classes = report.get("n_classes", 6)
+    return (f"crack levels {min(levels):g}-{max(levels):g} % in {classes} "
+            f"class{'es' if classes != 1 else ''}")
 
 
 def console_summary(summary: dict) -> list[str]:
