@@ -31,7 +31,13 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from learn.choices import TWIN_REFERENCES, TWIN_SETS
+from learn.choices import (
+    RUN_FEATURE_SET,
+    RUN_MODEL_KIND,
+    TWIN_REFERENCES,
+    TWIN_SETS,
+    scored_snr,
+)
 from learn.commands.evaluate import headline, split_line
 from synth.app.cli import UserError
 from synth.app.progress import progress_bar
@@ -44,7 +50,7 @@ HELP = "the main job: generate a realistic dataset, extract features, train, eva
        "unseen conditions (domain shift), write a report"
 #: The pipeline's model kind (the shift report's recipe): a RandomForest with balanced class
 #: weights and leaves of at least 3 records.
-DEFAULT_KIND = "rf-balanced"
+DEFAULT_KIND = RUN_MODEL_KIND
 #: The pipeline's features: the residual of each record's TSA against the machine's
 #: baseline, over the noise measured in the record, its shape, and each mesh-harmonic band's
 #: residual over the machine's own baseline in that band read without the path as weights
@@ -53,7 +59,7 @@ DEFAULT_KIND = "rf-balanced"
 #: pipeline before; ``rf`` on ``core-snr`` before that), paired on four dataset seeds
 #: (20261217-20, the last one not screened): pooled better on each, the machine and
 #: transfer-path splits better on average (README, Learning).
-FEATURE_SET = "resid-path"
+FEATURE_SET = RUN_FEATURE_SET
 #: Feature sets ``--feature-set`` offers (variants of the pipeline's residual design;
 #: ``resid-snr-twin`` and ``resid-path-twin`` add each record's simulated-twin profile to the
 #: table, learn.twin).
@@ -266,9 +272,12 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     summary = {"spec": str(spec), "gearboxes": [g.id for g in spec_obj.gearboxes] or ["paper"],
                "realism": spec_obj.config.get("realism", {"ideal": True}),
                "records": data["scenarios"], "baseline_records": report["n_baseline"],
+               "sensors": sorted({g.sensor.body for g in spec_obj.gearboxes}) or ["pinion"],
+               "crack_levels_pct": sorted({float(v) for v in table["crack_level_pct"]}),
                "scored_records": report["n_scored"], "features": feats["features"],
                "model_kind": kind, "feature_set": feature_set,
                "goal": {"macro_f1": GOAL_F1, "snr_db": DEFAULT_SNR_DB,
+                        "scored_at": report["goal"].get("scored_at"),
                         "pipeline_over_rf": GOAL_OVER_RF, "auc_20pct": GOAL_AUC_20},
                "scores": headline(report), "times_s": times, "files": files}
     summary["files"]["report"] = str(_write_summary(summary, report, out))
@@ -304,8 +313,7 @@ def _write_summary(summary: dict, report: dict, out: Path) -> Path:
         + (f" on {real['machines']} machines" if real.get("machines") else ""))
     lines = ["# gearcm run — fault-severity diagnostics on unseen conditions", "",
              f"Spec `{summary['spec']}`: {summary['records']} simulated records ({where}; "
-             "pinion acceleration with a once-per-revolution tachometer), crack levels "
-             "0-50 % in six classes.  "
+             f"{_signal_text(summary)}), {_levels_text(summary, report)}.  "
              f"{summary['features']} features per record (`gearcm features --no-methods`).  "
              f"{summary['baseline_records']} healthy records are the machines' commissioning "
              f"baseline (one healthy record of each machine at each operating point), "
@@ -375,13 +383,30 @@ def _write_summary(summary: dict, report: dict, out: Path) -> Path:
     return path
 
 
+def _signal_text(summary: dict) -> str:
+    """The run's measured signal, from its spec's gearboxes (the report said "pinion
+    acceleration" of a gear-side sensor too); summaries written before the field were of
+    the shipped specs, the pinion's."""
+    sensors = " / ".join(summary.get("sensors", ["pinion"]))
+    return f"{sensors} acceleration with a once-per-revolution tachometer"
+
+
+def _levels_text(summary: dict, report: dict) -> str:
+    """The run's crack levels and the classes scored, from its table (the report said
+    "crack levels 0-50 % in six classes" of a 0-30 % run in two)."""
+    levels = summary.get("crack_levels_pct", [0.0, 50.0])
+    classes = report.get("n_classes", 6)
+    return (f"crack levels {min(levels):g}-{max(levels):g} % in {classes} "
+            f"class{'es' if classes != 1 else ''}")
+
+
 def console_summary(summary: dict) -> list[str]:
     """The lines ``gearcm run`` prints: per split the pipeline's macro-F1 at the goal SNR
     beside the contrasts, and the verdict on each goal."""
     goal = summary["goal"]
     lines = [f"{summary['records']} records, {summary['features']} features, pipeline "
              f"{summary['model_kind']} (baseline-referenced); macro-F1 on held-out conditions "
-             f"at {goal['snr_db']:g} dB [95 % CI], then the contrasts:"]
+             f"at {scored_snr(goal)} [95 % CI], then the contrasts:"]
     verdicts = []
     for name, h in summary["scores"].items():
         lines.append(split_line(name, h))
@@ -392,7 +417,7 @@ def console_summary(summary: dict) -> list[str]:
                      "split was possible")
     else:
         lines.append(f"goal (macro-F1 >= {goal['macro_f1']} on every split at "
-                     f"{goal['snr_db']:g} dB): " + ("met" if all(verdicts) else "NOT met"))
+                     f"{scored_snr(goal)}): " + ("met" if all(verdicts) else "NOT met"))
     po = summary["scores"].get("pooled")
     if po:
         lines.append(f"pipeline - plain RF pooled: {po['over_plain_rf']:+.3f} (goal >= "
