@@ -14,7 +14,9 @@ repeat 0).
 Readers (the formats' own libraries; sizes checked before anything is read):
 
 - WAV: :func:`scipy.io.wavfile.read` (rate from the header; channels by
-  index, ``0`` / ``1`` or names ``ch0``, ``ch1``);
+  index, ``0`` / ``1`` or names ``ch0``, ``ch1``); integer PCM samples are
+  read as fractions of full scale (±1), float samples as they are, so
+  ``scale`` is the vibration channel's physical value at full scale;
 - CSV: :func:`pandas.read_csv`, a header row naming the columns; the rate
   from a ``time_s`` (or ``time``, ``t``) column, which must be uniform, or
   from ``fs_hz``;
@@ -34,6 +36,11 @@ Every problem is one clear ``ValueError`` naming the file: a file larger than
 listed), channels of different lengths, a rate that differs from a stated
 ``fs_hz``, a non-uniform time column, NaN samples, no tachometer and no speed,
 a tachometer without pulses, a record shorter than two revolutions.
+
+``scale`` multiplies the vibration channel's values as the file gives them
+(a WAV's fraction of full scale, a CSV's / TDMS's / HDF5's numbers) into the
+physical ``unit``: for a WAV from a DAQ set to ±100 g, ``scale=100`` and
+``unit="g"``; for a CSV in volts from a 100 mV/g sensor, ``scale=10``.
 """
 
 from __future__ import annotations
@@ -109,6 +116,8 @@ class IngestOptions:
     crack_level_pct : label [%] of every record (None: unknown, NaN)
     healthy : the recordings are the machine's healthy baseline (crack level 0, repeat 0)
     unit : the vibration channel's unit
+    scale : physical units (``unit``) per unit of the file's value of the vibration
+        channel (a WAV's PCM full scale is 1; module docstring); finite and > 0
     max_bytes : refuse files larger than this [bytes]
     """
 
@@ -124,6 +133,7 @@ class IngestOptions:
     crack_level_pct: float | None = None
     healthy: bool = False
     unit: str = ""
+    scale: float = 1.0
     max_bytes: int = MAX_BYTES
     extra: dict = field(default_factory=dict)
 
@@ -132,6 +142,10 @@ class IngestOptions:
             v = getattr(self, name)
             if v is not None and not (np.isfinite(v) and v > 0):
                 raise IngestError(f"IngestOptions.{name} = {v!r} must be a positive number")
+        if not (isinstance(self.scale, int | float) and np.isfinite(self.scale)
+                and self.scale > 0):
+            raise IngestError(f"IngestOptions.scale = {self.scale!r} must be a positive number "
+                              "(physical units per unit of the file's value)")
         # the same range as every other command's crack level (synth.crack.MAX_CRACK_LEVEL)
         if self.crack_level_pct is not None and not 0 <= self.crack_level_pct <= MAX_CRACK_LEVEL:
             raise IngestError(f"IngestOptions.crack_level_pct = {self.crack_level_pct!r} must be "
@@ -350,7 +364,8 @@ def read_recording(path: str | Path, options: IngestOptions | None = None,
     for what, x in (("vibration", signal), ("tachometer", tach)):
         if x is not None and not np.all(np.isfinite(x)):
             raise IngestError(f"{path}: the {what} channel holds NaN or infinite samples")
-    return Recording(path.stem, float(fs), signal, tach, o.unit, str(path))
+    # x * 1.0 is x: an unscaled recording keeps its bytes
+    return Recording(path.stem, float(fs), signal * float(o.scale), tach, o.unit, str(path))
 
 
 def stated_speed_tach(n: int, fs: float, rpm: float) -> np.ndarray:
@@ -430,6 +445,8 @@ def ingest(files: Sequence[str | Path], out_dir: str | Path,
                        "gear_teeth": o.teeth_out,
                        "unit": o.unit, "record_s": o.record_s,
                        "files": [Path(f).name for f in files]}}
+    if o.scale != 1.0:   # only when given: unscaled datasets keep their spec hash and bytes
+        spec["ingest"]["scale"] = float(o.scale)
     identity = {"spec_hash": hashlib.sha256(json.dumps(spec, sort_keys=True).encode()
                                             ).hexdigest(),
                 "gearcm_version": __version__, "simulator": "measured",

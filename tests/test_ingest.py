@@ -292,3 +292,48 @@ def test_an_ingested_feature_tables_mcap_passes_validation(tables):
     for shard in shards:
         report = validate_mcap(shard)
         assert report.ok, (shard, report.to_dict())
+
+
+def _ingested_signal(ds) -> np.ndarray:
+    import pyarrow.parquet as pq
+
+    from synth.dataset.waveforms import waveform_rows
+
+    samples, offsets = waveform_rows(pq.read_table(ds / "parquet" / "part-00000.parquet")
+                                     .column("accel_y"))
+    return samples[offsets[0]:offsets[1]].astype(float)
+
+
+def test_scale_turns_a_pcm_wavs_full_scale_into_the_stated_unit(tmp_path, capsys):
+    """A 16-bit PCM WAV holds fractions of full scale: with the DAQ at ±100 g, a peak at half
+    scale is 50 g. --unit only labels it (the values stayed 0.5); --scale 100 converts it."""
+    from scipy.io import wavfile
+
+    t, x, tach = recording(0.0, seconds=2.0)
+    frac = 0.5 * x / np.abs(x).max()                        # peak at half of full scale
+    pcm = np.round(np.column_stack([frac, tach * 0.9]) * 32767).astype(np.int16)
+    path = tmp_path / "m0_0.wav"
+    wavfile.write(path, int(FS), pcm)
+    argv = ["ingest", str(path), "--channel", "0", "--tach-channel", "1", "--teeth", str(Z),
+            "--unit", "g"]
+    assert main([*argv, "--out", str(tmp_path / "plain")]) == 0
+    assert main([*argv, "--scale", "100", "--out", str(tmp_path / "g")]) == 0
+    plain, in_g = _ingested_signal(tmp_path / "plain"), _ingested_signal(tmp_path / "g")
+    expect = pcm[:, 0] / 32768.0                            # scipy's int16 full scale is 2**15
+    np.testing.assert_allclose(plain, expect, rtol=1e-6)
+    np.testing.assert_allclose(in_g, 100 * expect, rtol=1e-6)
+    assert abs(np.abs(in_g).max() - 50.0) < 0.01
+    spec = json.loads((tmp_path / "g" / "manifest.json").read_text())["spec"]["ingest"]
+    assert spec["scale"] == 100.0 and spec["unit"] == "g"
+    assert "scale" not in json.loads((tmp_path / "plain" / "manifest.json").read_text()
+                                     )["spec"]["ingest"]        # unscaled: the old bytes
+    for bad in ("0", "-3", "nan", "inf"):
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as exit_:             # argparse's usage error
+            main([*argv, "--scale", bad, "--out", str(tmp_path / f"bad{bad}")])
+        assert exit_.value.code == 2
+        err = capsys.readouterr().err.strip()
+        assert "--scale" in err and len(err.splitlines()) == 1 and "Traceback" not in err, err
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="IngestOptions.scale"):
+            IngestOptions(scale=bad)

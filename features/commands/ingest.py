@@ -58,7 +58,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--healthy", action="store_true",
                         help="the recordings are the machine's healthy baseline (commissioning)")
     parser.add_argument("--unit", default="",
-                        help="unit of the vibration channel, e.g. m/s^2 (default: none stated)")
+                        help="unit of the vibration channel, e.g. m/s^2 (default: none stated); "
+                             "it only labels the values: --scale converts them")
+    parser.add_argument("--scale", type=positive_number("--scale"), default=1.0,
+                        help="physical units (--unit) per unit of the file's vibration value: "
+                             "a WAV's integer PCM is read as a fraction of full scale, so give "
+                             "the DAQ's full-scale range (±100 g: --scale 100 --unit g); a CSV "
+                             "in volts from a 100 mV/g sensor: --scale 10 (default %(default)s)")
     parser.add_argument("--max-mb", type=float, default=1024.0,
                         help="refuse files larger than this many MiB (default %(default)s)")
     parser.add_argument("--overwrite", action="store_true", help="replace OUT's content")
@@ -81,7 +87,7 @@ def run(args: argparse.Namespace) -> dict:
                          pulses_per_rev=args.pulses_per_rev, teeth=args.teeth,
                          teeth_out=args.teeth_out, record_s=args.record_s,
                          crack_level_pct=args.crack_level, healthy=args.healthy,
-                         unit=args.unit, max_bytes=int(args.max_mb * 2**20))
+                         unit=args.unit, scale=args.scale, max_bytes=int(args.max_mb * 2**20))
     summary = ingest(args.files, args.out, opts, fmt=args.format, overwrite=args.overwrite)
     if not args.json:
         print(f"{summary['records']} records from {len(summary['files'])} file(s) -> "
