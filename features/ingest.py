@@ -62,6 +62,11 @@ from .options import default_teeth
 class IngestError(InputError):
     """A recording or an ingest option that cannot be read as stated (bad input, exit 2)."""
 
+
+class AssumedTeethWarning(UserWarning):
+    """An ingest without the gearbox's tooth count: the paper's pinion was written as every
+    record's ``pinion_teeth``, so the order features read that mesh order."""
+
 FORMATS = ("wav", "csv", "tdms", "hdf5")
 SUFFIXES = {".wav": "wav", ".csv": "csv", ".txt": "csv", ".tdms": "tdms", ".h5": "hdf5",
             ".hdf5": "hdf5", ".hdf": "hdf5"}
@@ -136,6 +141,8 @@ class IngestOptions:
     scale: float = 1.0
     max_bytes: int = MAX_BYTES
     extra: dict = field(default_factory=dict)
+    #: True when ``teeth`` was not given and the paper's pinion stands in (ingest warns)
+    teeth_assumed: bool = field(init=False, default=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("fs_hz", "rpm", "torque_nm", "record_s"):
@@ -154,6 +161,7 @@ class IngestOptions:
             raise IngestError("healthy recordings have crack level 0; drop crack_level_pct")
         if self.teeth is None:
             object.__setattr__(self, "teeth", default_teeth())
+            object.__setattr__(self, "teeth_assumed", True)
         for name in ("pulses_per_rev", "teeth"):
             v = getattr(self, name)
             if int(v) != v or v < 1:
@@ -424,6 +432,8 @@ def ingest(files: Sequence[str | Path], out_dir: str | Path,
         check_folder(out, "dataset")
     if not files:
         raise IngestError("no recording files given")
+    if o.teeth_assumed:
+        _warn_assumed_teeth(int(o.teeth))
     rows = []
     digest = hashlib.sha256()
     for f in files:
@@ -472,6 +482,19 @@ def ingest(files: Sequence[str | Path], out_dir: str | Path,
     return {"out": str(out), "records": len(rows), "shards": len(shards),
             "files": [str(f) for f in files],
             "rpm": [r[4] for r in rows], "fs_hz": sorted({r[1].fs_hz for r in rows})}
+
+
+def _warn_assumed_teeth(teeth: int) -> None:
+    """Said, not refused: recordings without a stated gearbox still ingest (and the paper's
+    own rig needs no option), but any other gearbox's order features would silently read
+    the wrong mesh order (mesh harmonic h at order h * teeth)."""
+    import warnings
+
+    warnings.warn(AssumedTeethWarning(
+        f"no tooth count given: every record is written with pinion_teeth = {teeth} (the "
+        f"paper's pinion), so the order features read mesh order {teeth}; for another gearbox "
+        "give --teeth (the gear on the tachometer's shaft) and --teeth-out "
+        "(IngestOptions.teeth, teeth_out)"), stacklevel=3)
 
 
 def _label_columns(chunk, first: int, o: IngestOptions, level: float) -> dict[str, list]:

@@ -337,3 +337,27 @@ def test_scale_turns_a_pcm_wavs_full_scale_into_the_stated_unit(tmp_path, capsys
     for bad in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="IngestOptions.scale"):
             IngestOptions(scale=bad)
+
+
+def test_an_ingest_without_teeth_says_it_assumed_the_papers_pinion(tmp_path):
+    """Without --teeth every record was silently written as the paper's 36-tooth pinion: a
+    25:50 gearbox's order features then read mesh order 36. It still ingests (the paper's
+    rig needs no option) but says so, naming the option; a stated count is not warned."""
+    import warnings
+
+    from features.options import default_teeth
+
+    t, x, tach = recording(0.0, seconds=2.0)
+    path = write("csv", tmp_path / "a.csv", t, x, tach)
+    with pytest.warns(UserWarning, match="--teeth") as seen:
+        assert main(["ingest", str(path), "--out", str(tmp_path / "assumed")]) == 0
+    assert f"pinion_teeth = {default_teeth()}" in str(seen[0].message)
+    from features.ingest import AssumedTeethWarning
+
+    assert type(seen[0].message) is AssumedTeethWarning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["ingest", str(path), "--teeth", str(Z), "--out", str(tmp_path / "z")]) == 0
+        ingest([path], tmp_path / "lib", IngestOptions(teeth=default_teeth()))
+    with pytest.warns(AssumedTeethWarning):
+        ingest([path], tmp_path / "lib0", IngestOptions())

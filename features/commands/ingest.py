@@ -44,8 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default=1,
                         help="tachometer pulses per revolution (default %(default)s)")
     parser.add_argument("--teeth", type=positive_number("--teeth", whole=True), default=None,
-                        help="teeth of the gear on the tachometer's shaft (default: the "
-                             "paper's pinion)")
+                        help="teeth of the gear on the tachometer's shaft: the order features' "
+                             "mesh order (default: the paper's 36-tooth pinion, with a "
+                             "warning)")
     parser.add_argument("--teeth-out", type=positive_number("--teeth-out", whole=True),
                         default=None,
                         help="teeth of the mating gear (default: not recorded)")
