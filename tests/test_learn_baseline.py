@@ -1004,3 +1004,45 @@ def test_the_twin_path_column_is_the_function_on_the_records_bands_and_twin():
     assert col[cracked].min() > 10 * np.abs(col[~cracked]).max()
     with pytest.raises(InputError, match="twin_profile"):
         hb.reference(rest.drop(columns=[bl.TWIN_COLUMN]), noise=True, path_twin=True)
+
+
+def test_predict_says_which_records_of_data_became_the_baseline(tmp_path, capsys):
+    """A baseline-mode model predicted on a table without --baseline takes the table's own
+    healthy repeat-0 records as the baseline: they were left out quietly (24 of 36 scored,
+    nothing said). The console and --json now say how many and in which role. With
+    --baseline, records of DATA that are also in it are left out and said (they were a
+    BaselineLeakError reported as an internal error); the others are all predicted."""
+    import json
+
+    from learn.persist import save_model
+    from synth.app.cli import main
+
+    df = small(offset=1.0, nuisance=2.0)
+    base, rest = split_baseline(df)
+    model = save_model(train(rest, kind="logreg", search=False, mode="baseline", baseline=base),
+                       tmp_path / "m.skops")
+    df.to_parquet(tmp_path / "feat.parquet")
+    rest.to_parquet(tmp_path / "rest.parquet")
+    base.to_parquet(tmp_path / "base.parquet")
+    argv = ["predict", str(model), str(tmp_path / "feat.parquet")]
+    assert main([*argv, "--out", str(tmp_path / "p"), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    b = res["baseline"]
+    assert b["source"] == "data" and b["records"] == b["left_out_of_data"] == len(base) == 3
+    assert "not predicted" in b["role"] and res["n_records"] + 3 == len(df)
+    assert main([*argv, "--out", str(tmp_path / "q")]) == 0
+    err = capsys.readouterr().err
+    assert (f"3 healthy records of DATA (crack level 0, repeat 0) are the machine's "
+            f"commissioning baseline, not predicted; {len(df) - 3} predicted") in err
+    on_base = ["--baseline", str(tmp_path / "base.parquet"), "--json"]
+    assert main([*argv, *on_base, "--out", str(tmp_path / "r")]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["baseline"]["source"] == "--baseline" and res["baseline"]["records"] == 3
+    assert res["baseline"]["left_out_of_data"] == 3 and res["n_records"] == len(df) - 3
+    rest_argv = ["predict", str(model), str(tmp_path / "rest.parquet"), *on_base]
+    assert main([*rest_argv, "--out", str(tmp_path / "s")]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["baseline"]["left_out_of_data"] == 0 and res["n_records"] == len(rest)
+    only = ["predict", str(model), str(tmp_path / "base.parquet"), *on_base]
+    assert main([*only, "--out", str(tmp_path / "t")]) == 2
+    assert "nothing is left to predict" in capsys.readouterr().err

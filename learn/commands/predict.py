@@ -12,7 +12,8 @@ read "don't trust this answer", not a confident wrong one).  Written to
 A baseline-mode model needs the machine's healthy baseline: ``--baseline``
 (a feature table or dataset folder of healthy commissioning records), or else
 the records of DATA with crack level 0 and repeat 0 (which are then the
-baseline and not predicted).  A model of the feature sets ``resid-snr-twin`` and
+baseline and not predicted: the console and ``--json``'s ``baseline`` say how many,
+as ``gearcm evaluate`` does).  A model of the feature sets ``resid-snr-twin`` and
 ``resid-path-twin`` computes the
 records' twin profiles (learn.twin) from the twin it stores when DATA lacks the column, over
 the baseline's loads at each record's speed (two or more, else a clear error).
@@ -90,16 +91,20 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
     check_folder(out, "predictions", allow_unmarked=True, writes=("predictions.parquet",))
     prepare_folder(out, "predictions", allow_unmarked=True)
     table = _table(data, out / "features", workers)
-    hb, n_base, off_point = None, 0, 0
+    hb, n_base, off_point, source, in_base = None, 0, 0, None, 0
     if trained.mode == "baseline":
         if baseline is not None:
             base = _table(Path(baseline), out / "baseline-features", workers)
+            table, in_base = _without_baseline_records(table, base)
+            source = "--baseline"
         else:
             if "crack_level_pct" not in table.columns or \
                     not (table["crack_level_pct"].fillna(-1) == 0).any():
                 raise InputError("this model compares with the machine's healthy baseline: "
                                  "give --baseline (healthy commissioning records)")
+            n_data = len(table)
             base, table = split_baseline(table, "repeat0")
+            source, in_base = "data", n_data - len(table)
         n_base = len(base)
         hb = HealthyBaseline.from_table(base, trained.feature_names)
         # once here, not in each of predict_table's three design matrices
@@ -116,10 +121,58 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
     records = jsonable(result.replace({np.nan: None}).to_dict(orient="records"))
     return {"model": str(model), "data": str(data), "predictions": str(path),
             "n_records": int(len(result)), "baseline_records": n_base,
+            "baseline": _baseline_summary(source, n_base, in_base, baseline),
             "off_baseline_point": off_point,
             "out_of_envelope": int(result["out_of_envelope"].sum()),
             "classes": dict(result["severity_class"].value_counts().sort_index()),
             "records": records}
+
+
+def _without_baseline_records(table, base):
+    """(DATA without the records that are also in the baseline, how many were left out): a
+    record is never compared with a baseline that holds it (it was a BaselineLeakError, an
+    internal error, for DATA that contained its own --baseline)."""
+    from learn.data import KEY_COLUMN, record_keys
+
+    if KEY_COLUMN not in table.columns and "scenario_id" not in table.columns:
+        return table, 0          # no identity to match on (row numbers are not one)
+    in_base = set(record_keys(base))
+    mask = [k in in_base for k in record_keys(table)]
+    if all(mask):
+        raise InputError("every record of DATA is in --baseline: nothing is left to predict "
+                         "(give the records to diagnose as DATA, the healthy ones as --baseline)")
+    return table.loc[[not m for m in mask]], int(sum(mask))
+
+
+def _baseline_summary(source: str | None, n_base: int, in_base: int, path) -> dict | None:
+    """Where a baseline-mode model's healthy reference came from and how many records of
+    DATA it took (not predicted; None: the model reads no baseline)."""
+    if source is None:
+        return None
+    if source == "data":
+        return {"source": "data", "records": n_base, "left_out_of_data": in_base,
+                "select": "repeat0",
+                "role": "the machine's healthy commissioning baseline (crack level 0, "
+                        "repeat 0), taken out of DATA: not predicted"}
+    return {"source": "--baseline", "path": str(path), "records": n_base,
+            "left_out_of_data": in_base,
+            "role": "the machine's healthy commissioning baseline, from --baseline; records "
+                    "of DATA that are in it are not predicted"}
+
+
+def _baseline_line(summary: dict) -> str | None:
+    b = summary["baseline"]
+    if b is None:
+        return None
+    if b["source"] == "data":
+        return (f"{b['left_out_of_data']} healthy records of DATA (crack level 0, repeat 0) "
+                f"are the machine's commissioning baseline, not predicted; "
+                f"{summary['n_records']} predicted (--baseline gives another baseline)")
+    line = f"baseline: {b['records']} healthy records from --baseline {b['path']}"
+    if b["left_out_of_data"]:
+        line += (f"; {b['left_out_of_data']} records of DATA are in it, not predicted; "
+                 f"{summary['n_records']} predicted")
+    return line
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -136,6 +189,9 @@ def run(args: argparse.Namespace) -> dict:
     if not args.json:
         print(f"{summary['n_records']} records -> {summary['predictions']}; "
               f"{summary['out_of_envelope']} out of the training envelope", file=sys.stderr)
+        line = _baseline_line(summary)
+        if line:
+            print(line, file=sys.stderr)
         for r in summary["records"][:50]:
             who = r.get("scenario_id") or r.get("record_name")
             flag = "  OUT OF ENVELOPE" if r["out_of_envelope"] else ""
