@@ -152,3 +152,35 @@ def test_cli_crack_mouth_option_selects_the_model_and_its_theta(tmp_path):
     r = _gearcm("stiffness", "--crack-mouth", "maybe", "--no-figure", "--out", str(tmp_path),
                 cwd=tmp_path)
     assert r.returncode == 2 and "crack-mouth" in r.stderr
+
+
+def test_stiffness_takes_a_gearbox_as_the_other_commands_do(tmp_path, capsys):
+    """`gearcm stiffness --gearbox PRESET` is that gearbox's pair (as simulate and calibrate
+    read it): its curve is mesh_stiffness of the preset's pair; `--gearbox paper` writes the
+    bytes of the default pair options; a pair option beside --gearbox is refused, not
+    silently ignored; an unknown preset is a one-line error."""
+    from synth.app.cli import main
+    from synth.gearbox import load_gearbox
+
+    argv = ["stiffness", "--no-figure", "--crack-level", "0", "--positions-per-period", "20",
+            "--body", "rigid", "--torque", "10"]
+    assert main([*argv, "--gearbox", "wu2008", "--out", str(tmp_path / "wu"), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    pair = load_gearbox("wu2008").pair
+    want = mesh_stiffness(pair, torque=10.0, positions_per_period=20,
+                          model=MeshModel(body="rigid"))
+    got = pd.read_parquet(tmp_path / "wu" / "tvms.parquet")
+    assert res["teeth"] == [19, 48] and res["gearbox"] == "wu2008"
+    np.testing.assert_array_equal(got["k_healthy_N_per_m"].to_numpy(), want.stiffness)
+    assert res["contact_ratio"] == pytest.approx(pair.contact_ratio, rel=1e-12)
+    assert main([*argv, "--gearbox", "paper", "--out", str(tmp_path / "paper")]) == 0
+    assert main([*argv, "--out", str(tmp_path / "plain")]) == 0
+    assert (tmp_path / "paper" / "tvms.parquet").read_bytes() == \
+        (tmp_path / "plain" / "tvms.parquet").read_bytes()
+    capsys.readouterr()
+    assert main([*argv, "--gearbox", "wu2008", "--teeth", "20", "40",
+                 "--out", str(tmp_path / "both")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "drop --teeth" in err and len(err.splitlines()) == 1, err
+    assert main([*argv, "--gearbox", "nope", "--out", str(tmp_path / "nope")]) == 2
+    assert "no gearbox preset 'nope'" in capsys.readouterr().err

@@ -3,7 +3,9 @@
 Writes the curve as a table (Parquet and CSV) and a figure in the look of the
 seed paper's Figs. 8/13 (healthy against the chosen limiting-line models,
 single/double contact zones shaded).  With no arguments: the paper's pair
-(docs/physics.md §2) with a 50 % / 20° crack.
+(docs/physics.md §2) with a 50 % / 20° crack; ``--gearbox PRESET|FILE`` takes the
+pair of a gearbox (as ``gearcm simulate`` and ``gearcm calibrate`` do) instead of the
+pair options.
 """
 
 from __future__ import annotations
@@ -70,6 +72,10 @@ def add_pair_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_pair_arguments(parser)
+    parser.add_argument("--gearbox", default=None, metavar="PRESET|FILE",
+                        help="this gearbox's pair instead of the pair options (a preset of "
+                             "`gearcm gearbox list` or a .toml file; default: none, the pair "
+                             "options)")
     c = parser.add_argument_group("crack on pinion tooth 0")
     c.add_argument("--crack-level", type=ranged_float("crack_level_pct", "--crack-level"),
                    default=50.0,
@@ -143,6 +149,33 @@ def build_pair(args: argparse.Namespace) -> GearPair:
         raise
 
 
+def _pair_options_given(args: argparse.Namespace) -> list[str]:
+    """The pair options whose values differ from their defaults (they would be ignored
+    beside --gearbox)."""
+    parser = argparse.ArgumentParser()
+    add_pair_arguments(parser)
+    defaults = parser.parse_args([])
+    return [f"--{name.replace('_', '-')}" for name in vars(defaults)
+            if getattr(args, name, None) != getattr(defaults, name)]
+
+
+def gearbox_or_options_pair(args: argparse.Namespace) -> GearPair:
+    """``--gearbox``'s pair, else the pair options' (both at once is refused: one would be
+    silently ignored)."""
+    if getattr(args, "gearbox", None) is None:
+        return build_pair(args)
+    given = _pair_options_given(args)
+    if given:
+        raise UserError(f"--gearbox {args.gearbox} gives the pair; drop {', '.join(given)} "
+                        "(or drop --gearbox)")
+    from synth.gearbox import load_gearbox
+
+    try:
+        return load_gearbox(args.gearbox).pair
+    except ValueError as exc:
+        raise UserError(f"--gearbox: {exc}") from None
+
+
 def _build_pair(args: argparse.Namespace) -> GearPair:
     from synth.params import Gear, GearPair, Material
 
@@ -181,7 +214,7 @@ def compute(args: argparse.Namespace) -> dict:
     from synth.crack import Crack
     from synth.tvms import MeshModel, mesh_stiffness
 
-    pair = build_pair(args)
+    pair = gearbox_or_options_pair(args)
     model = MeshModel(profile=args.profile, hertz=args.hertz, body=args.body,
                       load_sharing=args.load_sharing)
     curves = {"healthy": mesh_stiffness(pair, torque=args.torque,
@@ -281,7 +314,8 @@ def run(args: argparse.Namespace) -> dict:
                        "healthy")]
     summary = {"contact_ratio": pair.contact_ratio, "base_radius_m": pair.pinion.base_radius,
                "contact_force_N": pair.contact_force(args.torque), **main.summary(),
-               "body": args.body,
+               "body": args.body, "gearbox": args.gearbox,
+               "teeth": [pair.pinion.teeth, pair.gear.teeth],
                "models": {n: c.summary() for n, c in curves.items()}, "files": files}
     summary["crack_mouth_term"] = {n: c.crack.has_mouth_term for n, c in curves.items()
                                    if c.crack is not None}
