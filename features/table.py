@@ -58,8 +58,10 @@ Where the dataset has no healthy record at a record's operating point, its
 ``m1_*`` and ``m2_*`` columns are NaN and ``healthy_scenario_id`` is null.
 
 Resuming: the manifest is written first (``complete: false``); a feature
-shard appears only by renaming its finished temporary files, so a rerun with
-the same dataset and options skips the shards already there.  A run that fails
+shard appears only by renaming its finished temporary files, which the
+command's process does just before it journals the shard (a worker writes the
+temporaries), so a rerun with the same dataset and options skips every shard
+already there, even after a Ctrl-C.  A run that fails
 on bad input (NaN samples, no tachometer, fewer than two revolutions, a
 corrupt shard) removes all of its output: rerunning would fail the same way.
 """
@@ -84,10 +86,11 @@ from synth import __version__
 from synth.dataset.journal import (
     DIGEST_KEYS,
     ShardJournal,
+    commit_shard_pair,
     journal_recorded,
     kept_shard_problem,
     read_journal,
-    write_shard_pair,
+    write_shard_temporaries,
 )
 from synth.dataset.manifest import (
     FORMATS as DATASET_FORMATS,
@@ -451,6 +454,16 @@ def extract_shard(task: ShardTask) -> dict:
     Raises ValueError naming the record or file on bad input; nothing is left
     in place then (the temporary files are removed).
     """
+    return commit_shard_pair(extract_shard_temporaries(task))
+
+
+def extract_shard_temporaries(task: ShardTask) -> dict:
+    """:func:`extract_shard` up to its files under temporary names (the worker's part):
+    the digests and the ``pending`` paths for :func:`commit_shard_pair`, which the command's
+    process runs just before it journals the shard.  A worker that renamed its own files
+    left finished shards on disk that an interrupt kept out of the journal (Ctrl-C with
+    3 shards on disk and 1 journaled: the rerun redid 2), and an unjournaled shard is never
+    trusted (:func:`synth.dataset.journal.kept_shard_problem`)."""
     names = task.options.names()
     partner_sig = _load_partner_signals(task)
     label_tables, rows, averages, noises, leaks = [], [], [], [], []
@@ -490,7 +503,7 @@ def extract_shard(task: ShardTask) -> dict:
     # averages are floats that hardly repeat, whose dictionaries pyarrow builds and then
     # gives up on (half the write's CPU, a third more bytes; the values are the same)
     labels = [*task.carry, "healthy_scenario_id"]
-    digests = write_shard_pair(
+    digests = write_shard_temporaries(
         pq_path, mc_path,
         lambda tmp: pq.write_table(table, str(tmp), compression="zstd",
                                    row_group_size=max(1, table.num_rows),
@@ -693,7 +706,7 @@ def _worker_count(workers: int | None, n: int) -> int:
 
 
 def _run(tasks: list[ShardTask], workers: int) -> Iterable[dict]:
-    return run_unordered(extract_shard, tasks, workers)
+    return run_unordered(extract_shard_temporaries, tasks, workers)
 
 
 def _table_identity(plan: DatasetPlan, options: FeatureOptions) -> tuple[dict, dict]:
@@ -802,7 +815,9 @@ def extract_features(dataset: str | Path, out_dir: str | Path, *,
     journal = ShardJournal(out)
     try:
         with bar:
-            for res in _run(todo, n_workers):
+            for written in _run(todo, n_workers):
+                # renamed here, then journaled at once: a shard on disk is a journaled one
+                res = commit_shard_pair(written)
                 journal.record(res)
                 results[res["name"]] = res
                 bar.update(res["rows"])

@@ -687,3 +687,31 @@ def test_a_dataset_of_layout_1_is_read_alike(dataset, table, tmp_path):
         generate(loads_spec(SPEC), old, simulate=doubles.fake_simulate, workers=1)
     generate(loads_spec(SPEC), old, simulate=doubles.fake_simulate, workers=1, overwrite=True)
     assert tree_bytes(old) == tree_bytes(dataset)
+
+
+def test_an_interrupted_run_keeps_every_shard_it_left_on_disk(dataset, table, tmp_path,
+                                                              monkeypatch):
+    """Ctrl-C while a worker's result is on its way: its shard must not be on disk unjournaled
+    (the worker renamed its files, the command never journaled them, and the rerun, which
+    trusts only journaled digests, redid them: 3 on disk, 1 kept). The command's process now
+    renames and journals together, so the rerun keeps every finished shard it finds."""
+    import features.table as ft
+
+    real = ft._run
+
+    def interrupted(tasks, workers):
+        for i, res in enumerate(real(tasks, workers)):
+            if i == 1:                           # the 2nd shard is computed, then Ctrl-C
+                raise KeyboardInterrupt
+            yield res
+
+    out = tmp_path / "ft"
+    monkeypatch.setattr(ft, "_run", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        extract_features(dataset, out, workers=1)
+    monkeypatch.setattr(ft, "_run", real)
+    on_disk = {p.stem for p in (out / "features").glob("part-*.parquet")}
+    assert on_disk == {"part-00000"}
+    summary = extract_features(dataset, out, workers=1)
+    assert summary["shards_resumed"] == len(on_disk) and summary["shards_written"] == 2
+    assert tree_bytes(out) == tree_bytes(table[0])
