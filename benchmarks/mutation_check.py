@@ -1,0 +1,314 @@
+"""Mutation check of the physics and feature code: do the tests catch a plausible mistake?
+
+Each mutant is one textual edit of one source line (a sign, a factor 2, a wrong exponent,
+pinion and gear swapped, degrees for radians, an off-by-one, a missing term), applied to a
+copy of the tree (tracked and new files, never the work tree itself); the tests of that
+module run on the copy, and the mutant is *caught* when they fail (or time out).  A
+surviving mutant is a mistake the tests would let through: write the missing test against
+something independent (closed form, limiting case, published number, second method).
+
+    python benchmarks/mutation_check.py                 # every mutant, a table at the end
+    python benchmarks/mutation_check.py --only crack.,errors.pitch   # names starting so
+    python benchmarks/mutation_check.py --list
+
+Takes ~10 CPU-minutes for the whole list (each mutant runs one to three test files).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    path: str       # file, relative to the repository
+    old: str        # text replaced: must occur exactly once in the file
+    new: str
+    tests: tuple[str, ...]   # test files run (tests/test_<x>.py)
+    what: str = ""
+
+
+def _t(*names: str) -> tuple[str, ...]:
+    return tuple(f"tests/test_{n}.py" for n in names)
+
+
+ST, CR, LS, DY = "synth/stiffness.py", "synth/crack.py", "synth/load_sharing.py", \
+    "synth/dynamics.py"
+ER, SE, TR, PA = "synth/errors.py", "synth/sensor.py", "synth/transfer.py", "synth/params.py"
+IN, GM, SP = "features/indicators.py", "features/gear_metrics.py", "features/spectral.py"
+
+MUTANTS = [
+    # -- potential-energy stiffness (Eqs. (1)-(4))
+    Mutant("stiffness.bending_arm_sign", ST, "np.cos(alpha) * (uf - profile.clamp_u) - np.sin",
+           "np.cos(alpha) * (uf - profile.clamp_u) + np.sin", _t("stiffness"),
+           "bending lever arm: + sin α1 h_F"),
+    Mutant("stiffness.bending_I_exponent", ST, "inv_i = 12.0 / (width * full**3)",
+           "inv_i = 12.0 / (width * full**2)", _t("stiffness"), "I' ∝ (h+e)² not ³"),
+    Mutant("stiffness.shear_factor", ST, "return 1.2 * np.cos(alpha) ** 2",
+           "return 1.0 * np.cos(alpha) ** 2", _t("stiffness"), "shear factor 1.0 not 1.2"),
+    Mutant("stiffness.axial_cracked_area", ST,
+           "sections.inv_area_healthy\n            / profile", "sections.inv_area\n"
+           "            / profile", _t("stiffness"), "axial term on the cracked area A'"),
+    Mutant("stiffness.axial_cos", ST, "return (np.sin(alpha) ** 2 * sections",
+           "return (np.cos(alpha) ** 2 * sections", _t("stiffness"), "axial with cos² α1"),
+    Mutant("params.shear_modulus", PA, "self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))",
+           "self.youngs_modulus / (1.0 + self.poisson_ratio)", _t("stiffness"), "G = E/(1+ν)"),
+    Mutant("params.plane_strain", PA, "self.youngs_modulus / (1.0 - self.poisson_ratio**2)",
+           "self.youngs_modulus * (1.0 - self.poisson_ratio**2)", _t("stiffness"),
+           "plane strain E(1-ν²)"),
+    Mutant("stiffness.hertz_constant_nu", ST, "(4 * (1 - material.poisson_ratio**2))",
+           "(4 * (1 - material.poisson_ratio))", _t("stiffness"), "1-ν not 1-ν²"),
+    Mutant("stiffness.hertz_kappa_width", ST, "1.275 / (material.youngs_modulus**0.9 * "
+           "face_width**0.8)", "1.275 / (material.youngs_modulus**0.9 * face_width**0.9)",
+           _t("stiffness", "load_sharing"), "κ with W^0.9"),
+    Mutant("foundation.uf_sign", "synth/foundation.py",
+           "- np.asarray(load.h, float) * np.tan(alpha) - r_f",
+           "+ np.asarray(load.h, float) * np.tan(alpha) - r_f", _t("stiffness", "fe_tooth"),
+           "Sainsot u_f: + h tan α"),
+    Mutant("foundation.sf_factor", "synth/foundation.py", "s_f = 2 * r_f * theta_f",
+           "s_f = r_f * theta_f", _t("stiffness", "fe_tooth"), "S_f = r_f θ_f"),
+    # -- geometry and kinematics
+    Mutant("params.base_half_angle", PA, "return s / (2 * self.pitch_radius) + involute",
+           "return s / self.pitch_radius + involute", _t("geometry", "stiffness"),
+           "α2 = s/r + inv α0"),
+    Mutant("params.start_of_contact_pinion", PA,
+           "g = self.gear\n        return self.line_of_action_length",
+           "g = self.pinion\n        return self.line_of_action_length", _t("geometry"),
+           "start of contact from the pinion's tip"),
+    Mutant("params.working_angle_factor", PA, "target = involute_function(a0) + 2 * math.tan",
+           "target = involute_function(a0) + math.tan", _t("geometry"),
+           "inv α_w without the factor 2"),
+    Mutant("kinematics.load_angle_sign", "synth/kinematics.py", "a = roll / rb - psi",
+           "a = roll / rb + psi", _t("geometry", "stiffness"), "α1 = ℓ/r_b + α2"),
+    # -- crack and limiting lines (§4)
+    Mutant("crack.full_depth_cos", CR, "2 * self.start_point[1] / math.cos(self.crack.angle)",
+           "2 * self.start_point[1] * math.cos(self.crack.angle)", _t("crack"),
+           "q_f = 2 h_S cos ν"),
+    Mutant("crack.tip_sin_cos", CR, "self.start_point[0] - q * math.sin(nu), self.start_point[1]"
+           " - q * math.cos(nu)", "self.start_point[0] - q * math.cos(nu), self.start_point[1]"
+           " - q * math.sin(nu)", _t("crack"), "ν from the u axis (sin/cos swapped)"),
+    Mutant("crack.degrees", CR, "return math.radians(self.angle_deg)", "return self.angle_deg",
+           _t("crack"), "ν used in degrees"),
+    Mutant("crack.parabola_exponent", CR, "((u - ut) / (ud - ut)) ** 2",
+           "((u - ut) / (ud - ut)) ** 3", _t("crack", "stiffness"), "cubic limiting curve"),
+    Mutant("crack.mll_sin", CR, "return yt + math.tan(self.theta) * (u - ut)",
+           "return yt + math.sin(self.theta) * (u - ut)", _t("crack", "stiffness"),
+           "MLL slope sin θ"),
+    Mutant("crack.reduced_below_tip", CR, "np.where(u >= self.tip_point[0], e, h)",
+           "np.where(u <= self.tip_point[0], e, h)", _t("crack", "stiffness"),
+           "section reduced below the tip, not above"),
+    # -- load sharing (§6)
+    Mutant("load_sharing.hertz_exponent", LS, "HERTZ_EXPONENT = 0.9", "HERTZ_EXPONENT = 0.8",
+           _t("load_sharing"), "δ_h ∝ F^0.8"),
+    Mutant("load_sharing.lsr_not_squared", LS, "np.sum(lsr**2 * inv_k, axis=1)",
+           "np.sum(lsr * inv_k, axis=1)", _t("load_sharing"), "Eq. (19) with lsr not lsr²"),
+    Mutant("load_sharing.linear_delta", LS, "force / np.sum(np.where(engaged, 1.0 / c_safe",
+           "force / np.sum(np.where(engaged, c_safe", _t("load_sharing"),
+           "δ = F / Σc (compliances added)"),
+    # -- 6-DOF dynamics (Eqs. (30)-(35))
+    Mutant("dynamics.newton_third_law", DY, "(-tq_out + p.gear_base_radius * F)",
+           "(-tq_out - p.gear_base_radius * F)", _t("dynamics"),
+           "printed Eq. (31): same mesh torque sign on the gear"),
+    Mutant("dynamics.pinion_torque_radius", DY, "(tq_in - p.pinion_base_radius * F)",
+           "(tq_in - p.gear_base_radius * F)", _t("dynamics"), "pinion torque with r_b2"),
+    Mutant("dynamics.ratio_inverted", DY, "return self.gear_base_radius / self.pinion_base_radius",
+           "return self.pinion_base_radius / self.gear_base_radius", _t("dynamics"),
+           "T_b = T_m r_b1/r_b2"),
+    Mutant("dynamics.coupling_swapped", DY, "for a, b in ((4, 2), (3, 5)):",
+           "for a, b in ((4, 3), (2, 5)):", _t("dynamics"), "motor coupled to the gear"),
+    Mutant("dynamics.inertias_swapped", DY, "p.motor_inertia, p.load_inertia])",
+           "p.load_inertia, p.motor_inertia])", _t("dynamics"), "I_m and I_b swapped in M"),
+    Mutant("dynamics.mesh_damping_on_delta", DY, "(delta + p.mesh_damping_coef * rate)",
+           "(delta + p.mesh_damping_coef * delta)", _t("dynamics"), "c_t δ not c_t δ̇"),
+    Mutant("dynamics.shaft_speed_2pi", DY, "return 2.0 * math.pi * np.asarray(rpm",
+           "return math.pi * np.asarray(rpm", _t("dynamics"), "Ω = π rpm / 60"),
+    Mutant("harmonic_balance.mass_sign", "synth/harmonic_balance.py",
+           "A = -(w**2) * M + 1j * w * C + K", "A = (w**2) * M + 1j * w * C + K",
+           _t("harmonic_balance"), "H0 with +ω²M"),
+    Mutant("harmonic_balance.damping_conjugate", "synth/harmonic_balance.py",
+           "(1.0 + 1j * p.mesh_damping_coef * omega)", "(1.0 - 1j * p.mesh_damping_coef * omega)",
+           _t("harmonic_balance"), "mesh damping −iβω (conjugate)"),
+    # -- ISO 1328 errors and their sidebands
+    Mutant("errors.fpt_constant", ER, "f_pt = (0.3 * (m + 0.4 * sd) + 4.0) * um",
+           "f_pt = (0.3 * (m + 0.4 * sd) + 5.0) * um", _t("errors"), "f_pt + 5 µm"),
+    Mutant("errors.Fp_sqrt_m", ER, "F_p = (0.3 * m + 1.25 * sd + 7.0) * um",
+           "F_p = (0.3 * m + 1.25 * sm + 7.0) * um", _t("errors"), "F_p with √m for √d"),
+    Mutant("errors.grade_step", ER, "2.0 ** ((float(grade) - 5.0) / 2.0)",
+           "2.0 ** (float(grade) - 5.0)", _t("errors"), "factor 2 per grade, not √2"),
+    Mutant("errors.profile_total", ER, "profile_total=(3.2 * sm + 0.22 * sd + 0.7) * um",
+           "profile_total=(3.2 * sm + 0.22 * sd + 7.0) * um", _t("errors"), "F_α + 7 µm"),
+    Mutant("errors.runout_of_fpt", ER, "runout=0.8 * F_p)", "runout=0.8 * f_pt)", _t("errors"),
+           "F_r = 0.8 f_pt"),
+    Mutant("errors.slope_factor", ER, "self.pitch[j] + 0.5 * self.profile_slope[j] * xi",
+           "self.pitch[j] + self.profile_slope[j] * xi", _t("errors"),
+           "f_Hα spans 2 f_Hα over the profile"),
+    Mutant("errors.pitch_roll", ER, "return pos - np.roll(pos, 1)",
+           "return pos - np.roll(pos, -1)", _t("errors"), "f_pt,j = r_j − r_(j+1)"),
+    Mutant("errors.gear_angle_ratio", ER, "phi2 = phi1 * z1 / z2", "phi2 = phi1 * z2 / z1",
+           _t("errors", "excitation"), "gear angle with z2/z1"),
+    Mutant("errors.runout_cos", ER, "self.eccentricity * np.sin(np.asarray", "self.eccentricity"
+           " * np.cos(np.asarray", _t("errors", "excitation"), "E cos(φ+ψ)"),
+    # -- sensor chain, noise, tachometer
+    Mutant("sensor.snr_amplitude_db", SE, "sigma = np.sqrt(power / 10.0 ** (snr / 10.0))",
+           "sigma = np.sqrt(power / 10.0 ** (snr / 20.0))", _t("sensor"),
+           "SNR as an amplitude ratio in the power formula"),
+    Mutant("sensor.tach_phase_sign", SE, "first = (-float(start_angle) % (2 * math.pi))",
+           "first = (float(start_angle) % (2 * math.pi))", _t("sensor"),
+           "pulse at −θ0 not at 2π − θ0"),
+    Mutant("transfer.mode_damping", TR, "(wr**2 - w**2 + 2j * m.damping_ratio * wr * w)",
+           "(wr**2 - w**2 + 1j * m.damping_ratio * wr * w)", _t("transfer", "realism"),
+           "housing mode with ζ/2"),
+    Mutant("transfer.accel_resonance", TR, "H = H / (1 - r**2 + 2j * channel.accel_damping * r)",
+           "H = H / (1 + r**2 + 2j * channel.accel_damping * r)", _t("transfer", "realism"),
+           "accelerometer 1 + r²"),
+    Mutant("transfer.grid_conjugate", TR, "out.imag = (scale * im) @ res",
+           "out.imag = -(scale * im) @ res", _t("transfer", "realism"),
+           "grid response conjugated"),
+    Mutant("transfer.adc_quantum", TR, "return 2 * self.full_scale_ms2 / 2 ** int(self.adc_bits)",
+           "return self.full_scale_ms2 / 2 ** int(self.adc_bits)", _t("transfer", "realism"),
+           "ADC step range/2^n"),
+    Mutant("transfer.ideal_edge", TR, "return np.where(f <= fs / 2.56 * (1 + 1e-12), 1.0, 0.0)",
+           "return np.where(f <= fs / 2.0 * (1 + 1e-12), 1.0, 0.0)", _t("transfer", "realism"),
+           "ideal anti-alias edge at fs/2"),
+    # -- indicators (Eqs. (36)-(40))
+    Mutant("indicators.skew_divisor", IN, "m3 = np.sum(d * d * d, axis=axis) / (n - 1)",
+           "m3 = np.sum(d * d * d, axis=axis) / n", _t("indicators"), "skewness Σ/N"),
+    Mutant("indicators.fast_skew_divisor", IN, "skew = np.where(ok, (s3 / (n - 1))",
+           "skew = np.where(ok, (s3 / n)", _t("indicators", "batch_features"),
+           "one-pass skewness Σ/N"),
+    Mutant("indicators.fast_kurt_divisor", IN, "kurt = np.where(ok, (s4 / n) / safe ** 2",
+           "kurt = np.where(ok, (s4 / (n - 1)) / safe ** 2", _t("indicators", "batch_features"),
+           "one-pass kurtosis Σ/(N−1)"),
+    Mutant("indicators.crest_no_abs", IN, "peak = np.max(np.abs(d), axis=axis)",
+           "peak = np.max(d, axis=axis)", _t("indicators"), "crest without |x|"),
+    Mutant("indicators.percent_of_faulty", IN, "100.0 * (f - h) / np.where(h != 0, h, 1.0)",
+           "100.0 * (f - h) / np.where(h != 0, f, 1.0)", _t("indicators"),
+           "Eq. (40) over the faulty value"),
+    Mutant("indicators.zone_off_by_one", IN, "start = min(max(peak - zone_samples // 2, 0)",
+           "start = min(max(peak - zone_samples // 2 + 1, 0)", _t("indicators"),
+           "zone not centred (off by one)"),
+    # -- gear metrics, spectra, TSA, order tracking
+    Mutant("spectral.single_sided_factor", SP, "a = np.abs(spectrum) * (2.0 / p)",
+           "a = np.abs(spectrum) * (1.0 / p)", _t("spectral", "gear_metrics"),
+           "two-sided amplitudes"),
+    Mutant("spectral.sideband_offsets", SP,
+           "offsets = np.concatenate([np.arange(-s, 0), np.arange(1, s + 1)])",
+           "offsets = np.concatenate([np.arange(-s, 0), np.arange(0, s)])",
+           _t("spectral", "gear_metrics"), "upper sidebands off by one"),
+    Mutant("gear_metrics.fm0_one_harmonic", GM,
+           "h = max_mesh_harmonic(p, teeth) if mesh_harmonics is None",
+           "h = 1 if mesh_harmonics is None", _t("gear_metrics"), "FM0 over the first harmonic"),
+    Mutant("gear_metrics.er_energy", GM, "rd / np.where(rg > 0, rg, 1.0)",
+           "rd**2 / np.where(rg > 0, rg, 1.0) ** 2", _t("gear_metrics"), "ER as energy ratio"),
+    Mutant("gear_metrics.sideband_off_by_one", GM,
+           "np.concatenate([np.arange(-s_b, 0), np.arange(1, s_b + 1)])",
+           "np.concatenate([np.arange(-s_b, 0), np.arange(1, s_b)])", _t("gear_metrics"),
+           "difference signal keeps the upper first sideband"),
+    Mutant("gear_metrics.na4_baseline", GM,
+           "baseline = np.cumsum(var) / np.arange(1, var.size + 1)", "baseline = var",
+           _t("gear_metrics"), "NA4 without the running baseline (kurtosis)"),
+    Mutant("tsa.period_off_by_one", "features/tsa.py", "frac = np.arange(p) / p",
+           "frac = np.arange(p) / (p - 1)", _t("tsa", "gear_metrics"),
+           "revolution resampled over P−1 steps"),
+    Mutant("order.time_angle_ppr", "features/order.py",
+           "theta = np.arange(t.size) / float(pulses_per_rev)", "theta = np.arange(t.size) * "
+           "float(pulses_per_rev)", _t("order"), "θ_k = k p, not k/p"),
+    # -- fracture-mechanics reference (Appendix A check)
+    Mutant("fracture.brown_srawley", "synth/fracture.py", "1.122 - 1.40 * s + 7.33 * s**2",
+           "1.122 - 1.40 * s + 3.73 * s**2", _t("fracture", "cantilever"), "7.33 → 3.73"),
+    Mutant("fracture.compliance_factor", "synth/fracture.py",
+           "return 72 * np.pi * integral", "return 36 * np.pi * integral",
+           _t("fracture", "cantilever"), "72π → 36π"),
+    Mutant("fracture.tada_power", "synth/fracture.py", "0.199 * (1 - np.sin(half))**4",
+           "0.199 * (1 - np.sin(half))**2", _t("fracture", "cantilever"), "Tada (1−sin)²"),
+]
+
+
+def copy_tree(dest: Path) -> None:
+    """Tracked and new (not ignored) files of the work tree, as they are now."""
+    out = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
+                         capture_output=True, text=True, check=True).stdout.split("\n")
+    for rel in filter(None, out):
+        src = ROOT / rel
+        if src.is_file():
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / rel)
+
+
+def run_tests(tree: Path, tests: tuple[str, ...], timeout: float) -> tuple[str, float]:
+    env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests]
+    t0 = time.perf_counter()
+    try:
+        res = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True,
+                             timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return "timeout", time.perf_counter() - t0
+    # pytest: 0 passed, 1 a test failed, 2-4 collection/import/usage errors (still caught)
+    state = {0: "pass", 1: "fail"}.get(res.returncode, "error")
+    return state, time.perf_counter() - t0
+
+
+def mutate(tree: Path, m: Mutant) -> str:
+    path = tree / m.path
+    text = path.read_text()
+    n = text.count(m.old)
+    if n != 1:
+        raise SystemExit(f"{m.name}: the text to mutate occurs {n} times in {m.path}")
+    path.write_text(text.replace(m.old, m.new))
+    return text
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--only", default="",
+                    help="run the mutants whose name starts so (several: comma-separated)")
+    ap.add_argument("--list", action="store_true")
+    ap.add_argument("--timeout", type=float, default=600.0)
+    args = ap.parse_args()
+    prefixes = tuple(args.only.split(","))
+    chosen = [m for m in MUTANTS if m.name.startswith(prefixes)]
+    if args.list:
+        for m in chosen:
+            print(f"{m.name:38s} {m.path:28s} {m.what}")
+        return
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="gearcm-mutants-") as tmp:
+        tree = Path(tmp)
+        copy_tree(tree)
+        env = dict(os.environ, PYTHONPATH=str(tree))
+        where = subprocess.run([sys.executable, "-c", "import synth; print(synth.__file__)"],
+                               cwd=tree, env=env, capture_output=True, text=True).stdout
+        if not where.startswith(str(tree)):
+            raise SystemExit(f"the copy does not shadow the installed package: {where}")
+        for tests in sorted({m.tests for m in chosen}):
+            state, _ = run_tests(tree, tests, args.timeout)
+            if state != "pass":
+                raise SystemExit(f"the unmutated tree fails {tests}: fix that first")
+        for m in chosen:
+            original = mutate(tree, m)
+            try:
+                state, secs = run_tests(tree, m.tests, args.timeout)
+            finally:
+                (tree / m.path).write_text(original)
+            verdict = "SURVIVED" if state == "pass" else f"caught ({state})"
+            rows.append((m, verdict))
+            print(f"{m.name:38s} {verdict:16s} {secs:6.1f} s  {m.what}", flush=True)
+    survivors = [m.name for m, v in rows if v == "SURVIVED"]
+    print(f"\n{len(rows) - len(survivors)} of {len(rows)} mutants caught; survivors: "
+          f"{', '.join(survivors) or 'none'}")
+
+
+if __name__ == "__main__":
+    main()
