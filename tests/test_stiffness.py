@@ -148,10 +148,14 @@ def test_quadrature_equals_adaptive_quad_on_u(line, level, angle):
         h, ee = section(u)
         return 1.2 * math.cos(a) ** 2 / (g * w * (h + ee))
 
+    def fa(u):   # the axial term keeps the healthy area A_0 = 2 W h (docs/physics.md §5.2)
+        return math.sin(a) ** 2 / (e * 2 * w * section(u)[0])
+
     pts = sorted(b for b in list(prof.u_breaks) + crack.breakpoints if prof.clamp_u < b < uf)
     kw = {"points": pts or None, "epsabs": 0, "epsrel": 1e-11, "limit": 400}
     assert c.bending[0] == pytest.approx(quad(fb, prof.clamp_u, uf, **kw)[0], rel=1e-9)
     assert c.shear[0] == pytest.approx(quad(fs, prof.clamp_u, uf, **kw)[0], rel=1e-9)
+    assert c.axial[0] == pytest.approx(quad(fa, prof.clamp_u, uf, **kw)[0], rel=1e-9)
 
 
 def test_section_integrals_are_the_integrals_on_u():
