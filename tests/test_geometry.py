@@ -37,6 +37,15 @@ def test_contact_ratio_closed_form_with_profile_shift():
                                                rel=1e-12)
 
 
+def test_working_pressure_angle_and_centre_distance_published():
+    """x1 + x2 ≠ 0: inv α_w = inv α0 + 2 tan α0 (x1 + x2)/(z1 + z2).  KHK Gear Technical
+    Reference, worked example of a profile-shifted spur pair (m = 3 mm, 20°, z = 12 / 24,
+    x = +0.6 / +0.36): α_w = 26.0886°, a = 56.4999 mm."""
+    pair = GearPair(Gear(12, 3e-3, profile_shift=0.6), Gear(24, 3e-3, profile_shift=0.36))
+    assert math.degrees(pair.working_pressure_angle) == pytest.approx(26.0886, abs=1e-4)
+    assert pair.centre_distance == pytest.approx(56.4999e-3, abs=1e-7)
+
+
 @pytest.mark.parametrize("teeth, module, shift", [(36, 1.5e-3, 0.0), (62, 2e-3, 0.0),
                                                   (20, 3e-3, 0.2), (18, 1e-3, 0.0)])
 def test_generated_profile_geometry(teeth, module, shift):
