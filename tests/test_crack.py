@@ -111,6 +111,24 @@ def test_mll_stiffness_rises_monotonically_with_theta():
     assert np.all(comp[0] > comp[-1])
 
 
+def test_limiting_line_shapes():
+    """docs/physics.md §6.6: straight L = y_T; parabola Eq. (8) with its vertex at T through
+    the tip corner D, L = y_T + (y_D − y_T)((u − u_T)/(u_D − u_T))², so a quarter of the
+    rise at mid-way; MLL Eq. (10) a line through T at θ to the u axis (tan 30° = 1/√3)."""
+    ud, yd = PROF.tip_point
+    straight = place_crack(PROF, Crack(30, 20, "straight"))
+    ut, yt = straight.tip_point
+    u = np.linspace(ut, ud, 9)
+    assert np.array_equal(straight.limiting_line(u), np.full(9, yt))
+    par = place_crack(PROF, Crack(30, 20, "parabolic"))
+    mid = np.array([0.5 * (ut + ud), 0.75 * ut + 0.25 * ud, ud])
+    np.testing.assert_allclose(par.limiting_line(mid),
+                               [yt + (yd - yt) / 4, yt + (yd - yt) / 16, yd], rtol=1e-12)
+    mll = place_crack(PROF, Crack(30, 20, "mll", theta_deg=30.0))
+    np.testing.assert_allclose(mll.limiting_line(u) - yt, (u - ut) / math.sqrt(3), rtol=1e-12,
+                               atol=1e-18)
+
+
 def test_both_mll_cases_occur():
     """Case 1: the line meets the flank at P (section whole above); case 2: stays inside."""
     case1 = place_crack(PROF, Crack(50, 20, "mll", theta_deg=20))
