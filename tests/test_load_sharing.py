@@ -12,7 +12,11 @@ from synth.load_sharing import (
     share_load_sqp,
 )
 from synth.params import paper_pair
-from synth.stiffness import hertz_deflection_coefficient, hertz_stiffness_constant
+from synth.stiffness import (
+    hertz_deflection_coefficient,
+    hertz_stiffness_constant,
+    hertz_stiffness_load_dependent,
+)
 from synth.tvms import MeshModel, crack_geometry, mesh_stiffness, period_compliances
 
 PAIR = paper_pair()
@@ -39,6 +43,10 @@ def test_sqp_equals_direct_solve(crack):
     # the direct solution satisfies compatibility and equilibrium to round-off
     d = pair_deflection(direct, comp, KAPPA)
     assert np.allclose(d, delta[:, None], rtol=1e-13)
+    # compatibility, Eq. (25), written with the secant Hertz stiffness of Eq. (4) (not with
+    # pair_deflection): F_i c_i + F_i / k_h(F_i) is the same for both pairs
+    k_h = hertz_stiffness_load_dependent(PAIR.pinion.material, PAIR.pinion.face_width, direct)
+    assert np.allclose(direct * comp + direct / k_h, delta[:, None], rtol=1e-12)
     assert np.allclose(direct.sum(axis=1), F, rtol=1e-14)
     lsr = direct / F
     assert np.allclose(lsr.sum(axis=1), 1.0, rtol=1e-14)
