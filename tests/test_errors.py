@@ -77,6 +77,32 @@ def test_draws_have_the_documented_statistics():
     assert not np.any(z.pitch) and z.eccentricity == 0 and not np.any(z.profile_form)
 
 
+def test_single_pitch_and_slope_deviations_by_definition():
+    """ISO 1328-1 definitions: f_pt,j is the position of flank j less that of flank j − 1
+    (one displaced tooth gives +e then −e); run-out E sin(φ + ψ) gives
+    f_pt,j = 2E sin(π/z) cos(2π(j − ½)/z + ψ) and F_p = 2E when the teeth sit at the
+    extremes; f_Hα is the excess at the tip end minus the root end of the active profile."""
+    z, e, ecc, psi = 36, 4e-6, 3e-6, 0.4
+    pitch = np.zeros(z)
+    pitch[3] = e
+    fpt = GearErrors(pitch=pitch).single_pitch_deviations()
+    expect = np.zeros(z)
+    expect[3], expect[4] = e, -e
+    np.testing.assert_array_equal(fpt, expect)
+    runout = GearErrors(pitch=np.zeros(z), eccentricity=ecc, eccentricity_phase=psi)
+    j = np.arange(z)
+    np.testing.assert_allclose(runout.single_pitch_deviations(),
+                               2 * ecc * math.sin(math.pi / z)
+                               * np.cos(2 * math.pi * (j - 0.5) / z + psi), rtol=0, atol=1e-18)
+    no_phase = GearErrors(pitch=np.zeros(z), eccentricity=ecc)   # teeth 9 and 27 at ±E
+    assert no_phase.summary()["F_p_um"] == pytest.approx(2 * ecc * 1e6, rel=1e-12)
+    slope = np.linspace(-2e-6, 3e-6, z)
+    sloped = GearErrors(pitch=pitch, profile_slope=slope)
+    np.testing.assert_allclose(sloped.flank_excess(j, 1.0) - sloped.flank_excess(j, -1.0), slope,
+                               rtol=1e-12, atol=1e-20)
+    np.testing.assert_allclose(sloped.flank_excess(j, 0.0), pitch, rtol=0, atol=1e-20)
+
+
 def test_form_deviation_is_free_of_slope():
     """The P2–P4 form shapes have no least-squares straight-line part (ISO: slope and form
     are separated by the mean profile line)."""
