@@ -10,6 +10,7 @@ from scipy.signal import hilbert
 from synth.transfer import (
     HousingMode,
     SensorChannel,
+    anti_alias_response,
     channel_response,
     digitise,
     filter_time,
@@ -71,6 +72,10 @@ def test_accelerometer_and_butterworth_limits():
     assert abs(H[1]) == pytest.approx(math.sqrt(0.5) / abs(1 - r**2 + 0.04j * r), rel=1e-6)
     ideal = sensor_response(SensorChannel(), np.array([9000.0, 10100.0]), FS)
     assert ideal[0] == 1 and ideal[1] == 0
+    # the ideal anti-alias filter alone: the brick wall at fs/2.56 = 10 kHz (docs/dynamics.md
+    # §4.2), passing 9.99 kHz and stopping 10.01 kHz, well below Nyquist (12.8 kHz)
+    aa = anti_alias_response(SensorChannel(), np.array([9990.0, 10010.0, 12000.0]), FS)
+    assert list(aa) == [1.0, 0.0, 0.0]
     # a housing mode's accelerance: the mass line a above resonance, a (f/f_r)² below
     m = HousingMode(1000, 0.02, (0.05, 0.0))
     Hh = housing_response(SensorChannel(modes=(m,)), np.array([10.0, 1e6]))[:, 0]
