@@ -26,6 +26,21 @@ def chirp(orders=ORDERS):
     return x, pulses
 
 
+def test_time_at_angle_with_two_pulses_per_revolution():
+    """With p pulses a revolution pulse k sits at θ = k/p [rev]: the angle model interpolates
+    the pulses, so at θ = 1 and 3.5 rev it returns pulses 2 and 7 of a 2-per-rev tachometer;
+    between them it follows the chirp's closed form t(θ) = (√(f0² + 2aθ) − f0)/a."""
+    n = np.arange(2 * 12 + 1)
+    pulses = (-F0 + np.sqrt(F0 * F0 + RATE * n)) / RATE          # θ(t_n) = n / 2
+    for model in ("cubic", "linear"):
+        got = time_at_angle(pulses, np.array([1.0, 3.5]), pulses_per_rev=2, angle_model=model)
+        np.testing.assert_allclose(got, pulses[[2, 7]], rtol=1e-12)
+    mid = time_at_angle(pulses, np.array([5.25]), pulses_per_rev=2)
+    exact = (np.sqrt(F0 * F0 + 2 * RATE * 5.25) - F0) / RATE
+    # the spline's error between pulses is far below the 1/(2p) rev a wrong θ_k would shift it
+    assert abs(mid[0] - exact) < 1e-5 / (F0 + RATE * exact)
+
+
 def test_chirp_orders_exact_within_the_stated_error():
     x, pulses = chirp()
     ang = angular_resample(x, FS, pulses)
