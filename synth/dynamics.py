@@ -147,13 +147,14 @@ def _dynamics_of(pair: GearPair) -> DynamicsParams:
 
 
 def mass_matrix(p: DynamicsParams) -> np.ndarray:
-    """M = diag(m1, m2, I1, I2, I_m, I_b) [kg, kg m²]."""
+    """M = diag(m1, m2, I1, I2, I_m, I_b) [kg, kg m²] (docs/dynamics.md §1.3; seed paper
+    Table 3)."""
     return np.diag([p.pinion_mass, p.gear_mass, p.pinion_inertia, p.gear_inertia,
                     p.motor_inertia, p.load_inertia])
 
 
 def _structure(kb: float, kc: float) -> np.ndarray:
-    """Bearings on y1, y2 and couplings θm–θ1, θ2–θb (the mesh excluded)."""
+    """Bearings on y1, y2 and couplings θm–θ1, θ2–θb (the mesh excluded; docs/dynamics.md §1.3)."""
     K = np.zeros((6, 6))
     K[0, 0] = K[1, 1] = kb
     for a, b in ((4, 2), (3, 5)):
@@ -165,22 +166,28 @@ def _structure(kb: float, kc: float) -> np.ndarray:
 
 
 def stiffness_matrix(p: DynamicsParams) -> np.ndarray:
-    """K0: bearing and coupling stiffness, mesh excluded [N/m, N m/rad]."""
+    """K0: bearing and coupling stiffness, mesh excluded [N/m, N m/rad] (seed paper
+    Eqs. (30)–(35), docs/dynamics.md §1.3)."""
     return _structure(p.bearing_stiffness, p.coupling_stiffness)
 
 
 def damping_matrix(p: DynamicsParams) -> np.ndarray:
-    """C0: bearing and coupling damping, mesh excluded [N s/m, N m s/rad]."""
+    """C0: bearing and coupling damping, mesh excluded [N s/m, N m s/rad] (seed paper
+    Eqs. (30)–(35), docs/dynamics.md §1.3)."""
     return _structure(p.bearing_damping, p.coupling_damping)
 
 
 def mesh_vector(p: DynamicsParams) -> np.ndarray:
-    """g with δ = gᵀx = r_b1θ1 − r_b2θ2 − y1 + y2 [m per unit coordinate]."""
+    """g with δ = gᵀx = r_b1θ1 − r_b2θ2 − y1 + y2 [m per unit coordinate] (docs/dynamics.md §1.2:
+    the mesh deflection that gives equal and opposite mesh forces, unlike the printed Eq. (31))."""
     return np.array([-1.0, 1.0, p.pinion_base_radius, -p.gear_base_radius, 0.0, 0.0])
 
 
 def external_force(p: DynamicsParams, torque) -> np.ndarray:
-    """f = (0, 0, 0, 0, T_m, −T_b) with T_b = T_m r_b2/r_b1; ``torque`` = T_m [N m], shape (...)."""
+    """f = (0, 0, 0, 0, T_m, −T_b) with T_b = T_m r_b2/r_b1; ``torque`` = T_m [N m], shape (...).
+
+    The load torque balances the motor torque through the mesh (docs/dynamics.md §1.1).
+    """
     t = np.asarray(torque, dtype=float)
     f = np.zeros(t.shape + (6,))
     f[..., 4] = t
@@ -195,7 +202,7 @@ def rigid_mode(p: DynamicsParams) -> np.ndarray:
 
 
 def shaft_speed(rpm) -> np.ndarray:
-    """Pinion angular speed Ω1 = 2π rpm / 60 [rad/s]."""
+    """Pinion angular speed Ω1 = 2π rpm / 60 [rad/s] (docs/dynamics.md §1.1)."""
     return 2.0 * math.pi * np.asarray(rpm, dtype=float) / 60.0
 
 
@@ -247,7 +254,8 @@ def static_state(p: DynamicsParams, torque, mesh_stiffness, error=None) -> np.nd
 
 
 def state_matrix(p: DynamicsParams, mesh_stiffness: float) -> np.ndarray:
-    """First-order system matrix A (12×12) of z = (x, ẋ) at a frozen mesh stiffness [N/m]."""
+    """First-order system matrix A (12×12) of z = (x, ẋ) at a frozen mesh stiffness [N/m]
+    (the matrix form of docs/dynamics.md §1.3)."""
     g = mesh_vector(p)
     Minv = np.linalg.inv(mass_matrix(p))
     K = stiffness_matrix(p) + mesh_stiffness * np.outer(g, g)
@@ -275,7 +283,7 @@ def settle_time(p: DynamicsParams, mesh_stiffness: float, *, tol: float = 1e-8,
 
 
 def mesh_force(p: DynamicsParams, k, x, v, error=None, error_rate=None) -> np.ndarray:
-    """F = k_t (δ − e) + β k_t (δ̇ − ė) [N]; x, v (..., 6).
+    """F = k_t (δ − e) + β k_t (δ̇ − ė) [N]; x, v (..., 6) (docs/dynamics.md §1.2, §1.5).
 
     ``error``, ``error_rate``: static transmission-error excitation e [m] and
     its rate ė [m/s] (default 0: no manufacturing errors).

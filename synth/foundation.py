@@ -40,7 +40,8 @@ SAINSOT_COEFFICIENTS = {
 
 
 def sainsot_coefficient(name: str, h_f: float, theta_f: float) -> float:
-    """X*(h_f, θ_f) = A/θ_f² + B h_f² + C h_f/θ_f + D/θ_f + E h_f + F."""
+    """X*(h_f, θ_f) = A/θ_f² + B h_f² + C h_f/θ_f + D/θ_f + E h_f + F (Sainsot et al. 2004,
+    Table 1 coefficients; docs/physics.md §5.6)."""
     a, b, c, d, e, f = SAINSOT_COEFFICIENTS[name]
     return a / theta_f**2 + b * h_f**2 + c * h_f / theta_f + d / theta_f + e * h_f + f
 

@@ -39,7 +39,8 @@ class LoadPoint:
 
 
 def load_point(gear: Gear, roll) -> LoadPoint:
-    """Load point on ``gear``'s tooth for contact at roll distance ``roll`` [m] from its T.
+    """Load point on ``gear``'s tooth for contact at roll distance ``roll`` [m] from its T
+    (docs/physics.md §4.3).
 
     The contact point has radius R = sqrt(r_b² + ℓ²), pressure angle
     α_R = atan(ℓ / r_b); on the involute of :class:`synth.profile.InvoluteSegment`
@@ -54,12 +55,12 @@ def load_point(gear: Gear, roll) -> LoadPoint:
 
 
 def mesh_period(pair: GearPair) -> float:
-    """Pinion angle of one mesh period, 2π/z1 [rad]."""
+    """Pinion angle of one mesh period, 2π/z1 [rad] (docs/physics.md §4.2)."""
     return 2 * math.pi / pair.pinion.teeth
 
 
 def max_pairs_in_contact(pair: GearPair) -> int:
-    """Largest number of simultaneously engaged pairs, ceil(ε)."""
+    """Largest number of simultaneously engaged pairs, ceil(ε) (docs/physics.md §4.2)."""
     return int(math.ceil(pair.contact_ratio - 1e-12))
 
 

@@ -46,7 +46,8 @@ HERTZ_EXPONENT = 0.9
 
 
 def pair_deflection(force, compliance, hertz_coefficient: float):
-    """d(F) = c F + κ F^0.9 [m] (κ = 0 for a linear pair)."""
+    """d(F) = c F + κ F^0.9 [m] (κ = 0 for a linear pair); seed paper Eqs. (24)–(25),
+    docs/physics.md §8.1."""
     f = np.maximum(np.asarray(force, dtype=float), 0.0)
     return compliance * f + hertz_coefficient * f**HERTZ_EXPONENT
 

@@ -77,7 +77,7 @@ class Material:
 
 
 def involute_function(angle):
-    """inv α = tan α − α."""
+    """inv α = tan α − α (the involute function, ISO 21771 / docs/physics.md §3.1)."""
     return math.tan(angle) - angle
 
 

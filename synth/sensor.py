@@ -197,7 +197,7 @@ def sample_periodic(values, span, fs: float, n_samples: int, *, cutoff: float,
 
 
 def add_noise(signal, snr_db, rng: np.random.Generator) -> np.ndarray:
-    """signal + white Gaussian noise with power P_s / 10^(SNR/10).
+    """signal + white Gaussian noise with power P_s / 10^(SNR/10) (docs/dynamics.md §4.3).
 
     P_s is the mean square of each record's fluctuation (mean removed), so the
     SNR refers to the vibration, not to a DC offset.
@@ -223,7 +223,7 @@ def add_noise(signal, snr_db, rng: np.random.Generator) -> np.ndarray:
 
 
 def tachometer_times(rpm: float, duration: float, start_angle: float = 0.0) -> np.ndarray:
-    """Once-per-revolution pulse times in [0, duration) [s].
+    """Once-per-revolution pulse times in [0, duration) [s] (docs/dynamics.md §4.4).
 
     A pulse is emitted when the nominal pinion angle Ω t + θ_0 passes a
     multiple of 2π (the reference tooth entering contact).

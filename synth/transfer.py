@@ -146,7 +146,11 @@ class SensorChannel:
 
 
 def housing_response(channel: SensorChannel, freq_hz) -> np.ndarray:
-    """Accelerance of each bearing force to the channel, (…, 2) [m/s² per N]."""
+    """Accelerance of each bearing force to the channel, (…, 2) [m/s² per N].
+
+    Σ_r −ω² a_r / (ω_r² − ω² + 2iζ_r ω_r ω), the modal sum of the module docstring
+    (docs/realism.md §6.1).
+    """
     w = 2 * math.pi * np.asarray(freq_hz, dtype=float)
     out = np.zeros(w.shape + (2,), dtype=complex)
     for m in channel.modes:
@@ -157,7 +161,11 @@ def housing_response(channel: SensorChannel, freq_hz) -> np.ndarray:
 
 
 def accelerometer_response(channel: SensorChannel, freq_hz) -> np.ndarray:
-    """The mounted accelerometer's response H_acc at ``freq_hz`` (1 for an ideal sensor)."""
+    """The mounted accelerometer's response H_acc at ``freq_hz`` (1 for an ideal sensor).
+
+    H_acc = 1 / (1 − r² + 2iζ_a r), r = f / f_n: a base-excited oscillator normalised to
+    its low-frequency sensitivity (module docstring, docs/realism.md §6.2).
+    """
     f = np.asarray(freq_hz, dtype=float)
     H = np.ones(f.shape, dtype=complex)
     if channel.accel_resonance_hz is not None:
@@ -305,6 +313,9 @@ def filter_time(channel: SensorChannel, forces: np.ndarray, step: float,
 
 def digitise(channel: SensorChannel, signal: np.ndarray, fs: float) -> tuple[np.ndarray, dict]:
     """Offset, drift, clipping and quantisation of the sampled acceleration (…, M) [m/s²].
+
+    Mid-tread quantisation with step q = 2 range / 2^bits (module docstring,
+    docs/realism.md §6.3).
 
     Returns (signal, info) with info = {"clipped_fraction", "quantum_ms2", "full_scale_ms2"}.
     """
