@@ -45,6 +45,22 @@ def test_paper_anchor_numbers():
     assert iso.mesh_stiffness == pytest.approx(2.018e8, rel=1e-3)
 
 
+def test_iso_6336_method_b_terms_of_an_unequal_shifted_pair():
+    """ISO 6336-1 method B written out for z = 20 / 50, x = +0.3 / −0.2 (the pinion and gear
+    terms differ: 0.15551/z1 but 0.25791/z2), and the rack limit z1 → ∞ keeping only the gear
+    terms; C_B's pressure-angle factor 1 − 0.02(20° − α_P) stiffens a 25° rack by 10 %."""
+    z1, z2, x1, x2 = 20, 50, 0.3, -0.2
+    q = (0.04723 + 0.15551 / z1 + 0.25791 / z2 - 0.00635 * x1 - 0.11654 * x1 / z1
+         - 0.00193 * x2 - 0.24188 * x2 / z2 + 0.00529 * x1**2 + 0.00182 * x2**2)
+    assert flexibility_q(z1, z2, x1, x2) == pytest.approx(q, rel=1e-14)
+    assert flexibility_q(1e15, z2) == pytest.approx(0.04723 + 0.25791 / z2, rel=1e-12)
+    assert flexibility_q(z1, 1e15) == pytest.approx(0.04723 + 0.15551 / z1, rel=1e-12)
+    c20 = iso_stiffness(z1, z2, 10.0, 1.6, x1=x1, x2=x2)
+    c25 = iso_stiffness(z1, z2, 10.0, 1.6, x1=x1, x2=x2, pressure_angle_deg=25.0)
+    assert c25.c_prime / c20.c_prime == pytest.approx(1.1, rel=1e-12)
+    assert c20.c_prime == pytest.approx(0.8 * (1 + 0.5 * (1.2 - 1.25)) / q, rel=1e-12)
+
+
 def test_sweep_geometry_and_refusals_agree_with_iso():
     rows = sweep_table(stiffness=False)
     assert len(rows) == len(SWEEP_TEETH) * len(SWEEP_SHIFTS)
