@@ -134,6 +134,17 @@ def test_nb4_of_am_mesh_tone_is_the_envelope_kurtosis():
     assert gm.nb4(env[None, :])[0] == pytest.approx(1.5, rel=1e-9)
 
 
+def test_mesh_envelope_band_reaches_halfway_to_the_next_mesh_harmonics():
+    """Lebold (2000): the NB4 band holds as many sidebands as fit, z ± ⌊(z − 1)/2⌋ = 36 ± 17:
+    a modulation at 17 shaft orders is in the envelope, a tone at order 36 + 18 is not."""
+    b = (Z - 1) // 2
+    x = 2.0 * (1 + 0.3 * np.cos(b * THETA)) * np.cos(Z * THETA)
+    np.testing.assert_allclose(gm.mesh_envelope(x, Z), 2.0 * (1 + 0.3 * np.cos(b * THETA)),
+                               atol=1e-12)
+    outside = np.cos((Z + b + 1) * THETA)
+    assert np.max(gm.mesh_envelope(outside, Z)) < 1e-12
+
+
 def test_bad_options():
     x = np.cos(Z * THETA)
     with pytest.raises(ValueError, match="sidebands"):
