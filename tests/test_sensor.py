@@ -94,6 +94,9 @@ def test_tachometer_pulses_once_per_revolution():
     rising = np.flatnonzero(np.diff(np.r_[0.0, sig]) > 0)
     np.testing.assert_array_equal(rising, np.round(times * 10000).astype(int))
     assert sig.sum() == 20 * 10
+    # a pulse shorter than a sample still marks the first sample at or after it (docstring)
+    short = tachometer_signal(np.array([1.05e-3, 2.0e-3]), 10000.0, 40, pulse_width=1e-6)
+    np.testing.assert_array_equal(np.flatnonzero(short), [11, 20])
 
 
 def test_quantities_and_their_units():
