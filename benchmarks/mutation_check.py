@@ -274,6 +274,33 @@ MUTANTS = [
     Mutant("sensor.tach_width", SE, "i1 = max(i0 + 1, int(math.ceil((tp + pulse_width) * fs",
            "i1 = max(i0, int(math.ceil((tp + pulse_width) * fs", _t("sensor"),
            "a pulse shorter than a sample vanishes"),
+    # -- round 3: FE constitutive law, crack metric, θ fit, stiffness input, sources, gaps
+    Mutant("fe.lame_plane_stress", "synth/fe/elasticity.py",
+           "return e * nu / (1 - nu**2), mu", "return e * nu / ((1 + nu) * (1 - 2 * nu)), mu",
+           _t("fe_tooth", "cantilever"), "plane-strain λ in plane stress"),
+    Mutant("fe.lame_mu", "synth/fe/elasticity.py", "mu = e / (2 * (1 + nu))",
+           "mu = e / (1 + nu)", _t("fe_tooth", "cantilever"), "μ = E/(1+ν)"),
+    Mutant("crack_metric.top_mean", "synth/crack_metric.py", "self.top = float(np.max(dfe))",
+           "self.top = float(np.mean(dfe))", _t("crack_models", "calibration"),
+           "e_ΔC over the mean ΔC_FE, not its maximum"),
+    Mutant("mll.sqp_jacobian", "synth/mll.py", "return np.array([[(float(u) - ut) / math.cos("
+           "theta) ** 2,", "return np.array([[(float(u) - ut) / math.cos(theta),",
+           _t("mll_fit"), "d tanθ/dθ = 1/cos θ in the SQP constraint"),
+    Mutant("mesh_input.dc_weight", "synth/mesh_input.py", "    w[0] = 1.0\n    phase",
+           "    w[0] = 2.0\n    phase", _t("mesh_input"), "Fourier series counts c_0 twice"),
+    Mutant("harmonic_balance.mean_kept", "synth/harmonic_balance.py", "coef[0] -= k_bar[b]",
+           "coef[0] -= 0.0", _t("harmonic_balance"), "k̄ both in H and in Δk"),
+    Mutant("dynamics.static_error_sign", DY, "f = f + (k * e)[..., None] * g",
+           "f = f - (k * e)[..., None] * g", _t("dynamics", "excitation"),
+           "static transmission error pushes the wrong way"),
+    Mutant("tvms.gap_stiffness_max", "synth/tvms.py", "return k_i.sum(axis=1), forces, delta",
+           "return k_i.max(axis=1), forces, delta", _t("errors"),
+           "pairs with gaps not in parallel"),
+    Mutant("sources.level_db", "synth/sources.py", "10.0 ** (float(level_db) / 10.0))",
+           "10.0 ** (float(level_db) / 20.0))", _t("realism"), "level in dB of amplitude"),
+    Mutant("sources.coloured_exponent", "synth/sources.py",
+           "shape = np.maximum(f, f_min) ** (-alpha / 2)", "shape = np.maximum(f, f_min) ** "
+           "(-alpha)", _t("realism"), "amplitude ∝ 1/f^α (PSD 1/f^2α)"),
     # -- fracture-mechanics reference (Appendix A check)
     Mutant("fracture.brown_srawley", "synth/fracture.py", "1.122 - 1.40 * s + 7.33 * s**2",
            "1.122 - 1.40 * s + 3.73 * s**2", _t("fracture", "cantilever"), "7.33 → 3.73"),
@@ -342,6 +369,10 @@ def main() -> None:
                                cwd=tree, env=env, capture_output=True, text=True).stdout
         if not where.startswith(str(tree)):
             raise SystemExit(f"the copy does not shadow the installed package: {where}")
+        for m in chosen:   # every mutant applies before any test runs
+            n = (tree / m.path).read_text().count(m.old)
+            if n != 1:
+                raise SystemExit(f"{m.name}: the text to mutate occurs {n} times in {m.path}")
         for tests in sorted({m.tests for m in chosen}):
             state, _ = run_tests(tree, tests, args.timeout)
             if state != "pass":
