@@ -221,6 +221,26 @@ def _slice(ref: FEReference, i: int) -> FEReference:
                        gear=None if ref.gear is None else np.atleast_1d(np.asarray(ref.gear)[i]))
 
 
+def _rejoin_constraint(inv, ut: float, yt: float, scale: float):
+    """Eq. (18)'s intersection constraint g(θ, α_s) = (y_T + tan θ (u(α_s) − u_T) − y(α_s)) / h_S
+    (the limiting line through T meets the involute at α_s) and its Jacobian
+    [(u − u_T)/cos²θ, tan θ du/dα_s − dy/dα_s] / h_S, as SLSQP takes them."""
+
+    def constraint(x):
+        theta, a_s = x
+        u, y = inv.point(a_s)
+        return np.array([(yt + math.tan(theta) * (float(u) - ut) - float(y)) / scale])
+
+    def constraint_jac(x):
+        theta, a_s = x
+        u, _ = inv.point(a_s)
+        du, dy = inv.tangent(a_s)
+        return np.array([[(float(u) - ut) / math.cos(theta) ** 2,
+                          math.tan(theta) * float(du) - float(dy)]]) / scale
+
+    return constraint, constraint_jac
+
+
 def fit_theta_sqp(pair: GearPair, crack: Crack, ref: FEReference, *, position: int = 0,
                   match: str = "delta_c", theta0_deg: float = 30.0, **model_kw) -> ThetaFit:
     """The paper's SQP, Eqs. (17)–(18), over (θ, α_s) with scipy SLSQP.
@@ -240,10 +260,7 @@ def fit_theta_sqp(pair: GearPair, crack: Crack, ref: FEReference, *, position: i
     ut, yt = geom0.tip_point
     scale = geom0.start_point[1]
 
-    def constraint(x):
-        theta, a_s = x
-        u, y = inv.point(a_s)
-        return np.array([(yt + math.tan(theta) * (float(u) - ut) - float(y)) / scale])
+    constraint, constraint_jac = _rejoin_constraint(inv, ut, yt, scale)
 
     def q_of(x):
         theta, a_s = x
@@ -261,13 +278,6 @@ def fit_theta_sqp(pair: GearPair, crack: Crack, ref: FEReference, *, position: i
             lo[j] = max(x[j] - 1e-7, lower[j])
             grad[j] = (q_of(hi) - q_of(lo)) / (hi[j] - lo[j])
         return (q - 1.0) ** 2, 2 * (q - 1.0) * grad
-
-    def constraint_jac(x):
-        theta, a_s = x
-        u, _ = inv.point(a_s)
-        du, dy = inv.tangent(a_s)
-        return np.array([[(float(u) - ut) / math.cos(theta) ** 2,
-                          math.tan(theta) * float(du) - float(dy)]]) / scale
 
     a_lo, a_hi = inv.p0, inv.p1 + abs(inv.p1)
     lower, upper = (0.0, a_lo), (math.pi / 2 - 1e-9, a_hi)

@@ -42,6 +42,26 @@ def test_sqp_and_root_solve_agree(level, angle, theta):
     assert sqp.alpha_s is not None and inv.p0 <= sqp.alpha_s
 
 
+def test_sqp_constraint_jacobian_is_the_derivative_of_the_constraint():
+    """Eq. (18)'s intersection constraint and the Jacobian given to SLSQP: the Jacobian equals
+    central differences of the constraint (a second method).  SLSQP reaches the same θ with
+    a wrong one (the objective's minimum is 0, where its gradient vanishes whatever the
+    constraint's), so only this test sees a wrong derivative."""
+    from synth.mll import _rejoin_constraint
+
+    model = PEModel(PAIR, Crack(40, 20, "mll"), np.array([MID]))
+    inv = model.profile.involute
+    geom = model.geometry(0.0)
+    ut, yt = geom.tip_point
+    fun, jac = _rejoin_constraint(inv, ut, yt, geom.start_point[1])
+    h = 1e-6
+    for theta in (0.2, 0.7, 1.2):
+        for a_s in (0.3 * inv.p0 + 0.7 * inv.p1, inv.p1):
+            x = np.array([theta, a_s])
+            fd = [(fun(x + dx)[0] - fun(x - dx)[0]) / (2 * h) for dx in np.eye(2) * h]
+            np.testing.assert_allclose(jac(x)[0], fd, rtol=1e-6, atol=1e-9)
+
+
 def test_pair_matching_absorbs_the_offset():
     """Matching the total pair stiffness (the paper) must bend θ to absorb a
     crack-independent FE offset: θ is then far from the true one."""
