@@ -8,6 +8,7 @@ import pytest
 from synth.dynamics import DynamicsParams, SteadyResponse, response_quantity
 from synth.sensor import (
     add_noise,
+    band_harmonics,
     measure,
     sample_periodic,
     tachometer_signal,
@@ -84,6 +85,15 @@ def test_noise_has_the_requested_snr_and_is_reproducible():
 def test_snr_must_be_a_number(snr):
     with pytest.raises(ValueError, match="snr_db"):
         add_noise(np.ones(10), snr, np.random.default_rng(0))
+
+
+def test_band_harmonics_stop_at_the_anti_alias_edge():
+    """The highest harmonic m of a span T with m/T ≤ f_c: 600 for T = 60 ms and f_c = 10.01 kHz
+    (the 601st, 10.017 kHz, is above the edge); the largest over a batch; exactly on the edge
+    is kept."""
+    assert band_harmonics(0.06, 10010.0) == 600
+    assert band_harmonics(np.array([0.05, 0.06]), 10010.0) == 600
+    assert band_harmonics(0.06, 10000.0) == 600
 
 
 def test_tachometer_pulses_once_per_revolution():
