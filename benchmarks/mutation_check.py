@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -408,8 +409,10 @@ def main() -> None:
             rows.append((m, verdict))
             print(f"{m.name:38s} {verdict:16s} {secs:6.1f} s  {m.what}", flush=True)
     survivors = [m.name for m, v in rows if v == "SURVIVED"]
+    cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
     print(f"\n{len(rows) - len(survivors)} of {len(rows)} mutants caught; survivors: "
-          f"{', '.join(survivors) or 'none'}")
+          f"{', '.join(survivors) or 'none'}\n(the test runs' CPU time "
+          f"{cpu.ru_utime + cpu.ru_stime:.0f} s; load average {os.getloadavg()[0]:.1f} at the end)")
 
 
 if __name__ == "__main__":
