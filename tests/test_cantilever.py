@@ -27,7 +27,7 @@ MAT = Material()
 def test_timoshenko_is_bending_plus_shear():
     e, g = 206e9, 206e9 / 2.6
     assert timoshenko_compliance(L, B, D, MAT) == pytest.approx(
-        4 * L**3 / (e * B * D**3) + 1.2 * L / (g * B * D), rel=1e-14)
+        4 * L**3 / (e * B * D**3) + 1.2 * L / (g * B * D), rel=1e-14, abs=0)
     # slender limit: shear share ∝ (d/l)²
     share = [1 - 4 * x**3 / (e * B * D**3) / timoshenko_compliance(x, B, D, MAT)
              for x in (50e-3, 100e-3)]
@@ -37,7 +37,7 @@ def test_timoshenko_is_bending_plus_shear():
 def test_theta_zero_is_the_straight_line_closed_form():
     a = np.array([0.5e-3, 1.5e-3, 3e-3])
     assert crack_compliance(a, L1, B, D, MAT, 0.0) == pytest.approx(
-        straight_line_crack_compliance(a, L1, B, D, MAT), rel=1e-12)
+        straight_line_crack_compliance(a, L1, B, D, MAT), rel=1e-12, abs=0)
 
 
 @pytest.mark.parametrize("a, theta", [(1e-3, 0.1), (2.5e-3, 0.6), (3e-3, 1.4), (0.5e-3, 0.03)])
@@ -51,7 +51,7 @@ def test_oblique_line_matches_adaptive_quadrature(a, theta):
                 + 1.2 / (g * B) * (1 / h - 1 / D))
 
     ref = quad(integrand, 0, xk, epsabs=0, epsrel=1e-12, limit=200)[0]
-    assert float(crack_compliance(a, L1, B, D, MAT, theta)) == pytest.approx(ref, rel=1e-9)
+    assert float(crack_compliance(a, L1, B, D, MAT, theta)) == pytest.approx(ref, rel=1e-9, abs=0)
 
 
 def test_crack_compliance_limits_and_monotonicity():
@@ -69,7 +69,7 @@ def test_root_and_slsqp_give_the_same_theta():
         t_sqp = fit_oblique_angle(target, a, L1, B, D, MAT, method="slsqp")
         assert abs(t_root - t_sqp) < 1e-6
         assert float(crack_compliance(a, L1, B, D, MAT, t_root)) == pytest.approx(target,
-                                                                                  rel=1e-10)
+                                                                                  rel=1e-10, abs=0)
 
 
 def test_fit_rejects_unreachable_targets():

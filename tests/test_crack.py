@@ -87,7 +87,7 @@ def test_mouth_term_defaults_per_line():
 def test_mll_tends_to_healthy_at_90_degrees():
     healthy = tooth_compliance(PROF, LOAD).total
     c90 = compliance(Crack(50, 20, "mll", theta_deg=90.0, mouth_term=False)).total
-    assert np.allclose(c90, healthy, rtol=1e-14)
+    assert np.allclose(c90, healthy, rtol=1e-14, atol=0)
     gaps = [np.max(compliance(Crack(50, 20, "mll", theta_deg=t, mouth_term=False)).total
                    / healthy - 1)
             for t in (80, 89, 89.9, 89.99)]

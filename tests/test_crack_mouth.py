@@ -81,8 +81,8 @@ def test_compliance_matches_nested_quadrature_and_scales_with_modulus(d):
     ref = 2 / (e_beam * w) * quad(energy, 0, a, points=[min(2 * d, a)], limit=200,
                                   epsrel=1e-10)[0]
     got = mouth_compliance(d, a, psi, e_beam, w)[0]
-    assert got == pytest.approx(ref, rel=1e-6)
-    assert mouth_compliance(d, a, psi, 2 * e_beam, w)[0] == pytest.approx(got / 2, rel=1e-12)
+    assert got == pytest.approx(ref, rel=1e-6, abs=0)
+    assert mouth_compliance(d, a, psi, 2 * e_beam, w)[0] == pytest.approx(got / 2, rel=1e-12, abs=0)
 
 
 def test_limits_no_crack_far_load_and_growth_with_length():
@@ -112,8 +112,8 @@ def test_plane_strain_tooth_uses_the_plane_strain_modulus():
 
     stress = term(material=Material(plane="stress"))
     strain = term(material=Material(plane="strain"))
-    assert np.allclose(strain / stress, 1 - 0.3 ** 2, rtol=1e-12)
-    assert np.allclose(term(face_width=20e-3) / stress, 0.5, rtol=1e-12)
+    assert np.allclose(strain / stress, 1 - 0.3 ** 2, rtol=1e-12, atol=0)
+    assert np.allclose(term(face_width=20e-3) / stress, 0.5, rtol=1e-12, atol=0)
 
 
 def test_geometry_lean_is_the_crack_angle_from_the_flank_normal():
@@ -171,8 +171,8 @@ def test_a_load_at_the_mouth_is_taken_at_the_minimum_distance():
     d, a, lean = crack_geometry_near_mouth(geom, np.array([us + 1e-5]), np.array([ys]))
     ref = mouth_compliance(MIN_LOAD_DISTANCE, a, lean[0], PAIR.pinion.material.beam_modulus,
                            PAIR.pinion.face_width)[0]
-    assert np.all(np.isfinite(c)) and c[0] == pytest.approx(ref, rel=1e-12)
-    assert c[1] == pytest.approx(ref, rel=1e-12)
+    assert np.all(np.isfinite(c)) and c[0] == pytest.approx(ref, rel=1e-12, abs=0)
+    assert c[1] == pytest.approx(ref, rel=1e-12, abs=0)
 
 
 @pytest.mark.parametrize("d_over_a", [0.1, 0.3, 1.0])
@@ -186,7 +186,7 @@ def test_closed_form_matches_fe_of_its_own_half_plane_problem(d_over_a):
     d = d_over_a * a
     fe = edge_crack_near_load_fe(d, a, 0.0, material=mat)
     closed = mouth_compliance(d, a, 0.0, mat.beam_modulus, 1.0)[0]
-    assert closed == pytest.approx(fe, rel=0.02)
+    assert closed == pytest.approx(fe, rel=0.02, abs=0)
 
 
 def test_half_plane_fe_is_converged_and_the_domain_large_enough():
@@ -196,10 +196,10 @@ def test_half_plane_fe_is_converged_and_the_domain_large_enough():
 
     a, d = 1e-3, 0.3e-3
     base = edge_crack_near_load_fe(d, a)
-    assert edge_crack_near_load_fe(d, a, refine=0.5) == pytest.approx(base, rel=3e-3)
-    assert edge_crack_near_load_fe(d, a, domain=60) == pytest.approx(base, rel=3e-3)
+    assert edge_crack_near_load_fe(d, a, refine=0.5) == pytest.approx(base, rel=3e-3, abs=0)
+    assert edge_crack_near_load_fe(d, a, domain=60) == pytest.approx(base, rel=3e-3, abs=0)
     assert edge_crack_near_load_fe(d, a, patch_half_width=a / 80) == pytest.approx(base,
-                                                                                   rel=5e-3)
+                                                                                   rel=5e-3, abs=0)
 
 
 def test_half_plane_fe_lean_and_free_faces():

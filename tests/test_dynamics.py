@@ -91,8 +91,8 @@ def test_static_state_gives_mesh_force_T_over_rb_and_coupling_windup_T_over_kc()
     g = mesh_vector(P)
     F = 10.0 / P.pinion_base_radius
     assert k * (g @ x) == pytest.approx(F, rel=1e-12)
-    assert x[0] == pytest.approx(F / P.bearing_stiffness, rel=1e-12)
-    assert x[1] == pytest.approx(-F / P.bearing_stiffness, rel=1e-12)
+    assert x[0] == pytest.approx(F / P.bearing_stiffness, rel=1e-12, abs=0)
+    assert x[1] == pytest.approx(-F / P.bearing_stiffness, rel=1e-12, abs=0)
     assert x[4] - x[2] == pytest.approx(10.0 / P.coupling_stiffness, rel=1e-12)
     assert rigid_mode(P) @ x == pytest.approx(0.0, abs=1e-15)
     # with a static transmission error e the mesh still carries F = k(δ − e) = T/r_b1,
@@ -100,7 +100,7 @@ def test_static_state_gives_mesh_force_T_over_rb_and_coupling_windup_T_over_kc()
     e = 3e-6
     xe = static_state(P, 10.0, k, error=e)
     assert k * (g @ xe - e) == pytest.approx(F, rel=1e-9)
-    assert g @ xe - g @ x == pytest.approx(e, rel=1e-9)
+    assert g @ xe - g @ x == pytest.approx(e, rel=1e-9, abs=0)
 
 
 def test_gear_ratio_other_than_one():

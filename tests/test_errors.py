@@ -147,12 +147,12 @@ def test_gap_load_sharing_linear_closed_form():
         # both loaded: (δ − e1)/c1 + (δ − e2)/c2 = F
         d2 = (F + e1 / c[0, 0] + e2 / c[0, 1]) / (1 / c[0, 0] + 1 / c[0, 1])
         if d2 > max(e1, e2):
-            assert delta[0] == pytest.approx(d2, rel=1e-14)
+            assert delta[0] == pytest.approx(d2, rel=1e-14, abs=0)
             assert forces[0, 0] == pytest.approx((d2 - e1) / c[0, 0], rel=1e-13)
         else:              # the pair with the large gap is not reached
             lo = int(np.argmin([e1, e2]))
             assert forces[0, 1 - lo] == 0.0 and forces[0, lo] == pytest.approx(F, rel=1e-14)
-            assert delta[0] == pytest.approx(min(e1, e2) + F * c[0, lo], rel=1e-14)
+            assert delta[0] == pytest.approx(min(e1, e2) + F * c[0, lo], rel=1e-14, abs=0)
         assert forces.sum() == pytest.approx(F, rel=1e-14)
 
 

@@ -36,7 +36,7 @@ def test_rotational_compliance_matches_adaptive_quadrature():
                    epsabs=0, epsrel=1e-13)[0]
         expected = 72 * math.pi * ref / (mat.beam_modulus * B * D**2)
         got = edge_crack_rotational_compliance(alpha * D, D, B, mat)
-        assert got == pytest.approx(expected, rel=1e-10)
+        assert got == pytest.approx(expected, rel=1e-10, abs=0)
 
 
 def test_small_crack_grows_as_depth_squared_and_plane_strain_is_stiffer():
@@ -47,8 +47,9 @@ def test_small_crack_grows_as_depth_squared_and_plane_strain_is_stiffer():
     s = a / D
     assert c == pytest.approx(36 * math.pi * 1.122**2 * s**2 / (206e9 * B * D**2), rel=5e-3)
     strain = edge_crack_rotational_compliance(a, D, B, Material(plane="strain"))
-    assert strain == pytest.approx(c * (1 - 0.3**2), rel=1e-12)
-    assert edge_crack_tip_compliance(a, 2e-3, D, B, mat) == pytest.approx(c * 4e-6, rel=1e-12)
+    assert strain == pytest.approx(c * (1 - 0.3**2), rel=1e-12, abs=0)
+    assert edge_crack_tip_compliance(a, 2e-3, D, B, mat) == pytest.approx(c * 4e-6, rel=1e-12,
+                                                                         abs=0)
 
 
 def test_bad_input_is_a_clear_value_error():

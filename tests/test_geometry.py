@@ -66,7 +66,7 @@ def test_generated_profile_geometry(teeth, module, shift):
     psi = s / (2 * gear.pitch_radius) + (math.tan(math.radians(20)) - math.radians(20)) - (
         np.tan(a_r) - a_r)
     assert np.allclose(np.arctan2(y, u), psi, atol=1e-13)
-    assert np.allclose(np.hypot(u, y), r, rtol=1e-13)
+    assert np.allclose(np.hypot(u, y), r, rtol=1e-13, atol=0)
     # tangents are the derivatives of the points
     for seg in prof.segments:
         p = np.linspace(seg.p0, seg.p1, 7)[1:-1]
@@ -107,7 +107,7 @@ def test_half_thickness_monotone_and_inverse():
     assert np.all(np.diff(h) < 0)
     idx, p = prof.locate(u)
     back = np.array([prof.segments[i].point(pp)[0] for i, pp in zip(idx, p, strict=True)])
-    assert np.allclose(back, u, rtol=1e-14)
+    assert np.allclose(back, u, rtol=1e-14, atol=0)
 
 
 def test_paper_profile_refused_where_impossible():
@@ -146,13 +146,13 @@ def test_load_point_on_flank_and_load_angle():
     roll = np.linspace(pair.start_of_contact_roll, pair.end_of_contact_roll, 11)
     lp = load_point(gear, roll)
     prof = generated_profile(gear)
-    assert np.allclose(prof.half_thickness(lp.u), lp.h, rtol=1e-12)
+    assert np.allclose(prof.half_thickness(lp.u), lp.h, rtol=1e-12, atol=0)
     direction = np.stack([-np.sin(lp.load_angle), -np.cos(lp.load_angle)])
     tu, ty = prof.involute.tangent(lp.load_angle)
     assert np.allclose(direction[0] * tu + direction[1] * ty, 0, atol=1e-15)
     # moving roll distance along the force from the load point reaches the base circle tangentially
     end_u, end_y = lp.u + roll * direction[0], lp.h + roll * direction[1]
-    assert np.allclose(np.hypot(end_u, end_y), gear.base_radius, rtol=1e-12)
+    assert np.allclose(np.hypot(end_u, end_y), gear.base_radius, rtol=1e-12, atol=0)
 
 
 def test_zones_single_and_double_contact():

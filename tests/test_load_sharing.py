@@ -42,11 +42,11 @@ def test_sqp_equals_direct_solve(crack):
     assert np.allclose(sqp, direct, rtol=1e-9, atol=0)
     # the direct solution satisfies compatibility and equilibrium to round-off
     d = pair_deflection(direct, comp, KAPPA)
-    assert np.allclose(d, delta[:, None], rtol=1e-13)
+    assert np.allclose(d, delta[:, None], rtol=1e-13, atol=0)
     # compatibility, Eq. (25), written with the secant Hertz stiffness of Eq. (4) (not with
     # pair_deflection): F_i c_i + F_i / k_h(F_i) is the same for both pairs
     k_h = hertz_stiffness_load_dependent(PAIR.pinion.material, PAIR.pinion.face_width, direct)
-    assert np.allclose(direct * comp + direct / k_h, delta[:, None], rtol=1e-12)
+    assert np.allclose(direct * comp + direct / k_h, delta[:, None], rtol=1e-12, atol=0)
     assert np.allclose(direct.sum(axis=1), F, rtol=1e-14)
     lsr = direct / F
     assert np.allclose(lsr.sum(axis=1), 1.0, rtol=1e-14)
@@ -71,7 +71,7 @@ def test_linear_split_gives_sum_of_pair_stiffnesses():
     comp = _double_contact() + 1 / hertz_stiffness_constant(PAIR.pinion.material, 10e-3)
     forces, _ = share_load_direct(comp, F)
     k1, k2 = 1 / comp[:, 0], 1 / comp[:, 1]
-    assert np.allclose(forces[:, 0] / F, k1 / (k1 + k2), rtol=1e-14)
+    assert np.allclose(forces[:, 0] / F, k1 / (k1 + k2), rtol=1e-14, atol=0)
     assert np.allclose(equivalent_stiffness(forces, comp), k1 + k2, rtol=1e-13)
     # Eq. (19) written out for two pairs
     lsr1, lsr2 = forces[:, 0] / F, forces[:, 1] / F

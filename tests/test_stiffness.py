@@ -97,8 +97,8 @@ def test_constant_thickness_tooth_is_a_timoshenko_cantilever():
     tip = LoadPoint(u=np.array([u0 + length]), h=np.array([h0]), load_angle=np.array([0.0]),
                     radius=np.array([np.nan]))
     c = tooth_compliance(prof, tip)
-    assert c.bending[0] == pytest.approx(length**3 / (3 * e * inertia), rel=1e-13)
-    assert c.shear[0] == pytest.approx(1.2 * length / (g * area), rel=1e-13)
+    assert c.bending[0] == pytest.approx(length**3 / (3 * e * inertia), rel=1e-13, abs=0)
+    assert c.shear[0] == pytest.approx(1.2 * length / (g * area), rel=1e-13, abs=0)
     assert c.axial[0] == 0.0
     a = 0.3
     inclined = LoadPoint(u=np.array([u0 + length]), h=np.array([h0]), load_angle=np.array([a]),
@@ -107,9 +107,9 @@ def test_constant_thickness_tooth_is_a_timoshenko_cantilever():
     ca, sa = math.cos(a), math.sin(a)
     bend = (ca**2 * length**3 / 3 - ca * sa * h0 * length**2 + sa**2 * h0**2 * length) / (
         e * inertia)
-    assert c.bending[0] == pytest.approx(bend, rel=1e-13)
-    assert c.shear[0] == pytest.approx(1.2 * ca**2 * length / (g * area), rel=1e-13)
-    assert c.axial[0] == pytest.approx(sa**2 * length / (e * area), rel=1e-13)
+    assert c.bending[0] == pytest.approx(bend, rel=1e-13, abs=0)
+    assert c.shear[0] == pytest.approx(1.2 * ca**2 * length / (g * area), rel=1e-13, abs=0)
+    assert c.axial[0] == pytest.approx(sa**2 * length / (e * area), rel=1e-13, abs=0)
 
 
 def test_plane_strain_uses_reduced_modulus():
@@ -118,8 +118,8 @@ def test_plane_strain_uses_reduced_modulus():
     lp = load_point(gear_s, np.array([10e-3]))
     cs = tooth_compliance(generated_profile(gear_s), lp)
     ce = tooth_compliance(generated_profile(gear_e), lp)
-    assert ce.bending[0] == pytest.approx(cs.bending[0] * (1 - 0.3**2), rel=1e-12)
-    assert ce.shear[0] == pytest.approx(cs.shear[0], rel=1e-12)
+    assert ce.bending[0] == pytest.approx(cs.bending[0] * (1 - 0.3**2), rel=1e-12, abs=0)
+    assert ce.shear[0] == pytest.approx(cs.shear[0], rel=1e-12, abs=0)
 
 
 @pytest.mark.parametrize("line", ["straight", "parabolic", "mll"])
@@ -153,9 +153,9 @@ def test_quadrature_equals_adaptive_quad_on_u(line, level, angle):
 
     pts = sorted(b for b in list(prof.u_breaks) + crack.breakpoints if prof.clamp_u < b < uf)
     kw = {"points": pts or None, "epsabs": 0, "epsrel": 1e-11, "limit": 400}
-    assert c.bending[0] == pytest.approx(quad(fb, prof.clamp_u, uf, **kw)[0], rel=1e-9)
-    assert c.shear[0] == pytest.approx(quad(fs, prof.clamp_u, uf, **kw)[0], rel=1e-9)
-    assert c.axial[0] == pytest.approx(quad(fa, prof.clamp_u, uf, **kw)[0], rel=1e-9)
+    assert c.bending[0] == pytest.approx(quad(fb, prof.clamp_u, uf, **kw)[0], rel=1e-9, abs=0)
+    assert c.shear[0] == pytest.approx(quad(fs, prof.clamp_u, uf, **kw)[0], rel=1e-9, abs=0)
+    assert c.axial[0] == pytest.approx(quad(fa, prof.clamp_u, uf, **kw)[0], rel=1e-9, abs=0)
 
 
 def test_section_integrals_are_the_integrals_on_u():
@@ -209,7 +209,7 @@ def test_tooth_compliance_is_the_sum_of_its_pieces():
         rigid = tooth_on_body_compliance(prof, lp, crack, body="rigid")
         elastic = tooth_on_body_compliance(prof, lp, crack, body="elastic")
         assert np.array_equal(rigid, whole.total)
-        assert np.allclose(elastic - rigid, foundation_compliance(prof, lp), rtol=1e-12)
+        assert np.allclose(elastic - rigid, foundation_compliance(prof, lp), rtol=1e-12, atol=0)
     assert np.all(np.asarray(whole.crack_mouth) > 0)       # the last crack has the term
     with pytest.raises(ValueError, match="body"):
         tooth_on_body_compliance(prof, lp, body="soft")
@@ -223,5 +223,5 @@ def test_hertz_models():
     f = np.array([10.0, 394.14])
     k = hertz_stiffness_load_dependent(mat, w, f)
     # secant stiffness of δ = κ F^0.9 (Eq. 24)
-    assert np.allclose(f / k, hertz_deflection_coefficient(mat, w) * f**0.9, rtol=1e-14)
+    assert np.allclose(f / k, hertz_deflection_coefficient(mat, w) * f**0.9, rtol=1e-14, atol=0)
     assert k[1] / k[0] == pytest.approx((394.14 / 10) ** 0.1, rel=1e-14)
