@@ -56,11 +56,11 @@ def test_coarse_recalibration_reproduces_the_shipped_table(shipped_tables, body)
     roll = np.array(table["roll_m"])
     healthy, cracked = cal.fe_compliances(PAIR, [None, Crack(40.0, 25.0)], roll, settings,
                                           workers=2)
-    assert np.allclose(healthy, table["fe_healthy"], rtol=1e-3)
+    assert np.allclose(healthy, table["fe_healthy"], rtol=1e-3, atol=0)
     old = _entry(table, 40.0, 25.0)
     delta = cracked - healthy
     # the FE is converged to ~0.1 %; the same settings must agree far better
-    assert np.allclose(delta, old["fe_delta_c"], rtol=1e-3)
+    assert np.allclose(delta, old["fe_delta_c"], rtol=1e-3, atol=0)
 
 
 @pytest.mark.parametrize("preset", ["wu2008", "chaari2012"])
@@ -80,9 +80,9 @@ def test_shipped_preset_tables_are_what_the_code_computes(preset, body):
     roll = np.array(table["roll_m"])
     healthy, cracked = cal.fe_compliances(pair, [None, Crack(40.0, 25.0)], roll, settings,
                                           workers=2)
-    assert np.allclose(healthy, table["fe_healthy"], rtol=1e-3)
+    assert np.allclose(healthy, table["fe_healthy"], rtol=1e-3, atol=0)
     old = _entry(table, 40.0, 25.0)
-    assert np.allclose(cracked - healthy, old["fe_delta_c"], rtol=1e-3)
+    assert np.allclose(cracked - healthy, old["fe_delta_c"], rtol=1e-3, atol=0)
 
 
 @pytest.mark.parametrize("body", BODIES)

@@ -96,7 +96,7 @@ def test_the_rigid_body_refuses_or_flags_cracks_into_it(shipped_tables):
         into = [e for e in table["entries"] if e["angle"] == angle and e["tip_below_root"]]
         assert len(into) >= 3
         dc = np.array([e["fe_delta_c"] for e in into])
-        assert np.allclose(dc, dc[0], rtol=5e-3)     # the reference cannot tell them apart
+        assert np.allclose(dc, dc[0], rtol=5e-3, atol=0)     # the reference cannot tell them apart
         level = into[0]["level"]
         with pytest.raises(ValueError, match="below the root circle"):
             mesh_stiffness(PAIR, Crack(level, angle, "fe-map"), positions_per_period=10)
@@ -186,6 +186,6 @@ def test_fe_map_short_cracks_vanish_like_the_square_of_the_level():
     roll = np.linspace(PAIR.start_of_contact_roll, PAIR.end_of_contact_roll, 7)
     d5 = fe_map.delta_c(5.0, 20.0, roll)
     assert np.all(d5 > 0)
-    assert fe_map.delta_c(2.5, 20.0, roll) == pytest.approx(d5 / 4, rel=1e-12)
+    assert fe_map.delta_c(2.5, 20.0, roll) == pytest.approx(d5 / 4, rel=1e-12, abs=0)
     assert np.all(fe_map.delta_c(0.0, 20.0, roll) == 0)
     assert not math.isnan(float(fe_map.delta_c(50.0, 40.0, roll[-1:])[0]))

@@ -82,7 +82,7 @@ def test_compressed_bar_with_closed_crack_equals_the_uncracked_bar(bar):
     assert np.all(free.crack_opening.gap < 0)
     assert free.compliance[0] > 1.5 * uncracked
     # measured: equal to 1e-9
-    assert cont.compliance[0] == pytest.approx(uncracked, rel=1e-6)
+    assert cont.compliance[0] == pytest.approx(uncracked, rel=1e-6, abs=0)
     op = cont.crack_opening
     scale = np.abs(free.crack_opening.gap).max()
     assert np.all(op.gap >= -1e-12 * scale)

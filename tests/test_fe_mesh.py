@@ -58,7 +58,8 @@ def test_uniaxial_tension_is_exact():
     for plane in ("stress", "strain"):
         sol = solve(m, Material(poisson_ratio=0.0, plane=plane), 2e-3, clamp="clamp",
                     loads=[PatchLoad("load", (1.0, 0.0), (3e-3, 0.0), 0.5e-3)])
-        assert sol.compliance[0] == pytest.approx(3e-3 / (mat.youngs_modulus * 2e-6), rel=1e-9)
+        assert sol.compliance[0] == pytest.approx(3e-3 / (mat.youngs_modulus * 2e-6), rel=1e-9,
+                                                  abs=0)
 
 
 def test_plane_strain_lame_constants():

@@ -74,7 +74,7 @@ def test_constant_stiffness_gives_the_static_state_and_no_vibration():
     np.testing.assert_allclose(r.coefficients[0, 0].real, static_state(P, 12.0, k),
                                rtol=1e-10, atol=1e-18)
     delta0 = r.coefficients[0, 0] @ mesh_vector(P)
-    assert delta0.real == pytest.approx(12.0 / (P.pinion_base_radius * k), rel=1e-10)
+    assert delta0.real == pytest.approx(12.0 / (P.pinion_base_radius * k), rel=1e-10, abs=0)
     assert np.max(np.abs(r.coefficients[0, 1:])) < 1e-14 * np.max(np.abs(r.coefficients[0, 0]))
     assert r.force_coefficients[0, 0].real == pytest.approx(12.0 / P.pinion_base_radius,
                                                             rel=1e-10)

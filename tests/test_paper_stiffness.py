@@ -72,7 +72,7 @@ def test_small_study_writes_the_tables_and_the_figures(small_study):
     healthy = pd.read_csv(out / "healthy.csv")
     for body in ("rigid", "elastic"):
         h = healthy[healthy["body"] == body]
-        assert np.allclose(h["fe_section"] + h["fe_indentation"], h["fe"], rtol=1e-12)
+        assert np.allclose(h["fe_section"] + h["fe_indentation"], h["fe"], rtol=1e-12, atol=0)
         assert np.all(h["fe"] > h["pe"])       # the FE holds the local indentation
     matrix = res["summary"]["elastic"]["error_matrix"]["fe-map"]
     assert set(matrix) == {"20/30", "50/30"}
