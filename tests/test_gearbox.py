@@ -62,7 +62,7 @@ def test_ratio_rule_gives_the_damping_ratio_of_the_two_inertia_mesh_mode():
     # without one, the rule is evaluated at the gearbox's reference mean stiffness
     k_ref = gb.reference_mean_stiffness()
     assert gb.dynamics_params().mesh_damping_coef == pytest.approx(
-        gb.dynamics_params(mean_stiffness=k_ref).mesh_damping_coef, rel=1e-15)
+        gb.dynamics_params(mean_stiffness=k_ref).mesh_damping_coef, rel=1e-15, abs=0)
     with pytest.raises(ValueError, match="mean mesh stiffness"):
         gb.rig.mesh_damping.beta(None, gb.equivalent_mass)
     with pytest.raises(ValueError, match="MeshDamping.rule"):

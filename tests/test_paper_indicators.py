@@ -89,7 +89,7 @@ def test_raw_and_method1_equal_scipy_stats(study):
     for _, row in table.iterrows():
         i = ind(recs[row.crack_level_pct])
         for k in pi.INDICATORS:
-            assert row[k] == pytest.approx(i[k], rel=1e-9)
+            assert row[k] == pytest.approx(i[k], rel=1e-9, abs=0)
             assert row["m1_" + k] == pytest.approx(100 * (i[k] - ih[k]) / ih[k], rel=1e-7,
                                                    abs=1e-9)
     assert (table.loc[0, [f"m1_{k}" for k in pi.INDICATORS]] == 0).all()
