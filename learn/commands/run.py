@@ -28,9 +28,16 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
-from learn.choices import TWIN_SETS
+from learn.choices import (
+    RUN_FEATURE_SET,
+    RUN_MODEL_KIND,
+    TWIN_REFERENCES,
+    TWIN_SETS,
+    scored_snr,
+)
 from learn.commands.evaluate import headline, split_line
 from synth.app.cli import UserError
 from synth.app.progress import progress_bar
@@ -43,7 +50,7 @@ HELP = "the main job: generate a realistic dataset, extract features, train, eva
        "unseen conditions (domain shift), write a report"
 #: The pipeline's model kind (the shift report's recipe): a RandomForest with balanced class
 #: weights and leaves of at least 3 records.
-DEFAULT_KIND = "rf-balanced"
+DEFAULT_KIND = RUN_MODEL_KIND
 #: The pipeline's features: the residual of each record's TSA against the machine's
 #: baseline, over the noise measured in the record, its shape, and each mesh-harmonic band's
 #: residual over the machine's own baseline in that band read without the path as weights
@@ -52,7 +59,7 @@ DEFAULT_KIND = "rf-balanced"
 #: pipeline before; ``rf`` on ``core-snr`` before that), paired on four dataset seeds
 #: (20261217-20, the last one not screened): pooled better on each, the machine and
 #: transfer-path splits better on average (README, Learning).
-FEATURE_SET = "resid-path"
+FEATURE_SET = RUN_FEATURE_SET
 #: Feature sets ``--feature-set`` offers (variants of the pipeline's residual design;
 #: ``resid-snr-twin`` and ``resid-path-twin`` add each record's simulated-twin profile to the
 #: table, learn.twin).
@@ -121,6 +128,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "simulated twin of the spec's gearbox per mesh harmonic; "
                              "resid-path-twin: resid-path with the twin's crack spread per "
                              "band in its least squares, README)")
+    parser.add_argument("--twin-reference", choices=TWIN_REFERENCES, default="slope",
+                        help="--feature-set resid-path-twin: what the twin's crack change is "
+                             "read against, its healthy load slope over the baseline's loads "
+                             "(slope, two loads a speed) or its healthy harmonic at the "
+                             "record's own load (healthy, one load is enough; learn.twin); "
+                             "default %(default)s")
 
 
 def run_spec(spec: Path, *, gearbox: str | None = None, limiting_line: str | None = None,
@@ -170,8 +183,9 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
              overwrite: bool = False, progress: bool = True, gearbox: str | None = None,
              limiting_line: str | None = None, realism: str | None = None,
              body: str | None = None, quick: bool = False, detectability: bool = True,
-             feature_set: str = FEATURE_SET) -> dict:
-    """Run the whole chain; returns the summary (also written to ``report.json``)."""
+             feature_set: str = FEATURE_SET, twin_reference: str = "slope") -> dict:
+    """Run the whole chain; returns the summary (also written to ``report.json``).
+    ``twin_reference``: the twin's :data:`learn.twin.TWIN_REFERENCES` (twin feature sets)."""
     from features.table import FeatureOptions, extract_features
     from learn.baseline import split_baseline
     from learn.commands.evaluate import shift_files
@@ -188,6 +202,9 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     )
     from synth.parallel import shutdown_pools
 
+    if twin_reference != "slope" and feature_set not in TWIN_SETS:
+        raise UserError(f"--twin-reference goes with --feature-set {' / '.join(TWIN_SETS)}, "
+                        f"not {feature_set}")
     if spec is None:
         spec = data_path(QUICK_RUN_SPEC if quick else RUN_SPEC)
     elif quick:
@@ -231,7 +248,7 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
         from learn.twin import TwinDescription
 
         t_twin = time.perf_counter()
-        twin = TwinDescription.from_spec(spec_obj)
+        twin = replace(TwinDescription.from_spec(spec_obj), reference=twin_reference)
         table = _with_twin(table, twin, feature_set)
         times["twin_s"] = time.perf_counter() - t_twin
     baseline, scored = split_baseline(table, BASELINE_SELECT)
@@ -255,9 +272,12 @@ def main_job(spec: Path | None, out: Path, *, workers: int | None = None,
     summary = {"spec": str(spec), "gearboxes": [g.id for g in spec_obj.gearboxes] or ["paper"],
                "realism": spec_obj.config.get("realism", {"ideal": True}),
                "records": data["scenarios"], "baseline_records": report["n_baseline"],
+               "sensors": sorted({g.sensor.body for g in spec_obj.gearboxes}) or ["pinion"],
+               "crack_levels_pct": sorted({float(v) for v in table["crack_level_pct"]}),
                "scored_records": report["n_scored"], "features": feats["features"],
                "model_kind": kind, "feature_set": feature_set,
                "goal": {"macro_f1": GOAL_F1, "snr_db": DEFAULT_SNR_DB,
+                        "scored_at": report["goal"].get("scored_at"),
                         "pipeline_over_rf": GOAL_OVER_RF, "auc_20pct": GOAL_AUC_20},
                "scores": headline(report), "times_s": times, "files": files}
     summary["files"]["report"] = str(_write_summary(summary, report, out))
@@ -269,14 +289,16 @@ def _with_twin(table, desc, feature_set: str = "resid-snr-twin"):
     ``desc``: learn.twin.TwinDescription) at its stated speed and load, its load slope
     over the loads of the run's baseline."""
     from learn.baseline import split_baseline
-    from learn.twin import add_twin_columns, one_load_points
+    from learn.twin import add_twin_columns, needs_two_loads, one_load_points
 
     base, _ = split_baseline(table, BASELINE_SELECT)
-    bad = one_load_points(table, base)
+    two = needs_two_loads(desc, measured_slope=feature_set == "resid-snr-twin")
+    bad = one_load_points(table, base) if two else []
     if bad:
         # the load slope the twin feature is read against needs two loads at a speed
         raise UserError(f"--feature-set {feature_set} needs the baseline at two loads or "
-                        "more at every speed of the spec (torque_nm); its baseline has "
+                        "more at every speed of the spec (torque_nm; resid-path-twin with "
+                        "--twin-reference healthy needs one); its baseline has "
                         + "; ".join(bad[:5]) + (f" (and {len(bad) - 5} more)"
                                                  if len(bad) > 5 else ""))
     return add_twin_columns(table, base, desc)
@@ -291,8 +313,7 @@ def _write_summary(summary: dict, report: dict, out: Path) -> Path:
         + (f" on {real['machines']} machines" if real.get("machines") else ""))
     lines = ["# gearcm run — fault-severity diagnostics on unseen conditions", "",
              f"Spec `{summary['spec']}`: {summary['records']} simulated records ({where}; "
-             "pinion acceleration with a once-per-revolution tachometer), crack levels "
-             "0-50 % in six classes.  "
+             f"{_signal_text(summary)}), {_levels_text(summary, report)}.  "
              f"{summary['features']} features per record (`gearcm features --no-methods`).  "
              f"{summary['baseline_records']} healthy records are the machines' commissioning "
              f"baseline (one healthy record of each machine at each operating point), "
@@ -362,13 +383,30 @@ def _write_summary(summary: dict, report: dict, out: Path) -> Path:
     return path
 
 
+def _signal_text(summary: dict) -> str:
+    """The run's measured signal, from its spec's gearboxes (the report said "pinion
+    acceleration" of a gear-side sensor too); summaries written before the field were of
+    the shipped specs, the pinion's."""
+    sensors = " / ".join(summary.get("sensors", ["pinion"]))
+    return f"{sensors} acceleration with a once-per-revolution tachometer"
+
+
+def _levels_text(summary: dict, report: dict) -> str:
+    """The run's crack levels and the classes scored, from its table (the report said
+    "crack levels 0-50 % in six classes" of a 0-30 % run in two)."""
+    levels = summary.get("crack_levels_pct", [0.0, 50.0])
+    classes = report.get("n_classes", 6)
+    return (f"crack levels {min(levels):g}-{max(levels):g} % in {classes} "
+            f"class{'es' if classes != 1 else ''}")
+
+
 def console_summary(summary: dict) -> list[str]:
     """The lines ``gearcm run`` prints: per split the pipeline's macro-F1 at the goal SNR
     beside the contrasts, and the verdict on each goal."""
     goal = summary["goal"]
     lines = [f"{summary['records']} records, {summary['features']} features, pipeline "
              f"{summary['model_kind']} (baseline-referenced); macro-F1 on held-out conditions "
-             f"at {goal['snr_db']:g} dB [95 % CI], then the contrasts:"]
+             f"at {scored_snr(goal)} [95 % CI], then the contrasts:"]
     verdicts = []
     for name, h in summary["scores"].items():
         lines.append(split_line(name, h))
@@ -379,7 +417,7 @@ def console_summary(summary: dict) -> list[str]:
                      "split was possible")
     else:
         lines.append(f"goal (macro-F1 >= {goal['macro_f1']} on every split at "
-                     f"{goal['snr_db']:g} dB): " + ("met" if all(verdicts) else "NOT met"))
+                     f"{scored_snr(goal)}): " + ("met" if all(verdicts) else "NOT met"))
     po = summary["scores"].get("pooled")
     if po:
         lines.append(f"pipeline - plain RF pooled: {po['over_plain_rf']:+.3f} (goal >= "
@@ -401,7 +439,7 @@ def run(args: argparse.Namespace) -> dict:
                        gearbox=args.gearbox, limiting_line=args.limiting_line,
                        body=args.body, realism=args.realism, quick=args.quick,
                        detectability=not args.no_detectability,
-                       feature_set=args.feature_set)
+                       feature_set=args.feature_set, twin_reference=args.twin_reference)
     if not args.json:
         print("\n".join(console_summary(summary)))
         if args.quick:
