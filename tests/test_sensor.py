@@ -8,6 +8,7 @@ import pytest
 from synth.dynamics import DynamicsParams, SteadyResponse, response_quantity
 from synth.sensor import (
     add_noise,
+    band_harmonics,
     measure,
     sample_periodic,
     tachometer_signal,
@@ -86,6 +87,15 @@ def test_snr_must_be_a_number(snr):
         add_noise(np.ones(10), snr, np.random.default_rng(0))
 
 
+def test_band_harmonics_stop_at_the_anti_alias_edge():
+    """The highest harmonic m of a span T with m/T ≤ f_c: 600 for T = 60 ms and f_c = 10.01 kHz
+    (the 601st, 10.017 kHz, is above the edge); the largest over a batch; exactly on the edge
+    is kept."""
+    assert band_harmonics(0.06, 10010.0) == 600
+    assert band_harmonics(np.array([0.05, 0.06]), 10010.0) == 600
+    assert band_harmonics(0.06, 10000.0) == 600
+
+
 def test_tachometer_pulses_once_per_revolution():
     times = tachometer_times(1200.0, 1.0)
     np.testing.assert_allclose(np.diff(times), 0.05)
@@ -94,6 +104,9 @@ def test_tachometer_pulses_once_per_revolution():
     rising = np.flatnonzero(np.diff(np.r_[0.0, sig]) > 0)
     np.testing.assert_array_equal(rising, np.round(times * 10000).astype(int))
     assert sig.sum() == 20 * 10
+    # a pulse shorter than a sample still marks the first sample at or after it (docstring)
+    short = tachometer_signal(np.array([1.05e-3, 2.0e-3]), 10000.0, 40, pulse_width=1e-6)
+    np.testing.assert_array_equal(np.flatnonzero(short), [11, 20])
 
 
 def test_quantities_and_their_units():
