@@ -302,3 +302,16 @@ def test_strict_metric_shares_the_fe_side_bit_for_bit(shipped_tables):
     assert metric.errors(np.zeros_like(dfe)).e_delta_k.max() == pytest.approx(1.0)
     with pytest.raises(ValueError, match="one shape"):
         metric.errors(dfe[:-1])
+
+
+def test_calibrate_refuses_pair_options_beside_a_gearbox(tmp_path, capsys):
+    """`gearcm calibrate --gearbox wu2008 --teeth 20 40` calibrated wu2008's pair and dropped
+    --teeth without a word; now refused before any FE run, as `gearcm stiffness` does."""
+    from synth.app.cli import main
+
+    out = tmp_path / "tables"
+    assert main(["calibrate", "--gearbox", "wu2008", "--teeth", "20", "40",
+                 "--module-mm", "2", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "drop --teeth, --module-mm" in err and len(err.splitlines()) == 1, err
+    assert not out.exists() or not any(out.iterdir())

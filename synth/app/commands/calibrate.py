@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from synth.app.cli import UserError, ranged_float
-from synth.app.commands.stiffness import add_pair_arguments, build_pair
+from synth.app.commands.stiffness import add_pair_arguments, build_pair, pair_options_given
 from synth.calibration_settings import CalibrationSettings
 from synth.choices import BODY_MODELS
 
@@ -124,6 +124,10 @@ def run(args: argparse.Namespace) -> dict:
     if args.gearbox is not None:
         from synth.gearbox import load_gearbox
 
+        given = pair_options_given(args)
+        if given:   # they were silently ignored: the tables would be another pair's
+            raise UserError(f"--gearbox {args.gearbox} gives the pair; drop "
+                            f"{', '.join(given)} (or drop --gearbox)")
         gearbox = load_gearbox(args.gearbox)
         pair = gearbox.pair
     else:

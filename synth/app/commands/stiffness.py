@@ -149,7 +149,7 @@ def build_pair(args: argparse.Namespace) -> GearPair:
         raise
 
 
-def _pair_options_given(args: argparse.Namespace) -> list[str]:
+def pair_options_given(args: argparse.Namespace) -> list[str]:
     """The pair options whose values differ from their defaults (they would be ignored
     beside --gearbox)."""
     parser = argparse.ArgumentParser()
@@ -164,7 +164,7 @@ def gearbox_or_options_pair(args: argparse.Namespace) -> GearPair:
     silently ignored)."""
     if getattr(args, "gearbox", None) is None:
         return build_pair(args)
-    given = _pair_options_given(args)
+    given = pair_options_given(args)
     if given:
         raise UserError(f"--gearbox {args.gearbox} gives the pair; drop {', '.join(given)} "
                         "(or drop --gearbox)")
