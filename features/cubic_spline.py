@@ -116,7 +116,40 @@ def cubic_spline(x, y, q) -> np.ndarray:
     c0 = t / dx
     c1 = (slope - s[:-1]) / dx - t
     q = np.asarray(q, dtype=float)
-    k = np.clip(np.searchsorted(x, q, side="right") - 1, 0, x.size - 2)
-    u = q - x[k]
+    pieces = _sorted_pieces(x, q)
+    if pieces is None:
+        k = np.clip(np.searchsorted(x, q, side="right") - 1, 0, x.size - 2)
+
+        def at(a: np.ndarray) -> np.ndarray:
+            return np.asarray(a[k])         # an array to compute in, also for a scalar q
+    else:
+        def at(a: np.ndarray) -> np.ndarray:
+            return np.repeat(a[:x.size - 1], pieces)
+    # ((y_k + s_k u) + c1_k u²) + c0_k (u² u), u = q − x_k, in place in the gathered arrays
+    u = at(x)
+    np.subtract(q, u, out=u)
     uu = u * u
-    return ((y[:-1][k] + s[:-1][k] * u) + c1[k] * uu) + c0[k] * (uu * u)
+    out = at(s)
+    out *= u
+    out += at(y)
+    term = at(c1)
+    term *= uu
+    out += term
+    uu *= u
+    term = at(c0)
+    term *= uu
+    out += term
+    return out[()] if out.ndim == 0 else out
+
+
+def _sorted_pieces(x: np.ndarray, q: np.ndarray) -> np.ndarray | None:
+    """For non-decreasing 1-D q (an angle grid): how many points fall in each piece k =
+    0 … n − 2 (those before x_1 in the first, from x_{n−2} on in the last: the clipped
+    ``searchsorted(x, q, "right") − 1``), so that the pieces' coefficients are spread by
+    ``np.repeat`` instead of gathered point by point (the same values, a third of the
+    time); None for other q."""
+    if q.ndim != 1 or q.size < 2 or not np.all(q[1:] >= q[:-1]):
+        return None
+    # piece k starts at the first point with q >= x_k (the first piece at point 0)
+    starts = np.searchsorted(q, x[1:-1], side="left")
+    return np.diff(starts, prepend=0, append=q.size)

@@ -66,50 +66,78 @@ def spline_coefficients(x: np.ndarray, order: int, axis: int = -1) -> np.ndarray
     return ndimage.spline_filter1d(x, order, axis=axis, mode="mirror", output=np.float64)
 
 
-#: Positions whose weights :func:`_weights` computes at a time: its two dozen temporaries
-#: then stay in the cache (over the 46 080 positions of a 1 s record's plan at 25.6 kHz, in
-#: one piece: 5.5-6.7 ms; in pieces of 4096: 1.8-1.9 ms; the same values, element by element).
-WEIGHT_CHUNK = 4096
+#: Positions whose weights :func:`_weights` computes at a time, in buffers reused from
+#: piece to piece (the throughput benchmark's 49 152 positions of a plan, CPU medians at
+#: load ~3: in pieces of 4096 1.16 ms, of 8192 1.01 ms, of 16 384 0.93 ms, in one piece
+#: 4.9 ms, where the buffers fall out of the caches and are new pages each call; the
+#: values are the same, element by element, whatever the size).
+WEIGHT_CHUNK = 8192
 
 
 def _weights(u: np.ndarray, order: int) -> np.ndarray:
     """β_m(u − i_0 − k), k = 0 … m, for positions u (M,): (M, m + 1), as scipy's ni_splines.c
     writes them (the same operations, so the same values), :data:`WEIGHT_CHUNK` positions
     at a time."""
-    if u.size <= WEIGHT_CHUNK:
-        return _chunk_weights(u, order)
     out = np.empty(u.shape + (order + 1,))
+    c = min(u.size, WEIGHT_CHUNK)
+    # tap-major while computing (contiguous rows), y = frac(u) and z = 1 - y side by side
+    w, yz, t, a = np.empty((order + 1, c)), np.empty((2, c)), np.empty((2, c)), np.empty((2, c))
     for start in range(0, u.size, WEIGHT_CHUNK):
-        out[start:start + WEIGHT_CHUNK] = _chunk_weights(u[start:start + WEIGHT_CHUNK], order)
+        piece = u[start:start + WEIGHT_CHUNK]
+        k = piece.size
+        _piece_weights(piece, order, w[:, :k], yz[:, :k], t[:, :k], a[:, :k])
+        out[start:start + k] = w[:, :k].T
     return out
 
 
-def _chunk_weights(u: np.ndarray, order: int) -> np.ndarray:
-    x = u - np.floor(u)
-    y, z = x, 1.0 - x
-    w = np.empty((order + 1,) + u.shape)   # tap-major while computing: contiguous rows
+def _piece_weights(u: np.ndarray, order: int, w: np.ndarray, yz: np.ndarray, t: np.ndarray,
+                   a: np.ndarray) -> None:
+    """The weights of positions u (C,) into w (m + 1, C); yz, t, a: (2, C) work space.
+
+    The weights of taps k and m − k are one polynomial, of y and of z, so each step runs
+    over both rows of yz at once, in place: element by element the operations of scipy's
+    expressions in their order (so the same bits), without their temporaries."""
+    np.subtract(u, np.floor(u), out=yz[0])
+    np.subtract(1.0, yz[0], out=yz[1])
+    z = yz[1]
     if order == 1:
         w[0] = z
     elif order == 3:
-        w[1] = (y * y * (y - 2.0) * 3.0 + 4.0) / 6.0
-        w[2] = (z * z * (z - 2.0) * 3.0 + 4.0) / 6.0
-        w[0] = z * z * z / 6.0
+        # w1, w2 = (y y (y − 2) 3 + 4) / 6 of y and z; w0 = z z z / 6
+        np.multiply(yz, yz, out=t)
+        np.subtract(yz, 2.0, out=a)
+        a *= t
+        a *= 3.0
+        a += 4.0
+        np.divide(a, 6.0, out=w[1:3])
+        np.multiply(z, z, out=w[0])
+        w[0] *= z
+        w[0] /= 6.0
     else:
-        t = y * y
-        w[2] = t * (t * (0.25 - y / 12.0) - 0.5) + 0.55
-        t = z * z
-        w[3] = t * (t * (0.25 - z / 12.0) - 0.5) + 0.55
-        y1 = y + 1.0
-        w[1] = y1 * (y1 * (y1 * (y1 * (y1 / 24.0 - 0.375) + 1.25) - 1.75) + 0.625) + 0.425
-        z1 = z + 1.0
-        w[4] = z1 * (z1 * (z1 * (z1 * (z1 / 24.0 - 0.375) + 1.25) - 1.75) + 0.625) + 0.425
-        t = z * z
-        w[0] = z * t * t / 120.0
+        # w2, w3 = t (t (1/4 − y / 12) − 1/2) + 0.55, t = y y, of y and z
+        np.multiply(yz, yz, out=t)
+        np.divide(yz, 12.0, out=a)
+        np.subtract(0.25, a, out=a)
+        a *= t
+        a -= 0.5
+        a *= t
+        np.add(a, 0.55, out=w[2:4])
+        # w0 = z t t / 120, t = z z
+        np.multiply(z, t[1], out=w[0])
+        w[0] *= t[1]
+        w[0] /= 120.0
+        # w1, w4: Horner in y + 1 and z + 1 (yz is not needed after this)
+        yz += 1.0
+        np.divide(yz, 24.0, out=a)
+        for c, op in ((0.375, np.subtract), (1.25, np.add), (1.75, np.subtract),
+                      (0.625, np.add)):
+            op(a, c, out=a)
+            a *= yz
+        np.add(a, 0.425, out=w[1::3])
     # the weights add up to one: the last is what the others leave (as scipy does)
     w[order] = 1.0
     for k in range(order):
         w[order] -= w[k]
-    return np.ascontiguousarray(w.T)
 
 
 class SplineSampler:
@@ -136,7 +164,9 @@ class SplineSampler:
             raise InputError(f"resampling positions must lie within the record's samples "
                              f"[0, {n - 1}]")
         base = np.floor(u).astype(np.int64) - order // 2
-        idx = (base[:, None] + np.arange(order + 1)).astype(np.int32)
+        # int32 from the start (the CSR's index type): no (M, m + 1) int64 temporary
+        idx = np.empty((u.size, order + 1), dtype=np.int32)
+        np.add(base.astype(np.int32)[:, None], np.arange(order + 1, dtype=np.int32), out=idx)
         edge = np.flatnonzero((base < 0) | (base + order > n - 1))
         if edge.size:  # mirror about the end samples: period 2 (N - 1), reflected in its 2nd half
             e = np.abs(base[edge, None] + np.arange(order + 1)) % max(2 * (n - 1), 1)

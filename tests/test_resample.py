@@ -120,3 +120,69 @@ def test_cubic_spline_checks_its_input():
         cubic_spline([0, 1, 2], [0, 1, 2], [0.5])
     with pytest.raises(ValueError, match="strictly increasing"):
         cubic_spline([0, 1, 1, 2], [0, 1, 2, 3], [0.5])
+
+
+def bspline(x, m):
+    """β_m(x), the centred B-spline of degree m, from its closed form (de Boor, ch. IX):
+    (1 / m!) Σ_j (−1)^j C(m + 1, j) (x + (m + 1) / 2 − j)_+^m — independent of the Horner
+    forms features.resample writes as scipy does."""
+    from math import comb, factorial
+
+    x = np.asarray(x, dtype=float)
+    total = sum((-1) ** j * comb(m + 1, j) * np.maximum(x + (m + 1) / 2 - j, 0.0) ** m
+                for j in range(m + 2))
+    return total / factorial(m)
+
+
+@pytest.mark.parametrize("order", [1, 3, 5])
+def test_sampler_weights_are_the_b_spline_of_each_tap(order):
+    """Every entry of the operator is β_m(u − i) at its tap i (mirrored taps away from the
+    ends), and a wrong polynomial or a tap written in another's place fails."""
+    rng = np.random.default_rng(order)
+    n = 1000
+    u = np.concatenate([rng.uniform(3, n - 4, 2 * 8192 + 5), [10.0, 10.5]])
+    m = SplineSampler(u, n, order).matrix.tocoo()
+    want = bspline(u[m.row] - m.col, order)
+    # the closed form's truncated powers cancel terms of up to ~4 (m = 5): rounding ~1e-14
+    np.testing.assert_allclose(m.data, want, rtol=0, atol=1e-13)
+    assert np.all(np.diff(m.tocsr().indptr) == order + 1)
+
+
+def test_feature_plans_give_map_coordinates_values_at_the_benchmark_speeds():
+    """The plan ``gearcm features`` builds per speed (TSA and order-tracking positions, one
+    operator) reads records bit for bit as map_coordinates does at those positions."""
+    from features.batch import SPLINE_ORDER, _plan, clear_plan_cache
+    from features.options import FeatureOptions
+
+    fs, n = 25600.0, 25600
+    rng = np.random.default_rng(11)
+    x = rng.standard_normal((2, n))
+    clear_plan_cache()
+    for rpm in (800.0, 1179.167, 1500.0):
+        period = 60.0 / rpm
+        pulses = 0.37 * period + period * np.arange(int((1.0 - 0.37 * period) / period) + 1)
+        plan = _plan(n, fs, pulses, FeatureOptions())[1]
+        pos = np.concatenate([plan.tsa.positions, plan.angular.positions])
+        got = plan.sampler(np.ascontiguousarray(spline_coefficients(x, SPLINE_ORDER).T))
+        want = np.array([ndimage.map_coordinates(r, pos[None], order=SPLINE_ORDER,
+                                                 mode="mirror") for r in x]).T
+        np.testing.assert_array_equal(got, want)
+    clear_plan_cache()
+
+
+def test_cubic_spline_on_a_sorted_grid_is_scipys_to_the_bit():
+    """A non-decreasing q (the angle grid: its pieces spread by np.repeat) and the same
+    points shuffled (gathered point by point) give CubicSpline's values, including points
+    on the knots, repeated points and points outside the knots."""
+    rng = np.random.default_rng(4)
+    for trial in range(20):
+        n = int(rng.integers(4, 30))
+        x = np.arange(n) / 3.0 if trial % 2 else np.cumsum(10 ** rng.uniform(-2, 0, n))
+        y = np.cumsum(rng.uniform(0.01, 0.1, n))
+        q = np.sort(np.concatenate([np.linspace(x[0] - 0.3, x[-1] + 0.3, 500), x, x[:3]]))
+        want = CubicSpline(x, y)(q)
+        np.testing.assert_array_equal(cubic_spline(x, y, q), want)
+        shuffle = rng.permutation(q.size)
+        np.testing.assert_array_equal(cubic_spline(x, y, q[shuffle]), want[shuffle])
+    assert cubic_spline(x, y, 0.5) == CubicSpline(x, y)(0.5)
+    assert np.ndim(cubic_spline(x, y, 0.5)) == 0
