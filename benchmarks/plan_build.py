@@ -8,7 +8,9 @@ spline weights and the sparse resampling matrix, ``features.resample.SplineSampl
 built once per record speed in each worker process.  This builds the plans of the
 throughput benchmark's 25 speeds (800-1500 rpm, 1 s records at 25.6 kHz, the default
 feature options; constant-speed pulses as ``features.tsa.steady_pulses`` makes them for a
-constant-speed record) from a cold cache, ``--reps`` times, and prints the CPU per plan.
+constant-speed record) from a cold cache, ``--reps`` times, and prints the CPU per plan
+(user + system: the plan's ~4 MB of kept arrays are new pages, whose first touch is
+system time).
 With ``--against TREE`` (a checkout of another tree, e.g. ``git archive main | tar -x -C
 TREE``) it runs each tree in its own interpreter (``PYTHONPATH``), alternately,
 ``--rounds`` times, and prints the medians, their ratio, and whether the two trees'
@@ -21,10 +23,10 @@ import argparse
 import hashlib
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 FS, N = 25600.0, 25600
@@ -49,13 +51,15 @@ def measure(reps: int) -> dict:
     o = FeatureOptions()
     pulses = [_pulses(r) for r in np.linspace(800.0, 1500.0, SPEEDS)]
     _plan(N, FS, pulses[0], o)                # imports and first-call costs out of the figure
-    per_pass = []
+    user, system = [], []
     for _ in range(reps):
         clear_plan_cache()
-        t = time.process_time()
+        r0 = resource.getrusage(resource.RUSAGE_SELF)
         for p in pulses:
             _plan(N, FS, p, o)
-        per_pass.append((time.process_time() - t) / SPEEDS * 1e3)
+        r1 = resource.getrusage(resource.RUSAGE_SELF)
+        user.append((r1.ru_utime - r0.ru_utime) / SPEEDS * 1e3)
+        system.append((r1.ru_stime - r0.ru_stime) / SPEEDS * 1e3)
         clear_plan_cache()
     digest = hashlib.sha256()
     for p in pulses:
@@ -63,7 +67,9 @@ def measure(reps: int) -> dict:
         m = plan.sampler.matrix
         for a in (plan.tsa.positions, plan.angular.positions, m.data, m.indices, m.indptr):
             digest.update(np.ascontiguousarray(a).tobytes())
-    return {"ms_per_plan": statistics.median(per_pass), "digest": digest.hexdigest()}
+    total = [a + b for a, b in zip(user, system, strict=True)]
+    return {"ms_per_plan": statistics.median(total), "user": statistics.median(user),
+            "sys": statistics.median(system), "digest": digest.hexdigest()}
 
 
 def _run(tree: Path, reps: int) -> dict:
@@ -87,17 +93,21 @@ def main() -> None:
     here = Path(__file__).resolve().parents[1]
     trees = {"this tree": here} | ({"against": args.against.resolve()} if args.against else {})
     times: dict[str, list[float]] = {k: [] for k in trees}
+    split: dict[str, list[tuple[float, float]]] = {k: [] for k in trees}
     digests = {}
     for _ in range(args.rounds):
         for name, tree in trees.items():
             r = _run(tree, args.reps)
             times[name].append(r["ms_per_plan"])
+            split[name].append((r["user"], r["sys"]))
             digests[name] = r["digest"]
     print(f"plan build, {SPEEDS} speeds 800-1500 rpm, 1 s at 25.6 kHz, CPU per plan "
           f"(medians of {args.rounds} interleaved rounds, load {os.getloadavg()[0]:.1f}):")
     for name, tree in trees.items():
         print(f"  {name:9s} {statistics.median(times[name]):6.3f} ms   "
-              f"[{min(times[name]):.3f}, {max(times[name]):.3f}]  {tree}")
+              f"[{min(times[name]):.3f}, {max(times[name]):.3f}]  user "
+              f"{statistics.median(u for u, _ in split[name]):.3f} + sys "
+              f"{statistics.median(s for _, s in split[name]):.3f}  {tree}")
     if args.against:
         ratio = statistics.median(times["this tree"]) / statistics.median(times["against"])
         same = digests["this tree"] == digests["against"]
