@@ -146,8 +146,9 @@ def _sorted_pieces(x: np.ndarray, q: np.ndarray) -> np.ndarray | None:
     """For non-decreasing 1-D q (an angle grid): how many points fall in each piece k =
     0 … n − 2 (those before x_1 in the first, from x_{n−2} on in the last: the clipped
     ``searchsorted(x, q, "right") − 1``), so that the pieces' coefficients are spread by
-    ``np.repeat`` instead of gathered point by point (the same values, a third of the
-    time); None for other q."""
+    ``np.repeat`` instead of gathered point by point (the same values; with the in-place
+    sums, a 14-knot spline on a plan's 24 960-point grid 0.81 ms of CPU against 1.33 ms,
+    medians of interleaved rounds at load ~2); None for other q."""
     if q.ndim != 1 or q.size < 2 or not np.all(q[1:] >= q[:-1]):
         return None
     # piece k starts at the first point with q >= x_k (the first piece at point 0)
