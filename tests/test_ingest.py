@@ -266,29 +266,19 @@ def test_a_time_column_with_a_missing_sample_is_still_refused(tmp_path):
         read_recording(path, IngestOptions(tach_channel=None, rpm=1000.0))
 
 
-def test_an_ingested_datasets_mcap_passes_validation(tables):
-    """`gearcm inspect D/mcap/part-00000.mcap --validate` of an ingested dataset failed:
-    "the SummaryOffset of the ATTACHMENT_INDEX group points to an empty group" (pymcap-cli
-    doctor: SUMMARY_OFFSET_WITHOUT_GROUP).  Ingest wrote with a writer of its own, not the
-    one of every other gearcm MCAP file."""
+@pytest.mark.parametrize("shards", ["ds-*/mcap/*.mcap", "ft-*/mcap/*.mcap"],
+                         ids=["dataset", "features"])
+def test_an_ingested_datasets_mcap_files_pass_validation(tables, shards):
+    """`gearcm inspect --validate` of an ingested dataset's MCAP failed: "the SummaryOffset
+    of the ATTACHMENT_INDEX group points to an empty group" (pymcap-cli doctor:
+    SUMMARY_OFFSET_WITHOUT_GROUP), as ingest wrote with a writer of its own, not the one of
+    every other gearcm MCAP file; and the `/features` messages of its feature table carry
+    `record_name` (text), which the schema typed as a number, so every message failed."""
     from synth.app.replay.validate import validate_mcap
 
     root, _ = tables
-    shards = sorted(root.glob("ds-*/mcap/*.mcap"))
-    assert len(shards) == 2 * len(SUFFIX)
-    for shard in shards:
-        report = validate_mcap(shard)
-        assert report.ok, (shard, report.to_dict())
-
-
-def test_an_ingested_feature_tables_mcap_passes_validation(tables):
-    """The `/features` messages of an ingested dataset carry `record_name` (text), which the
-    schema typed as a number: every message failed `gearcm inspect --validate`."""
-    from synth.app.replay.validate import validate_mcap
-
-    root, _ = tables
-    shards = sorted(root.glob("ft-*/mcap/*.mcap"))
-    assert len(shards) == 2 * len(SUFFIX)
-    for shard in shards:
+    found = sorted(root.glob(shards))
+    assert len(found) == 2 * len(SUFFIX)
+    for shard in found:
         report = validate_mcap(shard)
         assert report.ok, (shard, report.to_dict())
