@@ -14,7 +14,9 @@ repeat 0).
 Readers (the formats' own libraries; sizes checked before anything is read):
 
 - WAV: :func:`scipy.io.wavfile.read` (rate from the header; channels by
-  index, ``0`` / ``1`` or names ``ch0``, ``ch1``);
+  index, ``0`` / ``1`` or names ``ch0``, ``ch1``); integer PCM samples are
+  read as fractions of full scale (±1), float samples as they are, so
+  ``scale`` is the vibration channel's physical value at full scale;
 - CSV: :func:`pandas.read_csv`, a header row naming the columns; the rate
   from a ``time_s`` (or ``time``, ``t``) column, which must be uniform, or
   from ``fs_hz``;
@@ -34,6 +36,11 @@ Every problem is one clear ``ValueError`` naming the file: a file larger than
 listed), channels of different lengths, a rate that differs from a stated
 ``fs_hz``, a non-uniform time column, NaN samples, no tachometer and no speed,
 a tachometer without pulses, a record shorter than two revolutions.
+
+``scale`` multiplies the vibration channel's values as the file gives them
+(a WAV's fraction of full scale, a CSV's / TDMS's / HDF5's numbers) into the
+physical ``unit``: for a WAV from a DAQ set to ±100 g, ``scale=100`` and
+``unit="g"``; for a CSV in volts from a 100 mV/g sensor, ``scale=10``.
 """
 
 from __future__ import annotations
@@ -54,6 +61,11 @@ from .options import default_teeth
 
 class IngestError(InputError):
     """A recording or an ingest option that cannot be read as stated (bad input, exit 2)."""
+
+
+class AssumedTeethWarning(UserWarning):
+    """An ingest without the gearbox's tooth count: the paper's pinion was written as every
+    record's ``pinion_teeth``, so the order features read that mesh order."""
 
 FORMATS = ("wav", "csv", "tdms", "hdf5")
 SUFFIXES = {".wav": "wav", ".csv": "csv", ".txt": "csv", ".tdms": "tdms", ".h5": "hdf5",
@@ -109,6 +121,8 @@ class IngestOptions:
     crack_level_pct : label [%] of every record (None: unknown, NaN)
     healthy : the recordings are the machine's healthy baseline (crack level 0, repeat 0)
     unit : the vibration channel's unit
+    scale : physical units (``unit``) per unit of the file's value of the vibration
+        channel (a WAV's PCM full scale is 1; module docstring); finite and > 0
     max_bytes : refuse files larger than this [bytes]
     """
 
@@ -124,14 +138,21 @@ class IngestOptions:
     crack_level_pct: float | None = None
     healthy: bool = False
     unit: str = ""
+    scale: float = 1.0
     max_bytes: int = MAX_BYTES
     extra: dict = field(default_factory=dict)
+    #: True when ``teeth`` was not given and the paper's pinion stands in (ingest warns)
+    teeth_assumed: bool = field(init=False, default=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("fs_hz", "rpm", "torque_nm", "record_s"):
             v = getattr(self, name)
             if v is not None and not (np.isfinite(v) and v > 0):
                 raise IngestError(f"IngestOptions.{name} = {v!r} must be a positive number")
+        if not (isinstance(self.scale, int | float) and np.isfinite(self.scale)
+                and self.scale > 0):
+            raise IngestError(f"IngestOptions.scale = {self.scale!r} must be a positive number "
+                              "(physical units per unit of the file's value)")
         # the same range as every other command's crack level (synth.crack.MAX_CRACK_LEVEL)
         if self.crack_level_pct is not None and not 0 <= self.crack_level_pct <= MAX_CRACK_LEVEL:
             raise IngestError(f"IngestOptions.crack_level_pct = {self.crack_level_pct!r} must be "
@@ -140,6 +161,7 @@ class IngestOptions:
             raise IngestError("healthy recordings have crack level 0; drop crack_level_pct")
         if self.teeth is None:
             object.__setattr__(self, "teeth", default_teeth())
+            object.__setattr__(self, "teeth_assumed", True)
         for name in ("pulses_per_rev", "teeth"):
             v = getattr(self, name)
             if int(v) != v or v < 1:
@@ -350,7 +372,8 @@ def read_recording(path: str | Path, options: IngestOptions | None = None,
     for what, x in (("vibration", signal), ("tachometer", tach)):
         if x is not None and not np.all(np.isfinite(x)):
             raise IngestError(f"{path}: the {what} channel holds NaN or infinite samples")
-    return Recording(path.stem, float(fs), signal, tach, o.unit, str(path))
+    # x * 1.0 is x: an unscaled recording keeps its bytes
+    return Recording(path.stem, float(fs), signal * float(o.scale), tach, o.unit, str(path))
 
 
 def stated_speed_tach(n: int, fs: float, rpm: float) -> np.ndarray:
@@ -409,6 +432,8 @@ def ingest(files: Sequence[str | Path], out_dir: str | Path,
         check_folder(out, "dataset")
     if not files:
         raise IngestError("no recording files given")
+    if o.teeth_assumed:
+        _warn_assumed_teeth(int(o.teeth))
     rows = []
     digest = hashlib.sha256()
     for f in files:
@@ -430,6 +455,8 @@ def ingest(files: Sequence[str | Path], out_dir: str | Path,
                        "gear_teeth": o.teeth_out,
                        "unit": o.unit, "record_s": o.record_s,
                        "files": [Path(f).name for f in files]}}
+    if o.scale != 1.0:   # only when given: unscaled datasets keep their spec hash and bytes
+        spec["ingest"]["scale"] = float(o.scale)
     identity = {"spec_hash": hashlib.sha256(json.dumps(spec, sort_keys=True).encode()
                                             ).hexdigest(),
                 "gearcm_version": __version__, "simulator": "measured",
@@ -455,6 +482,19 @@ def ingest(files: Sequence[str | Path], out_dir: str | Path,
     return {"out": str(out), "records": len(rows), "shards": len(shards),
             "files": [str(f) for f in files],
             "rpm": [r[4] for r in rows], "fs_hz": sorted({r[1].fs_hz for r in rows})}
+
+
+def _warn_assumed_teeth(teeth: int) -> None:
+    """Said, not refused: recordings without a stated gearbox still ingest (and the paper's
+    own rig needs no option), but any other gearbox's order features would silently read
+    the wrong mesh order (mesh harmonic h at order h * teeth)."""
+    import warnings
+
+    warnings.warn(AssumedTeethWarning(
+        f"no tooth count given: every record is written with pinion_teeth = {teeth} (the "
+        f"paper's pinion), so the order features read mesh order {teeth}; for another gearbox "
+        "give --teeth (the gear on the tachometer's shaft) and --teeth-out "
+        "(IngestOptions.teeth, teeth_out)"), stacklevel=3)
 
 
 def _label_columns(chunk, first: int, o: IngestOptions, level: float) -> dict[str, list]:
