@@ -50,6 +50,9 @@ ER, SE, TR, PA = "synth/errors.py", "synth/sensor.py", "synth/transfer.py", "syn
 IN, GM, SP = "features/indicators.py", "features/gear_metrics.py", "features/spectral.py"
 RL, SO, QS = "synth/realistic.py", "synth/sources.py", "synth/quasi_steady.py"
 CB, OP, OR = "synth/contact_balance.py", "synth/operating.py", "features/order.py"
+# the realistic chain's and the sources' test files
+RCH = _t("realism", "realism_dataset", "realistic_chain")
+SRC, SRQ = _t("realism", "realistic_chain"), _t("realism", "quasi_steady", "realistic_chain")
 
 MUTANTS = [
     # -- potential-energy stiffness (Eqs. (1)-(4))
@@ -338,43 +341,43 @@ MUTANTS = [
     Mutant("realistic.snr_total_reference", RL,
            "out += white_noise(n, float(level_to_rms(-real.snr_db, pg)), rng)",
            "out += white_noise(n, float(level_to_rms(-real.snr_db, pg + float(gear_power(out)))),"
-           " rng)", _t("realism", "realism_dataset"),
+           " rng)", RCH,
            "SNR re the gear component plus the other sources (total), not the gear alone"),
     Mutant("realistic.snr_sign", RL, "level_to_rms(-real.snr_db, pg)",
-           "level_to_rms(real.snr_db, pg)", _t("realism", "realism_dataset"),
+           "level_to_rms(real.snr_db, pg)", RCH,
            "white noise at +SNR dB re P_g"),
     Mutant("realistic.line_decay_first", RL, "lv - decay * (k - 1)", "lv - decay * k",
-           _t("realism", "realism_dataset"), "line pick-up's first harmonic already decayed"),
+           RCH, "line pick-up's first harmonic already decayed"),
     Mutant("realistic.line_harmonics_off_by_one", RL, "for k in range(1, int(nh) + 1):",
-           "for k in range(1, int(nh)):", _t("realism", "realism_dataset"),
+           "for k in range(1, int(nh)):", RCH,
            "one mains harmonic fewer"),
     Mutant("realistic.shaft_two_sided", RL, "shaft[h, inp] += amp / 2",
-           "shaft[h, inp] += amp", _t("realism", "realism_dataset"),
+           "shaft[h, inp] += amp", RCH,
            "shaft line with its one-sided amplitude as the two-sided coefficient"),
     Mutant("realistic.gear_order_ratio", RL, "P * z1 // round(dynamics.ratio * z1)",
-           "P * round(dynamics.ratio * z1) // z1", _t("realism", "realism_dataset"),
+           "P * round(dynamics.ratio * z1) // z1", RCH,
            "gear 1× at P z2/z1 span harmonics"),
     Mutant("realistic.bearing_damping_sign", RL,
            "(dynamics.bearing_stiffness + 1j * w * dynamics.bearing_damping) * X[:, 0]",
            "(dynamics.bearing_stiffness - 1j * w * dynamics.bearing_damping) * X[:, 0]",
-           _t("realism", "realism_dataset"), "bearing force k x − iωc x"),
+           RCH, "bearing force k x − iωc x"),
     Mutant("sources.tone_rms", SO, "return math.sqrt(2) * rms * np.sin(arg + phase)",
-           "return rms * np.sin(arg + phase)", _t("realism"), "tone amplitude = rms"),
+           "return rms * np.sin(arg + phase)", SRC, "tone amplitude = rms"),
     Mutant("sources.tone_angle_start", SO, "np.concatenate([[0.0], np.cumsum(f[:-1])])",
-           "np.cumsum(f)", _t("realism", "quasi_steady"), "tone angle one sample ahead"),
+           "np.cumsum(f)", SRQ, "tone angle one sample ahead"),
     Mutant("sources.unbalance_omega_squared", SO,
            "self.pinion_mass * G * omega_pinion * np.exp", "self.pinion_mass * G * omega_pinion"
-           " ** 2 * np.exp", _t("realism"), "F = m G Ω² (G is eΩ already)"),
+           " ** 2 * np.exp", SRC, "F = m G Ω² (G is eΩ already)"),
     Mutant("sources.gear_speed_ratio", SO, "w2 = omega_pinion / ratio",
-           "w2 = omega_pinion * ratio", _t("realism"), "gear speed Ω1 · ratio"),
+           "w2 = omega_pinion * ratio", SRC, "gear speed Ω1 · ratio"),
     Mutant("sources.time_gear_angle", SO, "np.cos(theta / ratio + ph[1])",
-           "np.cos(theta * ratio + ph[1])", _t("realism", "quasi_steady"),
+           "np.cos(theta * ratio + ph[1])", SRQ,
            "gear unbalance at θ1 · ratio (non-stationary)"),
     Mutant("sources.misalignment_half", SO, "out.append((0, \"pinion\", 1, 0.5 * a",
-           "out.append((0, \"pinion\", 1, 1.0 * a", _t("realism"),
+           "out.append((0, \"pinion\", 1, 1.0 * a", SRC,
            "misalignment 1× at the 2× amplitude"),
     Mutant("sources.ring_decay_omega", SO, "kernel = np.exp(-ring_damping * w * tk)",
-           "kernel = np.exp(-ring_damping * tk)", _t("realism"), "ring decay e^{−ζt}, not e^{−ζωt}"),
+           "kernel = np.exp(-ring_damping * tk)", SRC, "ring decay e^{−ζt}, not e^{−ζωt}"),
     Mutant("quasi_steady.period_2pi", QS, "period = 2 * math.pi / (int(teeth) * speed)",
            "period = 1 / (int(teeth) * speed)", _t("quasi_steady"),
            "mesh period 1/(zΩ) with Ω in rad/s"),
