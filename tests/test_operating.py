@@ -84,3 +84,18 @@ def test_csv_profile_is_validated(tmp_path):
         read_profile_csv(big)
     with pytest.raises(ValueError, match="cannot read"):
         read_profile_csv(tmp_path / "missing.csv")
+
+
+@pytest.mark.parametrize("theta0", [0.7, 5.0])
+def test_ramp_tachometer_pulses_with_a_start_angle(theta0):
+    """θ(t) + θ0 = 2πk on the ramp Ω0 t + αt²/2: t_k = (−Ω0 + √(Ω0² + 2α(2πk − θ0))) / α for
+    k = 1 … ⌊(θ(T) + θ0) / 2π⌋ (θ0 < 2π: none at t = 0), every one of them."""
+    prof = SpeedProfile("ramp", 600, 1800, 0.0, 2.0)
+    op = OperatingPoint(prof, 10.0)
+    t = tachometer_pulses(op, 1.9, start_angle=theta0)
+    w0, a = 600 * W, 1200 * W / 2.0
+    last = int((op.angle(1.9) + theta0) // (2 * math.pi))
+    k = np.arange(1, last + 1)
+    expect = (-w0 + np.sqrt(w0**2 + 2 * a * (2 * math.pi * k - theta0))) / a
+    assert t.size == expect.size
+    np.testing.assert_allclose(t, expect, rtol=0, atol=1e-9)
