@@ -791,3 +791,26 @@ def test_the_band_medians_are_numpy_s_medians_bit_for_bit():
             x[0, :, 0] = 1.0
             x[1, : c // 2 + 1, 1 % b] = 2.0
             np.testing.assert_array_equal(_median_of_middle_axis(x), np.median(x, axis=1))
+
+
+def test_band_noise_level_is_the_least_squares_fit_floored_at_the_least_median():
+    """_BandMedians.band_noise: m_j ≈ a + b (1 − cos 2πj/R) by least squares (numpy's lstsq
+    here, a second method), read at each j and floored at the band's least m_j.  The
+    medians (1, 1, 10, 1, 1) of R = 6 fit a = −2, b = 4 (shape 0.5, 1.5, 2, 1.5, 0.5):
+    the fit reads 0 at j = 1, 5, below every median, so the floor sets 1 there; the
+    other row is white (flat m_j) and the fit reads it unchanged."""
+    from features.order import _BandMedians
+
+    r = 6
+    m = np.array([[1.0, 1.0, 10.0, 1.0, 1.0], [2.0, 2.0, 2.0, 2.0, 2.0]])
+    bands = _BandMedians(r=r, lo=np.array([10, 30]), hi=np.array([20, 40]),
+                         inside=np.array([0, 1]), m=m)
+    level, dof = bands.band_noise()
+    shape = 1.0 - np.cos(2 * np.pi * np.arange(1, r) / r)
+    basis = np.column_stack([np.ones(r - 1), shape])
+    for row, got in zip(m, level, strict=True):
+        coef = np.linalg.lstsq(basis, row, rcond=None)[0]
+        np.testing.assert_allclose(got, np.maximum(basis @ coef, row.min()), rtol=1e-12,
+                                   atol=0)
+    np.testing.assert_allclose(level[0], [1.0, 4.0, 6.0, 4.0, 1.0], rtol=1e-12, atol=0)
+    assert dof.shape == (2,)
