@@ -998,7 +998,7 @@ def test_the_twin_path_column_is_the_function_on_the_records_bands_and_twin():
                                   np.asarray(r.ord_tsa_noise) + np.asarray(b.ord_tsa_noise))
         beta = bl._twin_profile(r[bl.TWIN_COLUMN], h)[1]
         assert got[bl.PATH_TWIN_FEATURES[0]].iloc[i] == pytest.approx(
-            bl.path_twin_referenced(*bands, beta), rel=1e-12)
+            bl.path_twin_referenced(*bands, beta), rel=1e-12, abs=0)
     cracked = rest.crack_level_pct.to_numpy() > 0
     col = got["b_resid_path_twin"].to_numpy()
     assert col[cracked].min() > 10 * np.abs(col[~cracked]).max()
