@@ -98,7 +98,9 @@ baseline-relative features:
 **Leak rule.** A record is never referenced to a baseline that holds it:
 :meth:`HealthyBaseline.reference` raises :class:`BaselineLeakError` if any
 record of the table has the identity (:func:`learn.data.record_keys`: same
-physics and same noise seed) of a baseline record.  :func:`split_baseline`
+physics and same noise seed) of a baseline record; for tables without the
+columns of that identity (``record_key``, ``scenario_id``), the same values
+(:meth:`HealthyBaseline.holds`), never the same row number.  :func:`split_baseline`
 picks the commissioning records out of a table and returns the rest, so the
 two never overlap.
 """
@@ -113,7 +115,7 @@ import numpy as np
 import pandas as pd
 
 from learn import choices
-from learn.data import record_keys
+from learn.data import KEY_COLUMN, record_keys
 from synth.exceptions import InputError
 from synth.params import paper_pair
 
@@ -615,6 +617,46 @@ class BaselineLeakError(ValueError):
     """A record would be compared with a baseline that contains it."""
 
 
+class UncheckedLeakWarning(UserWarning):
+    """The records carry no identity and no measured value to compare: the leak check
+    could not be made."""
+
+
+def has_identity(table: pd.DataFrame) -> bool:
+    """True when the table's records carry an identity (``record_key`` or ``scenario_id``,
+    :func:`learn.data.record_keys`); without either, record_keys falls back on row numbers,
+    which are no identity: row 0 of one table is not row 0 of another."""
+    return KEY_COLUMN in table.columns or "scenario_id" in table.columns
+
+
+def _cell_bytes(value) -> bytes:
+    if isinstance(value, str):
+        return b"s" + value.encode()
+    if value is None:
+        return b"n"
+    v = np.asarray(value, dtype=float).ravel()
+    # one NaN and one zero: a NaN's payload and the sign of zero are no measurement
+    return b"f" + np.where(np.isnan(v), np.nan, v + 0.0).tobytes()
+
+
+def content_keys(table: pd.DataFrame, columns: Sequence[str]) -> list[str]:
+    """A hash of every record's values in ``columns`` (scalars and per-record arrays such as
+    ``ord_tsa``, compared as float64): what identifies a record of a table without identity
+    columns.  Two measurements, or two noise draws, that agree to the bit in their features
+    and their order-domain average are the same record."""
+    import hashlib
+
+    cols = [table[c].tolist() for c in columns]
+    out = []
+    for row in zip(*cols, strict=True):
+        h = hashlib.sha256()
+        for v in row:
+            b = _cell_bytes(v)
+            h.update(len(b).to_bytes(8, "little") + b)
+        out.append(h.hexdigest()[:20])
+    return out
+
+
 def _key(values) -> list:
     return ["none" if v is None or (isinstance(v, float) and np.isnan(v)) else
             (float(v) if isinstance(v, int | float | np.integer | np.floating) else str(v))
@@ -748,6 +790,9 @@ class HealthyBaseline:
     #: :data:`LINE_NOISE_RATIO` of the noise-referenced residual (:func:`noise_referenced`)
     line_noise_ratio: float = LINE_NOISE_RATIO
     scale: FeatureScale | None = None
+    #: the baseline's records carry an identity (:func:`has_identity`); else :attr:`keys`
+    #: are row numbers and :meth:`holds` compares the records' contents
+    keyed: bool = True
 
     @classmethod
     def from_table(cls, baseline: pd.DataFrame, features: Sequence[str]) -> HealthyBaseline:
@@ -769,7 +814,34 @@ class HealthyBaseline:
                 extra.append(LEAK_COLUMN)
         cols = list(dict.fromkeys([*OPERATING_COLUMNS, *machine, *feats] + extra))
         return cls(baseline[cols].reset_index(drop=True), feats,
-                   frozenset(record_keys(baseline)), machine)
+                   frozenset(record_keys(baseline)), machine, keyed=has_identity(baseline))
+
+    def holds(self, table: pd.DataFrame) -> np.ndarray:
+        """Which records of ``table`` are baseline records (the leak rule's test).
+
+        By identity (:func:`learn.data.record_keys`) where both tables carry one; else by
+        content (:func:`content_keys`) over the baseline's columns that ``table`` has too:
+        its measured values (the referenced features, ``ord_tsa`` and its noise and line
+        columns) and its operating point and machine.  Row numbers are never compared: they
+        made DATA's row 0 the baseline's row 0, a leak that was not one.  With no measured
+        value to compare the check cannot be made: an :class:`UncheckedLeakWarning` says so
+        and no record is taken for a baseline record.
+        """
+        if self.keyed and has_identity(table):
+            return np.array([k in self.keys for k in record_keys(table)], dtype=bool)
+        measured = [c for c in self.table.columns if c in table.columns
+                    and c not in (*OPERATING_COLUMNS, *self.machine_columns)]
+        if not measured:
+            import warnings
+
+            warnings.warn(UncheckedLeakWarning(
+                "the records carry no record_key or scenario_id and share no measured column "
+                "with the baseline: whether a record is also a baseline record could not be "
+                "checked"), stacklevel=2)
+            return np.zeros(len(table), dtype=bool)
+        cols = [c for c in self.table.columns if c in table.columns]
+        in_base = set(content_keys(self.table, cols))
+        return np.array([k in in_base for k in content_keys(table, cols)], dtype=bool)
 
     def feature_names(self, *, residual: bool = True, noise: bool = False,
                       stiffness: bool = False, twin: bool = False,
@@ -906,12 +978,15 @@ class HealthyBaseline:
         ValueError : a record has no baseline record of its machine, or lacks a
             referenced feature column.
         """
-        keys = record_keys(table)
-        leaked = [k for k in keys if k in self.keys]
-        if leaked:
+        leaked = np.flatnonzero(self.holds(table))
+        if leaked.size:
+            i = int(leaked[0])
+            name = record_keys(table)[i] if has_identity(table) else \
+                str(table["record_name"].iloc[i]) if "record_name" in table.columns else \
+                f"row {i}"
             raise BaselineLeakError(
-                f"{len(leaked)} record(s) of the table are in the healthy baseline they would "
-                f"be compared with (first: {leaked[0]}); the baseline must come from other "
+                f"{leaked.size} record(s) of the table are in the healthy baseline they would "
+                f"be compared with (first: {name}); the baseline must come from other "
                 "records (learn.baseline.split_baseline)")
         missing = [f for f in self.features if f not in table.columns]
         if missing:

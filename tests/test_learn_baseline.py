@@ -1046,3 +1046,58 @@ def test_predict_says_which_records_of_data_became_the_baseline(tmp_path, capsys
     only = ["predict", str(model), str(tmp_path / "base.parquet"), *on_base]
     assert main([*only, "--out", str(tmp_path / "t")]) == 2
     assert "nothing is left to predict" in capsys.readouterr().err
+
+
+def _anonymous(table):
+    """The table without the columns that identify its records (a feature table of other
+    tools, or one whose identity columns were dropped)."""
+    return table.drop(columns=[c for c in ("record_key", "scenario_id") if c in table.columns])
+
+
+def test_records_without_identity_are_compared_by_content_not_row_number():
+    """Without record_key and scenario_id, record_keys numbers the rows, and the leak check
+    took DATA's row 0 for the baseline's row 0: a BaselineLeakError for disjoint records
+    (failed before the fix). Now a record is the baseline's when its values are."""
+    from learn.baseline import UncheckedLeakWarning
+
+    df = _anonymous(small())
+    base, rest = split_baseline(df)
+    hb = HealthyBaseline.from_table(base, ["sev_a", "sev_b"])
+    assert not hb.keyed
+    assert not hb.holds(rest).any()
+    hb.reference(rest)                                  # disjoint: no false leak
+    with pytest.raises(BaselineLeakError, match=f"1 record.*first: row {len(rest)}\\)"):
+        hb.reference(pd.concat([rest, base.iloc[[0]]], ignore_index=True))
+    # one value another: another record (a baseline with identity against a table without)
+    keyed = HealthyBaseline.from_table(split_baseline(small())[0], ["sev_a", "sev_b"])
+    assert keyed.holds(base).all()
+    assert not keyed.holds(base.assign(sev_a=base.sev_a + 1e-12)).any()
+    # nothing measured to compare: said, not guessed
+    bare = HealthyBaseline.from_table(base, [])
+    with pytest.warns(UncheckedLeakWarning, match="could not be checked"):
+        assert not bare.holds(base).any()
+
+
+def test_predict_on_tables_without_identity_finds_the_baseline_records(tmp_path, capsys):
+    """gearcm predict on feature tables without record_key / scenario_id: DATA's own
+    healthy records as the baseline, or --baseline, read without a false leak (it was a
+    BaselineLeakError, an internal error, before the fix), and the baseline's records in
+    DATA still found and left out."""
+    import json
+
+    from learn.persist import save_model
+    from synth.app.cli import main
+
+    df = small(offset=1.0, nuisance=2.0)
+    base, rest = split_baseline(df)
+    model = save_model(train(rest, kind="logreg", search=False, mode="baseline", baseline=base),
+                       tmp_path / "m.skops")
+    for name, t in (("feat", df), ("rest", rest), ("base", base)):
+        _anonymous(t).to_parquet(tmp_path / f"{name}.parquet")
+    on_base = ["--baseline", str(tmp_path / "base.parquet"), "--json"]
+    for data, extra, left in (("feat", [], 3), ("feat", on_base, 3), ("rest", on_base, 0)):
+        argv = ["predict", str(model), str(tmp_path / f"{data}.parquet"), *extra]
+        assert main([*argv, "--json", "--out", str(tmp_path / f"p-{data}-{len(extra)}")]) == 0
+        res = json.loads(capsys.readouterr().out)
+        assert res["baseline"]["left_out_of_data"] == left
+        assert res["n_records"] == (len(df) if data == "feat" else len(rest)) - left

@@ -95,7 +95,7 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
     if trained.mode == "baseline":
         if baseline is not None:
             base = _table(Path(baseline), out / "baseline-features", workers)
-            table, in_base = _without_baseline_records(table, base)
+            table, in_base = _without_baseline_records(table, base, trained.feature_names)
             source = "--baseline"
         else:
             if "crack_level_pct" not in table.columns or \
@@ -128,20 +128,19 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
             "records": records}
 
 
-def _without_baseline_records(table, base):
+def _without_baseline_records(table, base, features):
     """(DATA without the records that are also in the baseline, how many were left out): a
     record is never compared with a baseline that holds it (it was a BaselineLeakError, an
-    internal error, for DATA that contained its own --baseline)."""
-    from learn.data import KEY_COLUMN, record_keys
+    internal error, for DATA that contained its own --baseline).  Records are matched by
+    identity, or by content where a table has none (:meth:`HealthyBaseline.holds`: row
+    numbers made DATA's row 0 the baseline's row 0)."""
+    from learn.baseline import HealthyBaseline
 
-    if KEY_COLUMN not in table.columns and "scenario_id" not in table.columns:
-        return table, 0          # no identity to match on (row numbers are not one)
-    in_base = set(record_keys(base))
-    mask = [k in in_base for k in record_keys(table)]
-    if all(mask):
+    mask = HealthyBaseline.from_table(base, features).holds(table)
+    if mask.all():
         raise InputError("every record of DATA is in --baseline: nothing is left to predict "
                          "(give the records to diagnose as DATA, the healthy ones as --baseline)")
-    return table.loc[[not m for m in mask]], int(sum(mask))
+    return table.loc[~mask], int(mask.sum())
 
 
 def _baseline_summary(source: str | None, n_base: int, in_base: int, path) -> dict | None:
