@@ -55,6 +55,7 @@ import numpy as np
 
 from synth.crack import MAX_CRACK_LEVEL
 from synth.exceptions import InputError
+from synth.gearbox import Gearbox
 
 from .options import default_teeth
 
@@ -117,6 +118,12 @@ class IngestOptions:
     teeth : teeth of the gear on the tachometer's shaft [-] (written as ``pinion_teeth``);
         None: the paper's pinion (:func:`features.options.default_teeth`)
     teeth_out : teeth of the mating gear [-] (``gear_teeth``; optional)
+    gearbox : the gearbox (:class:`synth.gearbox.Gearbox`, e.g. ``load_gearbox("wu2008")``)
+        in place of ``teeth`` / ``teeth_out`` (giving both is refused): its pinion's teeth
+        (the tachometer on the pinion's shaft, whose speed ``rpm`` is, as in ``gearcm
+        simulate``) and its gear's are written as ``pinion_teeth`` / ``gear_teeth``, its id
+        and fingerprint as ``gearbox_id`` / ``gearbox_hash`` (the labels of a simulated
+        dataset over gearboxes) and in the dataset's spec
     record_s : cut recordings into records of this length [s]; None: one record
     crack_level_pct : label [%] of every record (None: unknown, NaN)
     healthy : the recordings are the machine's healthy baseline (crack level 0, repeat 0)
@@ -134,6 +141,7 @@ class IngestOptions:
     pulses_per_rev: int = 1
     teeth: int | None = None
     teeth_out: int | None = None
+    gearbox: Gearbox | None = None
     record_s: float | None = None
     crack_level_pct: float | None = None
     healthy: bool = False
@@ -159,6 +167,8 @@ class IngestOptions:
                               f"in [0, {MAX_CRACK_LEVEL:g}]")
         if self.healthy and self.crack_level_pct not in (None, 0, 0.0):
             raise IngestError("healthy recordings have crack level 0; drop crack_level_pct")
+        if self.gearbox is not None:
+            self._take_gearbox_teeth()
         if self.teeth is None:
             object.__setattr__(self, "teeth", default_teeth())
             object.__setattr__(self, "teeth_assumed", True)
@@ -169,6 +179,18 @@ class IngestOptions:
         if self.tach_channel is None and self.rpm is None:
             raise IngestError("no tachometer channel and no stated speed: give the tachometer "
                               "channel or rpm")
+
+    def _take_gearbox_teeth(self) -> None:
+        if not isinstance(self.gearbox, Gearbox):
+            raise IngestError(f"IngestOptions.gearbox must be a synth.gearbox.Gearbox "
+                              f"(synth.gearbox.load_gearbox), got {type(self.gearbox).__name__}")
+        given = [n for n in ("teeth", "teeth_out") if getattr(self, n) is not None]
+        if given:
+            # one of the two would be silently dropped
+            raise IngestError(f"IngestOptions.gearbox gives the tooth counts; drop "
+                              f"{', '.join(given)} (or the gearbox)")
+        object.__setattr__(self, "teeth", int(self.gearbox.pair.pinion.teeth))
+        object.__setattr__(self, "teeth_out", int(self.gearbox.pair.gear.teeth))
 
 
 def _check_size(path: Path, max_bytes: int) -> None:
@@ -457,6 +479,8 @@ def ingest(files: Sequence[str | Path], out_dir: str | Path,
                        "files": [Path(f).name for f in files]}}
     if o.scale != 1.0:   # only when given: unscaled datasets keep their spec hash and bytes
         spec["ingest"]["scale"] = float(o.scale)
+    if o.gearbox is not None:   # likewise
+        spec["ingest"]["gearbox"] = {"id": o.gearbox.id, "fingerprint": o.gearbox.fingerprint}
     identity = {"spec_hash": hashlib.sha256(json.dumps(spec, sort_keys=True).encode()
                                             ).hexdigest(),
                 "gearcm_version": __version__, "simulator": "measured",
@@ -493,15 +517,16 @@ def _warn_assumed_teeth(teeth: int) -> None:
     warnings.warn(AssumedTeethWarning(
         f"no tooth count given: every record is written with pinion_teeth = {teeth} (the "
         f"paper's pinion), so the order features read mesh order {teeth}; for another gearbox "
-        "give --teeth (the gear on the tachometer's shaft) and --teeth-out "
-        "(IngestOptions.teeth, teeth_out)"), stacklevel=3)
+        "give --teeth (the gear on the tachometer's shaft) and --teeth-out, or --gearbox "
+        "(IngestOptions.teeth, teeth_out, gearbox)"), stacklevel=3)
 
 
 def _label_columns(chunk, first: int, o: IngestOptions, level: float) -> dict[str, list]:
     cols: dict[str, list] = {k: [] for k in (
         "scenario_index", "scenario_id", "split_group", "seed", "repeat", "crack_level_pct",
         "crack_angle_deg", "limiting_line", "rpm", "torque_nm", "snr_db", "duration_s", "fs_hz",
-        "n_samples", "record_name", "pinion_teeth", "gear_teeth")}
+        "n_samples", "record_name", *GEARBOX_LABELS[:2 if o.gearbox is not None else 0],
+        "pinion_teeth", "gear_teeth")}
     for i, (name, rec, x, _tach, rpm) in enumerate(chunk):
         sid = hashlib.sha256(name.encode() + x.astype(np.float32).tobytes()).hexdigest()[:16]
         tq = np.nan if o.torque_nm is None else float(o.torque_nm)
@@ -520,12 +545,19 @@ def _label_columns(chunk, first: int, o: IngestOptions, level: float) -> dict[st
         cols["fs_hz"].append(rec.fs_hz)
         cols["n_samples"].append(int(x.size))
         cols["record_name"].append(name)
+        if o.gearbox is not None:
+            cols["gearbox_id"].append(o.gearbox.id)
+            cols["gearbox_hash"].append(o.gearbox.fingerprint)
         cols["pinion_teeth"].append(int(o.teeth))
         cols["gear_teeth"].append(None if o.teeth_out is None else int(o.teeth_out))
     return cols
 
 
-_TYPES = {"scenario_index": "int64", "scenario_id": "string", "split_group": "string",
+#: The gearbox label columns of a simulated dataset (synth.dataset.parquet_io.GEARBOX_FIELDS);
+#: the first two only with IngestOptions.gearbox, so that other ingests keep their bytes.
+GEARBOX_LABELS = ("gearbox_id", "gearbox_hash", "pinion_teeth", "gear_teeth")
+_TYPES = {"gearbox_id": "string", "gearbox_hash": "string",
+          "scenario_index": "int64", "scenario_id": "string", "split_group": "string",
           "seed": "int64", "repeat": "int32", "limiting_line": "string", "n_samples": "int64",
           "record_name": "string", "pinion_teeth": "int32", "gear_teeth": "int32"}
 

@@ -351,3 +351,62 @@ def test_an_ingest_without_teeth_says_it_assumed_the_papers_pinion(tmp_path):
         ingest([path], tmp_path / "lib", IngestOptions(teeth=default_teeth()))
     with pytest.warns(AssumedTeethWarning):
         ingest([path], tmp_path / "lib0", IngestOptions())
+
+
+def test_ingest_takes_the_tooth_counts_from_a_gearbox(tmp_path, capsys):
+    """--gearbox PRESET|FILE gives the pinion's and gear's teeth with the meaning simulate /
+    calibrate / stiffness give it (the option did not exist before: exit 2): the same records
+    and features as the counts stated by hand, labelled with the gearbox's id and
+    fingerprint, no AssumedTeethWarning; --teeth / --teeth-out beside it are refused."""
+    import warnings
+
+    import pyarrow.parquet as pq
+
+    from features.ingest import IngestError
+    from synth.gearbox import load_gearbox
+
+    t, x, tach = recording(0.0, seconds=2.0)
+    path = write("csv", tmp_path / "a.csv", t, x, tach)
+    wu = load_gearbox("wu2008")
+    chaari = tmp_path / "mine.toml"
+    chaari.write_text(load_gearbox("chaari2012").to_toml(), encoding="utf-8")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for name, box in (("wu", "wu2008"), ("file", str(chaari))):
+            assert main(["ingest", str(path), "--gearbox", box, "--out", str(tmp_path / name)]) \
+                == 0
+    hand = ["--teeth", str(wu.pair.pinion.teeth), "--teeth-out", str(wu.pair.gear.teeth)]
+    assert main(["ingest", str(path), *hand, "--out", str(tmp_path / "hand")]) == 0
+    capsys.readouterr()
+
+    def labels(name):
+        return pq.read_table(next((tmp_path / name / "parquet").glob("*.parquet"))).to_pandas()
+
+    got, by_hand = labels("wu"), labels("hand")
+    assert list(got[["gearbox_id", "gearbox_hash", "pinion_teeth", "gear_teeth"]].iloc[0]) == \
+        ["wu2008", wu.fingerprint, 19, 48]
+    assert "gearbox_id" not in by_hand.columns
+    pd.testing.assert_frame_equal(got.drop(columns=["gearbox_id", "gearbox_hash"]), by_hand)
+    own = load_gearbox(chaari)
+    assert list(labels("file")[["pinion_teeth", "gear_teeth"]].iloc[0]) == \
+        [own.pair.pinion.teeth, own.pair.gear.teeth]
+    for name in ("wu", "hand"):
+        extract_features(tmp_path / name, tmp_path / f"ft-{name}", workers=1,
+                         options=FeatureOptions(methods=False))
+    a, b = (read_feature_table(tmp_path / f"ft-{n}") for n in ("wu", "hand"))
+    names = [c for c in FeatureOptions(methods=False).names() if c in b.columns]
+    np.testing.assert_array_equal(a[names].to_numpy(float), b[names].to_numpy(float))
+    assert a.gearbox_id.tolist() == ["wu2008"]
+    for extra, named in ((["--teeth", "19"], "--teeth"), (["--teeth-out", "48"], "--teeth-out"),
+                         (["--gearbox", "nope"], "no gearbox preset 'nope'")):
+        argv = ["ingest", str(path), *extra, "--out", str(tmp_path / "bad")]
+        if extra[0] != "--gearbox":
+            argv += ["--gearbox", "wu2008"]
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert named in err and len(err.splitlines()) == 1 and "Traceback" not in err, err
+    with pytest.raises(IngestError, match="drop teeth"):
+        IngestOptions(gearbox=wu, teeth=19)
+    with pytest.raises(IngestError, match="synth.gearbox.Gearbox"):
+        IngestOptions(gearbox="wu2008")
+    assert not IngestOptions(gearbox=wu).teeth_assumed

@@ -2,7 +2,8 @@
 
 Reads WAV, CSV, TDMS (LabVIEW, npTDMS) or HDF5 (h5py) recordings with a
 tachometer channel or a stated speed (``--rpm``), the sampling rate (from the
-file, or ``--fs``) and the gearbox description (``--teeth``, ``--teeth-out``),
+file, or ``--fs``) and the gearbox description (``--teeth``, ``--teeth-out``, or
+``--gearbox PRESET|FILE``'s pair),
 optionally cut into records (``--record-s``) and labelled (``--crack-level``,
 or ``--healthy`` for the machine's commissioning baseline), and writes a
 dataset folder (Parquet + MCAP + manifest) that ``gearcm features``,
@@ -50,6 +51,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--teeth-out", type=positive_number("--teeth-out", whole=True),
                         default=None,
                         help="teeth of the mating gear (default: not recorded)")
+    parser.add_argument("--gearbox", default=None, metavar="PRESET|FILE",
+                        help="the gearbox (a preset of `gearcm gearbox list` or a .toml file, "
+                             "as in simulate / calibrate / stiffness): its pinion's and gear's "
+                             "teeth in place of --teeth / --teeth-out, the tachometer on the "
+                             "pinion's shaft; its id and fingerprint label the records "
+                             "(default: none)")
     parser.add_argument("--record-s", type=positive_number("--record-s"), default=None,
                         help="cut each recording into records of this many seconds "
                              "(default: one record per file)")
@@ -80,13 +87,14 @@ def run(args: argparse.Namespace) -> dict:
         raise UserError(f"--max-mb must be a positive number of MiB, got {args.max_mb!r}")
     if args.healthy and args.crack_level not in (None, 0.0):
         raise UserError("--healthy recordings have crack level 0; drop --crack-level")
+    gearbox = _gearbox(args)
     # The options are checked by their argparse types (errors name the option); IngestOptions
     # and ingest raise InputError for bad input.  Any other error is a bug, reported as one.
     opts = IngestOptions(channel=args.channel,
                          tach_channel=None if args.rpm is not None else args.tach_channel,
                          fs_hz=args.fs, rpm=args.rpm, torque_nm=args.torque,
                          pulses_per_rev=args.pulses_per_rev, teeth=args.teeth,
-                         teeth_out=args.teeth_out, record_s=args.record_s,
+                         teeth_out=args.teeth_out, gearbox=gearbox, record_s=args.record_s,
                          crack_level_pct=args.crack_level, healthy=args.healthy,
                          unit=args.unit, scale=args.scale, max_bytes=int(args.max_mb * 2**20))
     summary = ingest(args.files, args.out, opts, fmt=args.format, overwrite=args.overwrite)
@@ -94,3 +102,22 @@ def run(args: argparse.Namespace) -> dict:
         print(f"{summary['records']} records from {len(summary['files'])} file(s) -> "
               f"{summary['out']}")
     return summary
+
+
+def _gearbox(args: argparse.Namespace):
+    """``--gearbox``'s description (None without it); beside --teeth / --teeth-out refused:
+    one of the two counts would be silently dropped (as calibrate / stiffness refuse their
+    pair options beside --gearbox)."""
+    if args.gearbox is None:
+        return None
+    given = [o for o, v in (("--teeth", args.teeth), ("--teeth-out", args.teeth_out))
+             if v is not None]
+    if given:
+        raise UserError(f"--gearbox {args.gearbox} gives the tooth counts; drop "
+                        f"{', '.join(given)} (or drop --gearbox)")
+    from synth.gearbox import load_gearbox
+
+    try:
+        return load_gearbox(args.gearbox)
+    except ValueError as exc:
+        raise UserError(f"--gearbox: {exc}") from None
