@@ -115,7 +115,7 @@ import numpy as np
 import pandas as pd
 
 from learn import choices
-from learn.data import KEY_COLUMN, record_keys
+from learn.data import KEY_COLUMN, content_keys, record_keys
 from synth.exceptions import InputError
 from synth.params import paper_pair
 
@@ -627,34 +627,6 @@ def has_identity(table: pd.DataFrame) -> bool:
     :func:`learn.data.record_keys`); without either, record_keys falls back on row numbers,
     which are no identity: row 0 of one table is not row 0 of another."""
     return KEY_COLUMN in table.columns or "scenario_id" in table.columns
-
-
-def _cell_bytes(value) -> bytes:
-    if isinstance(value, str):
-        return b"s" + value.encode()
-    if value is None:
-        return b"n"
-    v = np.asarray(value, dtype=float).ravel()
-    # one NaN and one zero: a NaN's payload and the sign of zero are no measurement
-    return b"f" + np.where(np.isnan(v), np.nan, v + 0.0).tobytes()
-
-
-def content_keys(table: pd.DataFrame, columns: Sequence[str]) -> list[str]:
-    """A hash of every record's values in ``columns`` (scalars and per-record arrays such as
-    ``ord_tsa``, compared as float64): what identifies a record of a table without identity
-    columns.  Two measurements, or two noise draws, that agree to the bit in their features
-    and their order-domain average are the same record."""
-    import hashlib
-
-    cols = [table[c].tolist() for c in columns]
-    out = []
-    for row in zip(*cols, strict=True):
-        h = hashlib.sha256()
-        for v in row:
-            b = _cell_bytes(v)
-            h.update(len(b).to_bytes(8, "little") + b)
-        out.append(h.hexdigest()[:20])
-    return out
 
 
 def _key(values) -> list:

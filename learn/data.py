@@ -91,7 +91,8 @@ def record_keys(table: pd.DataFrame) -> list[str]:
     The table's ``record_key`` column where present (:func:`read_feature_table`
     computes it from each file's metadata: scenario id, seed and
     :func:`physics_identity`), else a hash of ``scenario_id`` and ``seed`` (for
-    tables that carry no provenance).  The scenario id alone is not an
+    tables that carry no provenance), else, without either column, a hash of the
+    record's values in every column (:func:`content_keys`).  The scenario id alone is not an
     identity: it hashes the design parameters and the repeat number only, so
     two datasets with other seeds or another ``[model]`` section share ids but
     not records.
@@ -99,9 +100,40 @@ def record_keys(table: pd.DataFrame) -> list[str]:
     if KEY_COLUMN in table.columns:
         return [str(v) for v in table[KEY_COLUMN]]
     if "scenario_id" not in table.columns:
-        return [f"row-{i}" for i in range(len(table))]
+        # not row numbers: row 0 of one table is not row 0 of another (a false leak and a
+        # false "in the training set" before)
+        return content_keys(table, sorted(map(str, table.columns)))
     seeds = table["seed"].tolist() if "seed" in table.columns else [None] * len(table)
     return _keys(table["scenario_id"].tolist(), seeds, None)
+
+
+def _cell_bytes(value) -> bytes:
+    if isinstance(value, str):
+        return b"s" + value.encode()
+    if value is None:
+        return b"n"
+    try:
+        v = np.asarray(value, dtype=float).ravel()
+    except (TypeError, ValueError):      # pd.NA, a timestamp, an object of the user's
+        return b"r" + repr(value).encode()
+    # one NaN and one zero: a NaN's payload and the sign of zero are no measurement
+    return b"f" + np.where(np.isnan(v), np.nan, v + 0.0).tobytes()
+
+
+def content_keys(table: pd.DataFrame, columns: Sequence[str]) -> list[str]:
+    """A hash of every record's values in ``columns`` (scalars and per-record arrays such as
+    ``ord_tsa``, compared as float64): what identifies a record of a table without identity
+    columns.  Two measurements, or two noise draws, that agree to the bit in their features
+    and their order-domain average are the same record."""
+    cols = [table[c].tolist() for c in columns]
+    out = []
+    for row in zip(*cols, strict=True):
+        h = hashlib.sha256()
+        for v in row:
+            b = _cell_bytes(v)
+            h.update(len(b).to_bytes(8, "little") + b)
+        out.append(h.hexdigest()[:20])
+    return out
 
 
 @dataclass(frozen=True)

@@ -93,6 +93,18 @@ def test_fitted_model_flags_seen_conditions_and_overlap():
     assert evaluate(model, fresh, importance_repeats=0)["overlap_with_training"] == 0.0
 
 
+def test_overlap_of_tables_without_identity_is_by_value_not_row_number():
+    """Without record_key and scenario_id every record was its row number: a table of
+    records never trained on read "100 % of these records were in the training set" (failed
+    before the fix); by value, the training's own records still read 1."""
+    df = feature_table(rpm=(800, 1000, 1200), repeats=1).drop(columns=["scenario_id"])
+    seen, unseen = df[df.rpm < 1100], df[df.rpm > 1100]
+    model = train(seen, kind="svm", search=False)
+    assert evaluate(model, seen, importance_repeats=0)["overlap_with_training"] == 1.0
+    rep = evaluate(model, unseen, importance_repeats=0)
+    assert rep["overlap_with_training"] == 0.0 and "warnings" not in rep
+
+
 def test_cli_train_and_evaluate(tmp_path, capsys):
     # without the measured-load column: with it, a model trained at one load extrapolates
     # that column to the other and scores ~0.08 (one class), which is the nuisance, not the CLI
