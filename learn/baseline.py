@@ -624,8 +624,8 @@ class UncheckedLeakWarning(UserWarning):
 
 def has_identity(table: pd.DataFrame) -> bool:
     """True when the table's records carry an identity (``record_key`` or ``scenario_id``,
-    :func:`learn.data.record_keys`); without either, record_keys falls back on row numbers,
-    which are no identity: row 0 of one table is not row 0 of another."""
+    :func:`learn.data.record_keys`); without either, record_keys hashes each record's values
+    in all of its table's columns, which a table of other columns does not reproduce."""
     return KEY_COLUMN in table.columns or "scenario_id" in table.columns
 
 
@@ -762,8 +762,8 @@ class HealthyBaseline:
     #: :data:`LINE_NOISE_RATIO` of the noise-referenced residual (:func:`noise_referenced`)
     line_noise_ratio: float = LINE_NOISE_RATIO
     scale: FeatureScale | None = None
-    #: the baseline's records carry an identity (:func:`has_identity`); else :attr:`keys`
-    #: are row numbers and :meth:`holds` compares the records' contents
+    #: the baseline's records carry an identity (:func:`has_identity`); else :meth:`holds`
+    #: compares the records' values in the columns both tables have
     keyed: bool = True
 
     @classmethod
