@@ -50,7 +50,7 @@ def test_angle_is_the_integral_of_the_speed(prof):
 def test_fluctuation_rms_band_and_angle():
     rng = np.random.default_rng(4)
     fl = Fluctuation(0.5, 3.0).draw(rng)
-    assert fl.rms == pytest.approx(0.005, rel=1e-12)
+    assert fl.rms == pytest.approx(0.005, rel=1e-12, abs=0)
     assert fl.freq.max() <= 3.0
     op = OperatingPoint(SpeedProfile.constant(1200), 10.0, fl)
     t = np.linspace(0, 60, 600001)

@@ -306,7 +306,8 @@ def test_exponential_median_is_the_mean_of_the_sample_median():
     c = np.array([0, 1, 2, 3, 5, 15, 36, 37])
     want = np.array([0.0] + [_median_of_exponentials(int(k)) for k in c[1:]])
     np.testing.assert_allclose(exponential_median(c), want, rtol=1e-13)
-    assert exponential_median([1, 2, 3]).tolist() == pytest.approx([1.0, 1.0, 5 / 6], rel=1e-14)
+    assert exponential_median([1, 2, 3]).tolist() == pytest.approx([1.0, 1.0, 5 / 6], rel=1e-14,
+                                                                          abs=0)
     assert exponential_median([10 ** 6])[0] == pytest.approx(np.log(2.0), rel=1e-6)
     rng = np.random.default_rng(0)
     for k in (1, 2, 5, 15, 36):
