@@ -11,7 +11,8 @@ something independent (closed form, limiting case, published number, second meth
     python benchmarks/mutation_check.py --only crack.,errors.pitch   # names starting so
     python benchmarks/mutation_check.py --list
 
-Takes ~10 CPU-minutes for the whole list (each mutant runs one to three test files).
+Takes ~10–11 CPU-minutes for the whole list of 134 (each mutant runs one to three test
+files; the first 100 took 415 s of CPU, round 5's 34 took 222 s, at load 2–8).
 """
 
 from __future__ import annotations

@@ -155,7 +155,10 @@ class ShaftForces:
     unbalance_grade_mm_s : ISO 21940-11 grade G [mm/s] of both gears
     pinion_mass, gear_mass : rotor masses [kg]
     misalignment_ratio : 2× force amplitude / mean mesh force [-] (1× at half of it)
-    phases : (pinion 1×, gear 1×, pinion 2×, gear 2×) [rad]
+    phases : (pinion 1×, gear 1×, pinion 2×, gear 2×) [rad]; the misalignment's 1× line
+        of the pinion (half its 2×) takes the gear 2× phase: the four are independent
+        uniform draws and the two lines lie at different orders, so the pairing is
+        arbitrary, and it is kept because every realistic record's bytes depend on it
     """
 
     unbalance_grade_mm_s: float = 0.0
