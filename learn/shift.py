@@ -412,14 +412,20 @@ def run_split(table: pd.DataFrame, baseline_all: pd.DataFrame, split, *,
     return _assemble(table, plan, recipes, bins, cache)
 
 
-def _snr_mask(table: pd.DataFrame, snr_db: float) -> np.ndarray:
-    """The records at ``snr_db``; every record when none is (a table without the column,
-    or recorded at other SNRs: :func:`scored_snr` then says so)."""
+def _at_snr(table: pd.DataFrame, snr_db: float) -> np.ndarray | None:
+    """The records at ``snr_db``, or None when none is (a table without the column, or
+    recorded at other SNRs)."""
     if "snr_db" not in table.columns:
-        return np.ones(len(table), bool)
-    v = condition_values(table, "snr_db")
-    m = np.isclose(v, snr_db)
-    return m if m.any() else np.ones(len(table), bool)
+        return None
+    m = np.isclose(condition_values(table, "snr_db"), snr_db)
+    return m if m.any() else None
+
+
+def _snr_mask(table: pd.DataFrame, snr_db: float) -> np.ndarray:
+    """The records at ``snr_db``; every record when none is (:func:`_scored_at` then says
+    so)."""
+    m = _at_snr(table, snr_db)
+    return np.ones(len(table), bool) if m is None else m
 
 
 def _scored_at(table: pd.DataFrame, snr_db: float) -> str:
@@ -427,8 +433,7 @@ def _scored_at(table: pd.DataFrame, snr_db: float) -> str:
     at the goal's (:func:`_snr_mask`; :func:`learn.choices.scored_snr` reads it).  A table
     of 25 dB records was scored on all of them while the console, the report and the
     figure said "at 20 dB"."""
-    if "snr_db" in table.columns and np.isclose(condition_values(table, "snr_db"),
-                                                snr_db).any():
+    if _at_snr(table, snr_db) is not None:
         return f"{snr_db:g} dB"
     return f"every SNR of the table (no scored record at {snr_db:g} dB)"
 
