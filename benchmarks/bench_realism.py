@@ -87,11 +87,20 @@ def work(args: tuple) -> tuple[float, float, float]:
             run_chain(reqs[k:k + CHUNK])
     t = time.perf_counter()
     cpu = time.process_time()
+    clipped = []
     for k in range(0, n, CHUNK):
-        run_chain(reqs[k:k + CHUNK])
+        clipped += [_clipped_fraction(out.record.metadata)
+                    for out in run_chain(reqs[k:k + CHUNK])]
     wall = time.perf_counter() - t
     return (wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            time.process_time() - cpu)
+            time.process_time() - cpu, clipped)
+
+
+def _clipped_fraction(metadata: dict) -> float:
+    """The largest share of a record's samples the ADC clipped over its channels (0 for
+    an ideal record, which has no ADC)."""
+    return max((float(v) for k, v in metadata.items() if k.endswith(".clipped_fraction")),
+               default=0.0)
 
 
 def timed(n: int, realism: str | None, workers: int, machines: int = 0,
@@ -103,7 +112,8 @@ def timed(n: int, realism: str | None, workers: int, machines: int = 0,
         res = list(pool.map(work, parts))
         wall = time.perf_counter() - t
     # the workers' own loop times exclude process start and warm-up
-    return max(r[0] for r in res), max(r[1] for r in res), wall, sum(r[2] for r in res)
+    return (max(r[0] for r in res), max(r[1] for r in res), wall, sum(r[2] for r in res),
+            [f for r in res for f in r[3]])
 
 
 def main() -> None:
@@ -136,7 +146,7 @@ def main() -> None:
             continue
         loops, mems, cpus = [], [], []
         for _ in range(a.runs):
-            loop, mem, _, cpu = timed(n, realism, 2, machines, repeats, kept)
+            loop, mem, _, cpu, clipped = timed(n, realism, 2, machines, repeats, kept)
             loops.append(loop)
             mems.append(mem)
             cpus.append(cpu)
@@ -149,6 +159,8 @@ def main() -> None:
               f"signal-s per CPU-s, {cpu / 2:.1f} s on 2 free cores); "
               f"peak worker RSS {max(mems):.0f} MB (goal <= {MEMORY_GOAL_MB} MB)")
         print("  " + goal_line(label, n, cpu))
+        if realism is not None:
+            print("  " + clipping_line(clipped))
 
 
 #: issue 17's goals: 1000 steady records x 1 s in <= 60 s on 2 cores; non-stationary
@@ -170,6 +182,18 @@ def goal_line(label: str, n: int, cpu: float) -> str:
         status = "met" if r >= MOVING_GOAL else f"not met: x{MOVING_GOAL / r:.1f} to go"
         return f"goal: >= {MOVING_GOAL:.0f} signal-s per CPU-s per core; now {r:.1f} ({status})"
     return "(the ideal chain: the steady workload's floor)"
+
+
+def clipping_line(clipped: list[float]) -> str:
+    """How many of the last run's records the ADC clipped, and how many beyond the share
+    gearcm warns of (:data:`synth.realistic.CLIPPING_WARN_FRACTION`)."""
+    from synth.realistic import CLIPPING_WARN_FRACTION
+
+    f = sorted(clipped, reverse=True)
+    over = sum(x > CLIPPING_WARN_FRACTION for x in f)
+    top = ", ".join(f"{x:.2%}" for x in f[:3] if x > 0) or "none"
+    return (f"ADC clipping: {sum(x > 0 for x in f)} of {len(f)} records clip at all, {over} "
+            f"on more than {CLIPPING_WARN_FRACTION:.1%} of their samples (largest: {top})")
 
 
 if __name__ == "__main__":
