@@ -512,6 +512,12 @@ case("env-train-out-old-file-form", ["env", "train", "--preset", "default", "--o
                                      f"{OUT}/p.npz"], "--out is a folder")
 case("model-folder-without-model", ["evaluate", DS, FT, "--out", OUT], "model.skops")
 
+# an unknown --gearbox preset: calibrate reported it as an internal error (GearboxError)
+case("calibrate-gearbox-unknown", ["calibrate", "--gearbox", "nosuchbox", "--out", OUT],
+     "--gearbox")
+case("stiffness-gearbox-unknown", ["stiffness", "--gearbox", "nosuchbox", "--out", OUT],
+     "--gearbox")
+
 # -- long value lists: the job size is estimated and capped before any work (--force lifts it)
 case("calibrate-levels-long", ["calibrate", "--levels", *[f"{v / 100:g}" for v in
                                                            range(100, 3001)], "--out", OUT],

@@ -22,7 +22,11 @@ import time
 from pathlib import Path
 
 from synth.app.cli import UserError, ranged_float
-from synth.app.commands.stiffness import add_pair_arguments, build_pair, pair_options_given
+from synth.app.commands.stiffness import (
+    add_pair_arguments,
+    build_pair,
+    gearbox_beside_pair_options,
+)
 from synth.calibration_settings import CalibrationSettings
 from synth.choices import BODY_MODELS
 
@@ -120,18 +124,9 @@ def run(args: argparse.Namespace) -> dict:
         raise UserError(f"--refine {args.refine:g} / --n-positions {args.n_positions} are above "
                         f"the caps (refine >= {MIN_REFINE}, at most {MAX_POSITIONS} positions); "
                         "use --force to run it anyway")
-    gearbox = None
-    if args.gearbox is not None:
-        from synth.gearbox import load_gearbox
-
-        given = pair_options_given(args)
-        if given:   # they were silently ignored: the tables would be another pair's
-            raise UserError(f"--gearbox {args.gearbox} gives the pair; drop "
-                            f"{', '.join(given)} (or drop --gearbox)")
-        gearbox = load_gearbox(args.gearbox)
-        pair = gearbox.pair
-    else:
-        pair = build_pair(args)
+    # pair options beside --gearbox were silently ignored: the tables would be another pair's
+    gearbox = gearbox_beside_pair_options(args)
+    pair = build_pair(args) if gearbox is None else gearbox.pair
     if "elastic" in bodies and pair.pinion.bore_radius is None:
         raise UserError("the elastic body needs the pinion's bore radius (the gearbox's "
                         "pinion bore); calibrate --body rigid, or give the bore")

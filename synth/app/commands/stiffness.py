@@ -159,11 +159,12 @@ def pair_options_given(args: argparse.Namespace) -> list[str]:
             if getattr(args, name, None) != getattr(defaults, name)]
 
 
-def gearbox_or_options_pair(args: argparse.Namespace) -> GearPair:
-    """``--gearbox``'s pair, else the pair options' (both at once is refused: one would be
-    silently ignored)."""
+def gearbox_beside_pair_options(args: argparse.Namespace):
+    """``--gearbox``'s :class:`synth.gearbox.Gearbox` (None without it), for the commands
+    that also take the pair options (stiffness, calibrate): both at once is refused, as one
+    would be silently ignored; an unknown preset or a bad file is a one-line error."""
     if getattr(args, "gearbox", None) is None:
-        return build_pair(args)
+        return None
     given = pair_options_given(args)
     if given:
         raise UserError(f"--gearbox {args.gearbox} gives the pair; drop {', '.join(given)} "
@@ -171,9 +172,15 @@ def gearbox_or_options_pair(args: argparse.Namespace) -> GearPair:
     from synth.gearbox import load_gearbox
 
     try:
-        return load_gearbox(args.gearbox).pair
+        return load_gearbox(args.gearbox)
     except ValueError as exc:
         raise UserError(f"--gearbox: {exc}") from None
+
+
+def gearbox_or_options_pair(args: argparse.Namespace) -> GearPair:
+    """``--gearbox``'s pair (:func:`gearbox_beside_pair_options`), else the pair options'."""
+    gearbox = gearbox_beside_pair_options(args)
+    return build_pair(args) if gearbox is None else gearbox.pair
 
 
 def _build_pair(args: argparse.Namespace) -> GearPair:
