@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import argparse
 
-from synth.app.cli import UserError, positive_number, ranged_float
+from synth.app.cli import UserError, gearbox_option, positive_number, ranged_float
 
 NAME = "ingest"
 # The formats of features.ingest, named here so that --help needs no numpy.
@@ -115,9 +115,4 @@ def _gearbox(args: argparse.Namespace):
     if given:
         raise UserError(f"--gearbox {args.gearbox} gives the tooth counts; drop "
                         f"{', '.join(given)} (or drop --gearbox)")
-    from synth.gearbox import load_gearbox
-
-    try:
-        return load_gearbox(args.gearbox)
-    except ValueError as exc:
-        raise UserError(f"--gearbox: {exc}") from None
+    return gearbox_option(args.gearbox)

@@ -57,6 +57,18 @@ class UserError(InputError):
     """Bad input from the user: reported as a one-line message, exit code 2."""
 
 
+def gearbox_option(value: str):
+    """The :class:`synth.gearbox.Gearbox` of a ``--gearbox PRESET|FILE`` value (simulate,
+    stiffness, calibrate, ingest): an unknown preset or a bad file is a one-line error
+    naming the option."""
+    from synth.gearbox import load_gearbox
+
+    try:
+        return load_gearbox(value)
+    except ValueError as exc:
+        raise UserError(f"--gearbox: {exc}") from None
+
+
 class HelpFormatter(argparse.HelpFormatter):
     """Help text that shows every option's default.
 

@@ -37,6 +37,7 @@ from synth.app.cli import (
     add_operating_options,
     bounded_float,
     crack_mouth_term,
+    gearbox_option,
     non_negative_int,
     parse_rpm,
 )
@@ -182,12 +183,7 @@ def compute(args) -> dict:
     levels = [float(v) for v in args.crack_level]
     pair = paper_pair()
     if args.gearbox is not None:
-        from synth.gearbox import load_gearbox
-
-        try:
-            pair = load_gearbox(args.gearbox).pair
-        except ValueError as exc:
-            raise UserError(f"--gearbox: {exc}") from None
+        pair = gearbox_option(args.gearbox).pair
     _check(args, rpms, pair.pinion.teeth)
     spec = _spec(args, rpms, levels)
     gearboxes = spec.gearboxes

@@ -23,6 +23,7 @@ from synth.app.cli import (
     add_operating_options,
     bounded_float,
     crack_mouth_term,
+    gearbox_option,
     ranged_float,
 )
 from synth.choices import (
@@ -169,12 +170,7 @@ def gearbox_beside_pair_options(args: argparse.Namespace):
     if given:
         raise UserError(f"--gearbox {args.gearbox} gives the pair; drop {', '.join(given)} "
                         "(or drop --gearbox)")
-    from synth.gearbox import load_gearbox
-
-    try:
-        return load_gearbox(args.gearbox)
-    except ValueError as exc:
-        raise UserError(f"--gearbox: {exc}") from None
+    return gearbox_option(args.gearbox)
 
 
 def gearbox_or_options_pair(args: argparse.Namespace) -> GearPair:
