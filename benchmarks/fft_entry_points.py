@@ -89,19 +89,18 @@ class TimedFft:
     def __init__(self, inner):
         self.inner = inner
 
-    def c2r(self, *a):
+    def _timed(self, transform, *a):
         c = time.process_time()
         try:
-            return self.inner.c2r(*a)
+            return transform(*a)
         finally:
             CPU["cb_fft"] += time.process_time() - c
 
+    def c2r(self, *a):
+        return self._timed(self.inner.c2r, *a)
+
     def r2c(self, *a):
-        c = time.process_time()
-        try:
-            return self.inner.r2c(*a)
-        finally:
-            CPU["cb_fft"] += time.process_time() - c
+        return self._timed(self.inner.r2c, *a)
 
 
 def timed_map(make):
