@@ -95,7 +95,6 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
     if trained.mode == "baseline":
         if baseline is not None:
             base = _table(Path(baseline), out / "baseline-features", workers)
-            table, in_base = _without_baseline_records(table, base, trained.feature_names)
             source = "--baseline"
         else:
             if "crack_level_pct" not in table.columns or \
@@ -107,6 +106,8 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
             source, in_base = "data", n_data - len(table)
         n_base = len(base)
         hb = HealthyBaseline.from_table(base, trained.feature_names)
+        if source == "--baseline":
+            table, in_base = _without_baseline_records(table, hb)
         # once here, not in each of predict_table's three design matrices
         table = trained.with_twin_columns(table, base)
         off_point = int(np.sum(hb.nearest_distance(table) > OFF_POINT_DISTANCE))
@@ -128,15 +129,13 @@ def predict_files(model: str | Path, data: str | Path, out: str | Path | None = 
             "records": records}
 
 
-def _without_baseline_records(table, base, features):
+def _without_baseline_records(table, hb):
     """(DATA without the records that are also in the baseline, how many were left out): a
     record is never compared with a baseline that holds it (it was a BaselineLeakError, an
     internal error, for DATA that contained its own --baseline).  Records are matched by
     identity, or by content where a table has none (:meth:`HealthyBaseline.holds`: row
     numbers made DATA's row 0 the baseline's row 0)."""
-    from learn.baseline import HealthyBaseline
-
-    mask = HealthyBaseline.from_table(base, features).holds(table)
+    mask = hb.holds(table)
     if mask.all():
         raise InputError("every record of DATA is in --baseline: nothing is left to predict "
                          "(give the records to diagnose as DATA, the healthy ones as --baseline)")
